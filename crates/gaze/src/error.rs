@@ -1,0 +1,37 @@
+//! Errors reading recordings and scene files.
+
+use std::path::PathBuf;
+
+/// A recording or scene problem. Row errors name the file, the 1-based line and the column.
+#[derive(Debug, thiserror::Error)]
+pub enum GazeError {
+    #[error("{path}: cannot read file: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: line {line}: {message}")]
+    Csv {
+        path: PathBuf,
+        line: u64,
+        message: String,
+    },
+    #[error("{path}: header: missing column(s) {missing}; a recording needs `subject`, `t` and either head pose + gaze ({head}) or a world ray ({world})")]
+    MissingColumns {
+        path: PathBuf,
+        missing: String,
+        head: String,
+        world: String,
+    },
+    #[error("{path}: line {line}, column `{column}`: cannot read {value:?} as {expected}")]
+    Field {
+        path: PathBuf,
+        line: u64,
+        column: String,
+        value: String,
+        expected: &'static str,
+    },
+    #[error("{path}: {message}")]
+    Scene { path: PathBuf, message: String },
+}

@@ -1,0 +1,20 @@
+//! Gaze: the second stage of the pipeline. A [`Recording`] (canonical CSV, one row per eye
+//! tracker sample) and a [`Scene`] (TOML: how the mesh was shown) give, for every valid sample,
+//! the gaze ray in the mesh's own frame ([`Scene::ray_in_mesh_frame`]).
+
+pub mod error;
+pub mod frames;
+pub mod recording;
+pub mod scene;
+
+pub use error::GazeError;
+pub use frames::{Handedness, Units};
+pub use recording::{GazeSample, MeshRay, Recording, SampleGaze, SkipCounts};
+pub use scene::{MeshPose, Scene, TurntableParams, UpAxis};
+
+/// A ray: origin and unit direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ray {
+    pub origin: glam::DVec3,
+    pub direction: glam::DVec3,
+}

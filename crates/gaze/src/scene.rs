@@ -1,0 +1,255 @@
+//! How the mesh was shown: its world pose, size, up axis and turntable, and the log's units and
+//! handedness. Read from a TOML scene file (see docs/formats.md).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+
+use crate::{GazeError, Handedness, Ray, Units};
+
+/// Which axis of the mesh file points up in the world.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum UpAxis {
+    #[default]
+    Y,
+    Z,
+}
+
+/// The turntable: the mesh turns about the world up axis (+y) through its position.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TurntableParams {
+    /// Speed in degrees per second, positive counter-clockwise seen from above in the log's
+    /// handedness. The paper's protocol uses 15.
+    pub speed_deg_s: f64,
+    /// Yaw at t = 0 for subjects not listed in `start_yaw_deg_by_subject`.
+    pub start_yaw_deg: f64,
+    pub start_yaw_deg_by_subject: BTreeMap<String, f64>,
+}
+
+impl Default for TurntableParams {
+    fn default() -> Self {
+        TurntableParams {
+            speed_deg_s: 0.0,
+            start_yaw_deg: 0.0,
+            start_yaw_deg_by_subject: BTreeMap::new(),
+        }
+    }
+}
+
+/// A scene file. Without one, the mesh sits in world space as stored, unrotated
+/// ([`Scene::default`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scene {
+    /// Units of the log's positions (and of `mesh_position` and `mesh_size`).
+    pub units: Units,
+    /// Handedness of the log's positions, rotations and yaws (and of `mesh_position` and
+    /// `mesh_rotation`).
+    pub handedness: Handedness,
+    /// Mesh origin in the world, in log units and handedness.
+    pub mesh_position: [f64; 3],
+    /// Extra mesh orientation as a quaternion `[x, y, z, w]` in log handedness, applied after
+    /// the up-axis change and before the turntable yaw.
+    pub mesh_rotation: [f64; 4],
+    /// World units (log units) per mesh-file unit. Ignored when `mesh_size` is set.
+    pub mesh_scale: f64,
+    /// If set, the mesh is scaled so its AABB diagonal is this long in the world (log units).
+    pub mesh_size: Option<f64>,
+    /// The mesh file's up axis (`y` or `z`); `z` is rotated to the world's y.
+    pub up_axis: UpAxis,
+    pub turntable: TurntableParams,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Scene {
+            units: Units::M,
+            handedness: Handedness::Right,
+            mesh_position: [0.0; 3],
+            mesh_rotation: [0.0, 0.0, 0.0, 1.0],
+            mesh_scale: 1.0,
+            mesh_size: None,
+            up_axis: UpAxis::Y,
+            turntable: TurntableParams::default(),
+        }
+    }
+}
+
+/// The mesh's pose at one instant: `world = translation + rotation * (scale * mesh)`, in the
+/// right-handed world frame in metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshPose {
+    pub translation: DVec3,
+    pub rotation: DQuat,
+    pub scale: f64,
+}
+
+impl MeshPose {
+    pub fn mesh_to_world(&self, p: DVec3) -> DVec3 {
+        self.translation + self.rotation * (p * self.scale)
+    }
+
+    /// A world ray in the mesh's frame (direction renormalized).
+    pub fn ray_to_mesh(&self, ray: Ray) -> Ray {
+        let inv = self.rotation.inverse();
+        Ray {
+            origin: inv * (ray.origin - self.translation) / self.scale,
+            direction: (inv * ray.direction).normalize(),
+        }
+    }
+}
+
+impl Scene {
+    /// Reads and checks a scene file.
+    pub fn load(path: &Path) -> Result<Scene, GazeError> {
+        let text = std::fs::read_to_string(path).map_err(|source| GazeError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let scene: Scene = toml::from_str(&text).map_err(|e| GazeError::Scene {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        scene.check().map_err(|message| GazeError::Scene {
+            path: path.to_path_buf(),
+            message,
+        })?;
+        Ok(scene)
+    }
+
+    /// Writes the scene as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    fn check(&self) -> Result<(), String> {
+        let finite = self.mesh_position.iter().chain(&self.mesh_rotation).all(|v| v.is_finite());
+        if !finite {
+            return Err("mesh_position and mesh_rotation must be finite".into());
+        }
+        let q = self.mesh_rotation;
+        if (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt() < 1e-9 {
+            return Err("mesh_rotation is a zero quaternion".into());
+        }
+        if !(self.mesh_scale.is_finite() && self.mesh_scale > 0.0) {
+            return Err(format!("mesh_scale must be > 0, got {}", self.mesh_scale));
+        }
+        if let Some(s) = self.mesh_size {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(format!("mesh_size must be > 0, got {s}"));
+            }
+        }
+        if !self.turntable.speed_deg_s.is_finite() {
+            return Err("turntable.speed_deg_s must be finite".into());
+        }
+        Ok(())
+    }
+
+    /// The start yaw of `subject` in degrees (log handedness).
+    pub fn start_yaw_deg(&self, subject: &str) -> f64 {
+        self.turntable
+            .start_yaw_deg_by_subject
+            .get(subject)
+            .copied()
+            .unwrap_or(self.turntable.start_yaw_deg)
+    }
+
+    /// The turntable yaw (log handedness, degrees) of `subject` at time `t`, unless the sample
+    /// recorded the model's yaw itself.
+    pub fn yaw_deg(&self, subject: &str, t: f64, recorded_yaw_deg: Option<f64>) -> f64 {
+        recorded_yaw_deg
+            .unwrap_or_else(|| self.start_yaw_deg(subject) + self.turntable.speed_deg_s * t)
+    }
+
+    /// The mesh pose for a given yaw; `mesh_diagonal` is the mesh file's AABB diagonal, used by
+    /// `mesh_size`.
+    pub fn pose(&self, yaw_deg: f64, mesh_diagonal: f64) -> MeshPose {
+        let h = self.handedness;
+        let m = self.units.to_metres();
+        let up = match self.up_axis {
+            UpAxis::Y => DQuat::IDENTITY,
+            // z up -> y up: rotate -90 deg about x (z -> y, y -> -z).
+            UpAxis::Z => DQuat::from_rotation_x(-std::f64::consts::FRAC_PI_2),
+        };
+        let [x, y, z, w] = self.mesh_rotation;
+        let extra = h.rotation(DQuat::from_xyzw(x, y, z, w).normalize());
+        let yaw = DQuat::from_rotation_y(h.yaw_deg(yaw_deg).to_radians());
+        let scale = match self.mesh_size {
+            Some(size) if mesh_diagonal > 0.0 => size / mesh_diagonal,
+            _ => self.mesh_scale,
+        } * m;
+        MeshPose {
+            translation: h.vector(DVec3::from(self.mesh_position)) * m,
+            rotation: yaw * extra * up,
+            scale,
+        }
+    }
+
+    /// A world ray given in the log's units and handedness, in the frame of the mesh file.
+    pub fn ray_in_mesh_frame(&self, log_ray: Ray, pose: &MeshPose) -> Ray {
+        let h = self.handedness;
+        let world = Ray {
+            origin: h.vector(log_ray.origin) * self.units.to_metres(),
+            direction: h.vector(log_ray.direction),
+        };
+        pose.ray_to_mesh(world)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_scene_is_identity() {
+        let s = Scene::default();
+        let pose = s.pose(0.0, 2.0);
+        let r = Ray {
+            origin: DVec3::new(1.0, 2.0, 3.0),
+            direction: DVec3::new(0.0, 0.0, -1.0),
+        };
+        let m = s.ray_in_mesh_frame(r, &pose);
+        assert!((m.origin - r.origin).length() < 1e-12);
+        assert!((m.direction - r.direction).length() < 1e-12);
+    }
+
+    #[test]
+    fn toml_round_trip_and_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("scene.toml");
+        std::fs::write(
+            &p,
+            "units = \"mm\"\nhandedness = \"unity\"\nmesh_position = [0, 1200, 1500]\nmesh_size = 500\nup_axis = \"z\"\n[turntable]\nspeed_deg_s = 15\n[turntable.start_yaw_deg_by_subject]\nP02 = 90\n",
+        )
+        .unwrap();
+        let s = Scene::load(&p).unwrap();
+        assert_eq!(s.units, Units::Mm);
+        assert_eq!(s.start_yaw_deg("P02"), 90.0);
+        assert_eq!(s.start_yaw_deg("P01"), 0.0);
+        assert_eq!(Scene::load(&p).unwrap(), toml::from_str(&s.to_toml()).unwrap());
+        std::fs::write(&p, "mesh_scale = -1\n").unwrap();
+        let e = Scene::load(&p).unwrap_err().to_string();
+        assert!(e.contains("mesh_scale"), "{e}");
+        std::fs::write(&p, "mesh_scael = 1\n").unwrap();
+        let e = Scene::load(&p).unwrap_err().to_string();
+        assert!(e.contains("mesh_scael"), "{e}");
+    }
+
+    #[test]
+    fn z_up_mesh_and_size() {
+        let s = Scene {
+            up_axis: UpAxis::Z,
+            mesh_size: Some(0.5),
+            mesh_position: [0.0, 1.0, 0.0],
+            ..Default::default()
+        };
+        let pose = s.pose(0.0, 2.0);
+        // Mesh +z (up in the file) goes to world +y, scaled by 0.25.
+        let p = pose.mesh_to_world(DVec3::new(0.0, 0.0, 2.0));
+        assert!((p - DVec3::new(0.0, 1.5, 0.0)).length() < 1e-12);
+    }
+}

@@ -1,0 +1,152 @@
+//! Consistent face orientation per connected component.
+//!
+//! The grazing filter (Eq. 5) tests `n_f . (-d) > 0.1`, so a face wound against its
+//! neighbours would be treated as a back face. On load every component is made consistent by a
+//! breadth-first walk across manifold edges, and closed components are turned outward (positive
+//! signed volume).
+
+use std::collections::VecDeque;
+
+use serde::Serialize;
+
+use crate::{Mesh, Topology};
+
+/// What orientation changed.
+#[derive(Debug, Clone, Default, Serialize, PartialEq, Eq)]
+pub struct OrientReport {
+    /// Faces whose winding was reversed.
+    pub faces_flipped: usize,
+    /// Closed components turned inside out as a whole so their normals point outward.
+    pub components_turned_outward: usize,
+    /// Manifold edges whose two faces could not be made consistent (non-orientable surfaces
+    /// such as a Moebius strip).
+    pub orientation_conflicts: usize,
+}
+
+/// `true` if face `f` traverses the directed edge `a -> b`.
+fn has_directed_edge(f: [u32; 3], a: u32, b: u32) -> bool {
+    (f[0] == a && f[1] == b) || (f[1] == a && f[2] == b) || (f[2] == a && f[0] == b)
+}
+
+/// Orients every component of `mesh` consistently, then outward for closed components.
+/// Topology stays valid: only the winding of faces changes.
+pub fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport {
+    let nf = mesh.faces.len();
+    let original = mesh.faces.clone();
+    let mut visited = vec![false; nf];
+    let mut report = OrientReport::default();
+    let mut queue = VecDeque::new();
+    for seed in 0..nf {
+        if visited[seed] {
+            continue;
+        }
+        visited[seed] = true;
+        queue.push_back(seed);
+        while let Some(f) = queue.pop_front() {
+            for n in topology.face_neighbors.row(f) {
+                // Only manifold edges define a unique "other side".
+                let (a, b) = (n.edge[0], n.edge[1]);
+                let g = n.face as usize;
+                let manifold = topology
+                    .face_neighbors
+                    .row(f)
+                    .iter()
+                    .filter(|m| m.edge == n.edge)
+                    .count()
+                    == 1;
+                if !manifold {
+                    continue;
+                }
+                let f_ab = has_directed_edge(mesh.faces[f], a, b);
+                let g_ab = has_directed_edge(mesh.faces[g], a, b);
+                let consistent = f_ab != g_ab;
+                if !visited[g] {
+                    visited[g] = true;
+                    if !consistent {
+                        mesh.flip_face(g);
+                    }
+                    queue.push_back(g);
+                } else if !consistent && f < g {
+                    report.orientation_conflicts += 1;
+                }
+            }
+        }
+    }
+
+    // Closed components: negative signed volume means inward normals.
+    let comps = topology.component_faces();
+    let mut boundary = vec![false; comps.len()];
+    for f in 0..nf {
+        let [a, b, c] = mesh.faces[f];
+        let distinct = a != b && b != c && a != c;
+        if distinct {
+            for (u, v) in [(a, b), (b, c), (c, a)] {
+                let e = [u.min(v), u.max(v)];
+                if !topology.face_neighbors.row(f).iter().any(|n| n.edge == e) {
+                    boundary[topology.face_component[f] as usize] = true;
+                }
+            }
+        }
+    }
+    for (c, faces) in comps.iter().enumerate() {
+        if boundary[c] {
+            continue;
+        }
+        let volume: f64 = faces
+            .iter()
+            .map(|&f| {
+                let [p, q, r] = mesh.triangle(f as usize);
+                p.as_dvec3().dot(q.as_dvec3().cross(r.as_dvec3()))
+            })
+            .sum();
+        if volume < 0.0 {
+            report.components_turned_outward += 1;
+            for &f in faces {
+                mesh.flip_face(f as usize);
+            }
+        }
+    }
+    report.faces_flipped = mesh
+        .faces
+        .iter()
+        .zip(&original)
+        .filter(|(a, b)| a != b)
+        .count();
+    report
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::procedural;
+
+    #[test]
+    fn flipped_faces_are_restored_and_sphere_points_outward() {
+        let reference = procedural::icosphere(1.0, 2);
+        let mut m = reference.clone();
+        // Flip every third face, then the whole sphere inside out.
+        for f in (0..m.faces.len()).step_by(3) {
+            m.flip_face(f);
+        }
+        let t = Topology::build(&m);
+        let r = orient_consistently(&mut m, &t);
+        assert_eq!(r.orientation_conflicts, 0);
+        assert_eq!(m.faces, reference.faces);
+        assert_eq!(r.faces_flipped, m.faces.len().div_ceil(3));
+        for (n, c) in m.face_normals().iter().zip(m.face_centroids()) {
+            assert!(n.dot(c.normalize()) > 0.9);
+        }
+    }
+
+    #[test]
+    fn open_plane_is_made_consistent() {
+        let mut m = procedural::grid_plane(1.0, 6);
+        m.flip_face(7);
+        m.flip_face(20);
+        let t = Topology::build(&m);
+        let r = orient_consistently(&mut m, &t);
+        let n0 = m.face_normals()[0];
+        assert!(m.face_normals().iter().all(|n| n.dot(n0) > 0.999));
+        assert_eq!(r.faces_flipped, 2);
+    }
+}

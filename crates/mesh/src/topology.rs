@@ -1,0 +1,297 @@
+//! The one topology builder: face adjacency across shared edges, vertex-face incidence,
+//! connected components and edge statistics (boundary, non-manifold), built once per mesh and
+//! reused by orientation, diffusion and smoothing.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::Mesh;
+
+/// Compressed sparse rows: the items of row `i` are `items[offsets[i]..offsets[i + 1]]`.
+#[derive(Debug, Clone)]
+pub struct Csr<T> {
+    pub offsets: Vec<u32>,
+    pub items: Vec<T>,
+}
+
+impl<T> Default for Csr<T> {
+    fn default() -> Self {
+        Csr { offsets: vec![0], items: Vec::new() }
+    }
+}
+
+impl<T> Csr<T> {
+    #[inline]
+    pub fn row(&self, i: usize) -> &[T] {
+        &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+
+    pub fn rows(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+}
+
+/// A neighbour of a face across an edge shared with it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FaceNeighbor {
+    pub face: u32,
+    /// The shared edge's vertices (smaller index first).
+    pub edge: [u32; 2],
+}
+
+/// Edge and component counts, for the load report.
+#[derive(Debug, Clone, Default, Serialize, PartialEq, Eq)]
+pub struct TopologyStats {
+    pub components: usize,
+    pub edges: usize,
+    pub boundary_edges: usize,
+    /// Closed loops (or chains) formed by boundary edges: holes and open rims.
+    pub boundary_loops: usize,
+    /// Edges shared by more than two faces.
+    pub non_manifold_edges: usize,
+    /// Vertices used by no face.
+    pub isolated_vertices: usize,
+}
+
+/// Connectivity of a [`Mesh`].
+#[derive(Debug, Clone, Default)]
+pub struct Topology {
+    /// Faces sharing an edge with each face. Across a non-manifold edge every other face of that
+    /// edge is a neighbour: the surface is physically connected there.
+    pub face_neighbors: Csr<FaceNeighbor>,
+    /// Faces incident to each vertex.
+    pub vertex_faces: Csr<u32>,
+    /// Connected component of each face (connection = shared edge), numbered from 0 in order of
+    /// their first face.
+    pub face_component: Vec<u32>,
+    pub stats: TopologyStats,
+}
+
+/// Union-find with path halving, for components.
+struct DisjointSets(Vec<u32>);
+
+impl DisjointSets {
+    fn new(n: usize) -> Self {
+        DisjointSets((0..n as u32).collect())
+    }
+    fn find(&mut self, mut x: u32) -> u32 {
+        while self.0[x as usize] != x {
+            let p = self.0[self.0[x as usize] as usize];
+            self.0[x as usize] = p;
+            x = p;
+        }
+        x
+    }
+    fn union(&mut self, a: u32, b: u32) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            self.0[ra.max(rb) as usize] = ra.min(rb);
+        }
+    }
+}
+
+fn csr_from_pairs<T: Copy + Send>(rows: usize, mut pairs: Vec<(u32, T)>) -> Csr<T> {
+    pairs.par_sort_by_key(|p| p.0);
+    let mut offsets = vec![0u32; rows + 1];
+    for &(r, _) in &pairs {
+        offsets[r as usize + 1] += 1;
+    }
+    for i in 0..rows {
+        offsets[i + 1] += offsets[i];
+    }
+    Csr {
+        offsets,
+        items: pairs.into_iter().map(|p| p.1).collect(),
+    }
+}
+
+impl Topology {
+    /// Builds the topology of `mesh`. Edges with a repeated vertex (from degenerate faces) are
+    /// ignored. O(F log F).
+    pub fn build(mesh: &Mesh) -> Self {
+        let nf = mesh.faces.len();
+        let nv = mesh.positions.len();
+        // Every undirected edge occurrence, keyed (lo << 32 | hi), sorted to group shared edges.
+        let mut edges: Vec<(u64, u32)> = mesh
+            .faces
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(f, &[a, b, c])| {
+                [(a, b), (b, c), (c, a)]
+                    .into_iter()
+                    .filter(|(u, v)| u != v)
+                    .map(move |(u, v)| (((u.min(v) as u64) << 32) | u.max(v) as u64, f as u32))
+            })
+            .collect();
+        edges.par_sort_unstable();
+
+        let mut stats = TopologyStats::default();
+        let mut pairs: Vec<(u32, FaceNeighbor)> = Vec::with_capacity(edges.len());
+        let mut boundary_sets = DisjointSets::new(nv);
+        let mut boundary_vertices: Vec<u32> = Vec::new();
+        let mut i = 0;
+        while i < edges.len() {
+            let key = edges[i].0;
+            let mut j = i + 1;
+            while j < edges.len() && edges[j].0 == key {
+                j += 1;
+            }
+            let edge = [(key >> 32) as u32, key as u32];
+            stats.edges += 1;
+            match j - i {
+                1 => {
+                    stats.boundary_edges += 1;
+                    boundary_sets.union(edge[0], edge[1]);
+                    boundary_vertices.extend(edge);
+                }
+                2 => {}
+                _ => stats.non_manifold_edges += 1,
+            }
+            for a in i..j {
+                for b in i..j {
+                    if a != b && edges[a].1 != edges[b].1 {
+                        pairs.push((
+                            edges[a].1,
+                            FaceNeighbor {
+                                face: edges[b].1,
+                                edge,
+                            },
+                        ));
+                    }
+                }
+            }
+            i = j;
+        }
+        boundary_vertices.sort_unstable();
+        boundary_vertices.dedup();
+        stats.boundary_loops = boundary_vertices
+            .iter()
+            .filter(|&&v| boundary_sets.find(v) == v)
+            .count();
+
+        let face_neighbors = csr_from_pairs(nf, pairs);
+
+        let mut sets = DisjointSets::new(nf);
+        for f in 0..nf {
+            for n in face_neighbors.row(f) {
+                sets.union(f as u32, n.face);
+            }
+        }
+        let mut label = vec![u32::MAX; nf];
+        let mut face_component = vec![0u32; nf];
+        for f in 0..nf {
+            let r = sets.find(f as u32) as usize;
+            if label[r] == u32::MAX {
+                label[r] = stats.components as u32;
+                stats.components += 1;
+            }
+            face_component[f] = label[r];
+        }
+
+        let vf_pairs: Vec<(u32, u32)> = mesh
+            .faces
+            .iter()
+            .enumerate()
+            .flat_map(|(f, tri)| {
+                let mut t = *tri;
+                t.sort_unstable();
+                let uniq = if t[0] == t[1] && t[1] == t[2] {
+                    1
+                } else if t[0] == t[1] || t[1] == t[2] {
+                    2
+                } else {
+                    3
+                };
+                let mut out = [(t[0], f as u32); 3];
+                let mut k = 1;
+                for idx in 1..3 {
+                    if t[idx] != t[idx - 1] {
+                        out[k] = (t[idx], f as u32);
+                        k += 1;
+                    }
+                }
+                out.into_iter().take(uniq)
+            })
+            .collect();
+        let vertex_faces = csr_from_pairs(nv, vf_pairs);
+        stats.isolated_vertices = (0..nv).filter(|&v| vertex_faces.row(v).is_empty()).count();
+
+        Topology {
+            face_neighbors,
+            vertex_faces,
+            face_component,
+            stats,
+        }
+    }
+
+    /// Faces of each component.
+    pub fn component_faces(&self) -> Vec<Vec<u32>> {
+        let mut out = vec![Vec::new(); self.stats.components];
+        for (f, &c) in self.face_component.iter().enumerate() {
+            out[c as usize].push(f as u32);
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::procedural;
+
+    #[test]
+    fn grid_plane_counts() {
+        // n x n quads -> 2 n^2 faces, 3 n^2 + 2 n edges, one boundary loop of 4 n edges.
+        let n = 5;
+        let m = procedural::grid_plane(1.0, n);
+        let t = Topology::build(&m);
+        assert_eq!(m.faces.len(), 2 * n * n);
+        assert_eq!(t.stats.edges, 3 * n * n + 2 * n);
+        assert_eq!(t.stats.boundary_edges, 4 * n);
+        assert_eq!(t.stats.boundary_loops, 1);
+        assert_eq!(t.stats.non_manifold_edges, 0);
+        assert_eq!(t.stats.components, 1);
+        // Each interior edge makes two neighbour entries.
+        let entries: usize = (0..m.faces.len()).map(|f| t.face_neighbors.row(f).len()).sum();
+        assert_eq!(entries, 2 * (t.stats.edges - t.stats.boundary_edges));
+    }
+
+    #[test]
+    fn closed_sphere_and_two_parts() {
+        let s = procedural::icosphere(1.0, 2);
+        let t = Topology::build(&s);
+        assert_eq!(t.stats.boundary_edges, 0);
+        assert_eq!(t.stats.components, 1);
+        // Euler characteristic of a sphere: V - E + F = 2.
+        assert_eq!(s.positions.len() as i64 - t.stats.edges as i64 + s.faces.len() as i64, 2);
+        let plates = procedural::parallel_plates(1.0, 4, 0.01);
+        let t = Topology::build(&plates);
+        assert_eq!(t.stats.components, 2);
+        assert_eq!(t.stats.boundary_loops, 2);
+        for f in 0..plates.faces.len() {
+            assert_eq!(t.face_component[f], (f >= plates.faces.len() / 2) as u32);
+        }
+    }
+
+    #[test]
+    fn non_manifold_edge_and_vertex_faces() {
+        // Three triangles sharing the edge (0, 1): a "book" with three pages.
+        let m = Mesh {
+            positions: vec![
+                glam::Vec3::ZERO,
+                glam::Vec3::X,
+                glam::Vec3::Y,
+                glam::Vec3::Z,
+                glam::Vec3::NEG_Y,
+            ],
+            faces: vec![[0, 1, 2], [1, 0, 3], [0, 1, 4]],
+            ..Default::default()
+        };
+        let t = Topology::build(&m);
+        assert_eq!(t.stats.non_manifold_edges, 1);
+        assert_eq!(t.face_neighbors.row(0).len(), 2);
+        assert_eq!(t.vertex_faces.row(0), &[0, 1, 2]);
+        assert_eq!(t.vertex_faces.row(3), &[1]);
+        assert_eq!(t.stats.components, 1);
+    }
+}

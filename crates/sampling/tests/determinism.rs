@@ -1,0 +1,45 @@
+//! The same seed gives bit-identical hits whatever the number of threads.
+
+use glam::DVec3;
+use meshgaze_gaze::{MeshRay, Ray};
+use meshgaze_mesh::procedural;
+use meshgaze_sampling::{sample_recording, Caster, FaceHits, SamplingParams};
+
+fn run(threads: usize, seed: u64) -> FaceHits {
+    let mesh = procedural::icosphere(1.0, 4);
+    let caster = Caster::new(&mesh);
+    let rays: Vec<MeshRay> = (0..3000u32)
+        .map(|i| {
+            let a = i as f64 * 0.01;
+            let origin = DVec3::new(3.0 * a.cos(), 0.5 * a.sin(), 3.0 * a.sin());
+            MeshRay {
+                subject: i % 3,
+                index: i / 3,
+                ray: Ray {
+                    origin,
+                    direction: (-origin + DVec3::new(0.0, 0.3 * a.cos(), 0.0)).normalize(),
+                },
+            }
+        })
+        .collect();
+    let params = SamplingParams {
+        seed,
+        ..Default::default()
+    };
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| sample_recording(&mesh, &caster, 3, &rays, &params, &|_| {}).0)
+}
+
+#[test]
+fn one_two_and_four_threads_agree_and_seeds_differ() {
+    let a = run(1, 9);
+    assert_eq!(a, run(2, 9));
+    assert_eq!(a, run(4, 9));
+    assert_ne!(a, run(1, 10));
+    // The splits add up.
+    for f in 0..a.face_hits.len() {
+        assert_eq!(a.face_hits[f], a.face_hits_odd[f] + a.face_hits_even[f]);
+        let by: u32 = a.face_hits_by_subject.iter().map(|s| s[f]).sum();
+        assert_eq!(a.face_hits[f], by);
+    }
+}
