@@ -12,7 +12,9 @@ pub enum MeshError {
         #[source]
         source: std::io::Error,
     },
-    #[error("{path}: unknown mesh extension {ext:?} (expected .obj, .ply, .off, .stl, .gltf or .glb)")]
+    #[error(
+        "{path}: unknown mesh extension {ext:?} (expected .obj, .ply, .off, .stl, .gltf or .glb)"
+    )]
     UnknownExtension { path: PathBuf, ext: String },
     #[error("{path}: {location}: {message}")]
     Parse {

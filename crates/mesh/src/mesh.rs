@@ -230,14 +230,24 @@ mod tests {
         let mut m = tri();
         assert!(m.validate(p).is_ok());
         m.positions[2].y = f32::NAN;
-        assert!(matches!(m.validate(p), Err(MeshError::NonFinite { index: 2, .. })));
+        assert!(matches!(
+            m.validate(p),
+            Err(MeshError::NonFinite { index: 2, .. })
+        ));
         let mut m = tri();
         m.faces.push([0, 1, 9]);
         assert!(matches!(
             m.validate(p),
-            Err(MeshError::IndexOutOfRange { face: 2, index: 9, .. })
+            Err(MeshError::IndexOutOfRange {
+                face: 2,
+                index: 9,
+                ..
+            })
         ));
-        assert!(matches!(Mesh::default().validate(p), Err(MeshError::Empty { .. })));
+        assert!(matches!(
+            Mesh::default().validate(p),
+            Err(MeshError::Empty { .. })
+        ));
     }
 
     #[test]

@@ -21,7 +21,11 @@ impl Normalization {
         let d = (hi - lo).length();
         Normalization {
             center: (lo + hi) * 0.5,
-            scale: if d > 0.0 && d.is_finite() { 1.0 / d } else { 1.0 },
+            scale: if d > 0.0 && d.is_finite() {
+                1.0 / d
+            } else {
+                1.0
+            },
         }
     }
 
@@ -55,7 +59,11 @@ mod tests {
     #[test]
     fn unit_diagonal_and_round_trip() {
         let m = Mesh {
-            positions: vec![Vec3::new(10.0, 0.0, 0.0), Vec3::new(13.0, 4.0, 0.0), Vec3::new(10.0, 4.0, 12.0)],
+            positions: vec![
+                Vec3::new(10.0, 0.0, 0.0),
+                Vec3::new(13.0, 4.0, 0.0),
+                Vec3::new(10.0, 4.0, 12.0),
+            ],
             faces: vec![[0, 1, 2]],
             ..Default::default()
         };

@@ -16,7 +16,10 @@ pub struct Csr<T> {
 
 impl<T> Default for Csr<T> {
     fn default() -> Self {
-        Csr { offsets: vec![0], items: Vec::new() }
+        Csr {
+            offsets: vec![0],
+            items: Vec::new(),
+        }
     }
 }
 
@@ -178,15 +181,16 @@ impl Topology {
             }
         }
         let mut label = vec![u32::MAX; nf];
-        let mut face_component = vec![0u32; nf];
-        for f in 0..nf {
-            let r = sets.find(f as u32) as usize;
-            if label[r] == u32::MAX {
-                label[r] = stats.components as u32;
-                stats.components += 1;
-            }
-            face_component[f] = label[r];
-        }
+        let face_component: Vec<u32> = (0..nf as u32)
+            .map(|f| {
+                let r = sets.find(f) as usize;
+                if label[r] == u32::MAX {
+                    label[r] = stats.components as u32;
+                    stats.components += 1;
+                }
+                label[r]
+            })
+            .collect();
 
         let vf_pairs: Vec<(u32, u32)> = mesh
             .faces
@@ -252,7 +256,9 @@ mod tests {
         assert_eq!(t.stats.non_manifold_edges, 0);
         assert_eq!(t.stats.components, 1);
         // Each interior edge makes two neighbour entries.
-        let entries: usize = (0..m.faces.len()).map(|f| t.face_neighbors.row(f).len()).sum();
+        let entries: usize = (0..m.faces.len())
+            .map(|f| t.face_neighbors.row(f).len())
+            .sum();
         assert_eq!(entries, 2 * (t.stats.edges - t.stats.boundary_edges));
     }
 
@@ -263,7 +269,10 @@ mod tests {
         assert_eq!(t.stats.boundary_edges, 0);
         assert_eq!(t.stats.components, 1);
         // Euler characteristic of a sphere: V - E + F = 2.
-        assert_eq!(s.positions.len() as i64 - t.stats.edges as i64 + s.faces.len() as i64, 2);
+        assert_eq!(
+            s.positions.len() as i64 - t.stats.edges as i64 + s.faces.len() as i64,
+            2
+        );
         let plates = procedural::parallel_plates(1.0, 4, 0.01);
         let t = Topology::build(&plates);
         assert_eq!(t.stats.components, 2);
