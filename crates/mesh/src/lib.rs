@@ -13,7 +13,64 @@ pub mod orient;
 pub mod procedural;
 pub mod topology;
 
+use std::path::Path;
+
+use serde::Serialize;
+
 pub use error::MeshError;
 pub use mesh::{LoadReport, Mesh};
 pub use normalize::Normalization;
 pub use topology::Topology;
+
+/// A mesh ready for the pipeline: loaded, oriented, with its topology and normalization.
+#[derive(Debug, Clone)]
+pub struct PreparedMesh {
+    /// In the file's own units, faces in file order, winding made consistent.
+    pub mesh: Mesh,
+    pub topology: Topology,
+    pub normalization: Normalization,
+    pub report: MeshReport,
+}
+
+/// Everything loading and preparation found, for summaries and the terminal.
+#[derive(Debug, Clone, Serialize)]
+pub struct MeshReport {
+    pub load: LoadReport,
+    pub topology: topology::TopologyStats,
+    pub orientation: orient::OrientReport,
+    pub aabb_diagonal: f32,
+    /// FNV-1a hash of positions and faces after orientation, as in every output's summary.
+    pub hash: String,
+}
+
+impl PreparedMesh {
+    /// Builds topology, orients components (unless `keep_orientation`) and normalization.
+    pub fn new(mut mesh: Mesh, load: LoadReport, keep_orientation: bool) -> PreparedMesh {
+        let topology = Topology::build(&mesh);
+        let orientation = if keep_orientation {
+            orient::OrientReport::default()
+        } else {
+            orient::orient_consistently(&mut mesh, &topology)
+        };
+        let normalization = Normalization::of(&mesh);
+        let report = MeshReport {
+            load,
+            topology: topology.stats.clone(),
+            orientation,
+            aabb_diagonal: mesh.aabb_diagonal(),
+            hash: format!("{:016x}", mesh.content_hash()),
+        };
+        PreparedMesh {
+            mesh,
+            topology,
+            normalization,
+            report,
+        }
+    }
+
+    /// Loads `path` ([`io::load`]) and prepares it.
+    pub fn open(path: &Path, options: &io::LoadOptions) -> Result<PreparedMesh, MeshError> {
+        let (mesh, load) = io::load(path, options)?;
+        Ok(PreparedMesh::new(mesh, load, options.keep_orientation))
+    }
+}

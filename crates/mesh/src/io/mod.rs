@@ -33,6 +33,10 @@ pub struct LoadOptions {
     /// Merge vertices closer than this fraction of the AABB diagonal (e.g. `1e-6`); `None` keeps
     /// the file's vertices as they are.
     pub weld_tolerance: Option<f32>,
+    /// Keep the file's face winding instead of orienting each component consistently (see
+    /// [`crate::orient`]); only for meshes whose winding is known to be right.
+    #[serde(default)]
+    pub keep_orientation: bool,
 }
 
 /// Loads an OBJ, PLY, OFF, STL or glTF/GLB file, triangulating polygons (see [`Mesh`] for the
@@ -316,6 +320,7 @@ mod tests {
         assert_eq!(r.vertices_welded, 0);
         let opts = LoadOptions {
             weld_tolerance: Some(1e-6),
+            ..Default::default()
         };
         let (m, r) = load(&p, &opts).unwrap();
         assert_eq!(r.vertices_welded, 2);
