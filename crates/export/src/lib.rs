@@ -1,0 +1,44 @@
+//! Exports: the last stage of the pipeline. Output folders appear whole or not at all
+//! ([`OutputDir`]); arrays are NumPy `.npy` / `.npz` for NumPy and PyTorch users; summaries
+//! are pretty-printed JSON.
+
+pub mod npy;
+pub mod output;
+
+pub use npy::{read_npy_f32, read_npy_u32, read_npz_u32, write_npy, write_npz};
+pub use output::{write_atomic, OutputDir};
+
+/// An export problem, naming the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error("{path}: {source}")]
+    Io {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Format {
+        path: std::path::PathBuf,
+        message: String,
+    },
+}
+
+impl ExportError {
+    pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> ExportError + '_ {
+        move |source| ExportError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// Writes `value` as pretty JSON to `path` (atomically).
+pub fn write_json<T: serde::Serialize>(path: &std::path::Path, value: &T) -> Result<(), ExportError> {
+    let mut text = serde_json::to_string_pretty(value).map_err(|e| ExportError::Format {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
+}
