@@ -4,9 +4,11 @@
 
 pub mod npy;
 pub mod output;
+pub mod ply;
 
 pub use npy::{read_npy_f32, read_npy_u32, read_npz_u32, write_npy, write_npz};
 pub use output::{write_atomic, OutputDir};
+pub use ply::{write_ply, PlyMesh};
 
 /// An export problem, naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -34,7 +36,10 @@ impl ExportError {
 }
 
 /// Writes `value` as pretty JSON to `path` (atomically).
-pub fn write_json<T: serde::Serialize>(path: &std::path::Path, value: &T) -> Result<(), ExportError> {
+pub fn write_json<T: serde::Serialize>(
+    path: &std::path::Path,
+    value: &T,
+) -> Result<(), ExportError> {
     let mut text = serde_json::to_string_pretty(value).map_err(|e| ExportError::Format {
         path: path.to_path_buf(),
         message: e.to_string(),

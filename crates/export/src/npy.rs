@@ -23,7 +23,10 @@ fn npy_bytes<T: npyz::AutoSerialize + Copy>(data: &[T]) -> std::io::Result<Vec<u
 }
 
 /// Writes a 1-D array (`u32` -> `<u4`, `f32` -> `<f4`, ...) to `path`, atomically.
-pub fn write_npy<T: npyz::AutoSerialize + Copy>(path: &Path, data: &[T]) -> Result<(), ExportError> {
+pub fn write_npy<T: npyz::AutoSerialize + Copy>(
+    path: &Path,
+    data: &[T],
+) -> Result<(), ExportError> {
     let bytes = npy_bytes(data).map_err(ExportError::io(path))?;
     write_atomic(path, &bytes)
 }
@@ -42,7 +45,8 @@ pub fn write_npz<T: npyz::AutoSerialize + Copy>(
         message: e.to_string(),
     };
     for (name, data) in arrays {
-        zip.start_file(format!("{name}.npy"), options).map_err(zerr)?;
+        zip.start_file(format!("{name}.npy"), options)
+            .map_err(zerr)?;
         let bytes = npy_bytes(data).map_err(ExportError::io(path))?;
         zip.write_all(&bytes).map_err(ExportError::io(path))?;
     }
@@ -78,8 +82,9 @@ fn read_all(path: &Path) -> Result<Vec<u8>, ExportError> {
 /// Reads a 1-D float array (`<f4`; `<f8` is converted).
 pub fn read_npy_f32(path: &Path) -> Result<Vec<f32>, ExportError> {
     let bytes = read_all(path)?;
-    read_npy::<f32>(path, &bytes)
-        .or_else(|_| read_npy::<f64>(path, &bytes).map(|v| v.into_iter().map(|x| x as f32).collect()))
+    read_npy::<f32>(path, &bytes).or_else(|_| {
+        read_npy::<f64>(path, &bytes).map(|v| v.into_iter().map(|x| x as f32).collect())
+    })
 }
 
 /// Reads a 1-D unsigned integer array (`<u4`; `<i4`, `<i8`, `<u8` are converted when in range).
@@ -90,7 +95,13 @@ pub fn read_npy_u32(path: &Path) -> Result<Vec<u32>, ExportError> {
     }
     let wide: Vec<i64> = read_npy::<i64>(path, &bytes)
         .or_else(|_| read_npy::<i32>(path, &bytes).map(|v| v.into_iter().map(i64::from).collect()))
-        .or_else(|_| read_npy::<u64>(path, &bytes).map(|v| v.into_iter().map(|x| x.min(i64::MAX as u64) as i64).collect()))?;
+        .or_else(|_| {
+            read_npy::<u64>(path, &bytes).map(|v| {
+                v.into_iter()
+                    .map(|x| x.min(i64::MAX as u64) as i64)
+                    .collect()
+            })
+        })?;
     wide.iter()
         .map(|&x| u32::try_from(x).ok())
         .collect::<Option<Vec<u32>>>()
@@ -113,7 +124,9 @@ pub fn read_npz_u32(path: &Path) -> Result<Vec<(String, Vec<u32>)>, ExportError>
         let mut entry = zip.by_index(i).map_err(zerr)?;
         let name = entry.name().trim_end_matches(".npy").to_string();
         let mut data = Vec::new();
-        entry.read_to_end(&mut data).map_err(ExportError::io(path))?;
+        entry
+            .read_to_end(&mut data)
+            .map_err(ExportError::io(path))?;
         out.push((name, read_npy::<u32>(path, &data)?));
     }
     Ok(out)
@@ -131,7 +144,10 @@ mod tests {
         let bytes = std::fs::read(&p).unwrap();
         assert_eq!(&bytes[..6], b"\x93NUMPY");
         let header = String::from_utf8_lossy(&bytes[10..]);
-        assert!(header.contains("'descr': '<u4'") && header.contains("(3, )"), "{header}");
+        assert!(
+            header.contains("'descr': '<u4'") && header.contains("(3, )"),
+            "{header}"
+        );
         assert_eq!(read_npy_u32(&p).unwrap(), vec![1, 2, 3]);
         write_npy(&p, &[0.5f32, -1.0]).unwrap();
         assert_eq!(read_npy_f32(&p).unwrap(), vec![0.5, -1.0]);
@@ -149,7 +165,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("s.npz");
         let (a, b) = (vec![1u32, 0, 4], vec![9u32, 9, 9]);
-        write_npz(&p, &[("P01".to_string(), &a[..]), ("P02".to_string(), &b[..])]).unwrap();
+        write_npz(
+            &p,
+            &[("P01".to_string(), &a[..]), ("P02".to_string(), &b[..])],
+        )
+        .unwrap();
         let back = read_npz_u32(&p).unwrap();
         assert_eq!(back, vec![("P01".to_string(), a), ("P02".to_string(), b)]);
     }

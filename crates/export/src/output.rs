@@ -113,7 +113,11 @@ mod tests {
             write_atomic(&out.file("a.txt"), b"half").unwrap();
         }
         assert!(!target.exists());
-        assert_eq!(std::fs::read_dir(root.path()).unwrap().count(), 0, "staging removed");
+        assert_eq!(
+            std::fs::read_dir(root.path()).unwrap().count(),
+            0,
+            "staging removed"
+        );
         let out = OutputDir::new(&target).unwrap();
         write_atomic(&out.file("a.txt"), b"one").unwrap();
         out.commit().unwrap();

@@ -16,7 +16,9 @@ pub const HEAD_COLUMNS: [&str; 13] = [
     "eye_z", "gaze_x", "gaze_y", "gaze_z",
 ];
 /// Columns of the world-ray form, in order.
-pub const WORLD_COLUMNS: [&str; 6] = ["origin_x", "origin_y", "origin_z", "dir_x", "dir_y", "dir_z"];
+pub const WORLD_COLUMNS: [&str; 6] = [
+    "origin_x", "origin_y", "origin_z", "dir_x", "dir_y", "dir_z",
+];
 
 /// The gaze of one sample, in the log's units and handedness.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -191,7 +193,9 @@ impl Recording {
         }
         let form = match (required(&head_needed), required(&WORLD_COLUMNS)) {
             (Ok(h), _) => {
-                let eye = required(&["eye_x", "eye_y", "eye_z"]).ok().map(|e| [e[0], e[1], e[2]]);
+                let eye = required(&["eye_x", "eye_y", "eye_z"])
+                    .ok()
+                    .map(|e| [e[0], e[1], e[2]]);
                 Form::Head(h, eye)
             }
             (Err(_), Ok(w)) => Form::World(w),
@@ -218,11 +222,13 @@ impl Recording {
             };
             let subject_name = field(base[0]).to_string();
             let next = subject_index.len() as u32;
-            let subject = *subject_index.entry(subject_name.clone()).or_insert_with(|| {
-                rec.subjects.push(subject_name);
-                counts.push(0);
-                next
-            });
+            let subject = *subject_index
+                .entry(subject_name.clone())
+                .or_insert_with(|| {
+                    rec.subjects.push(subject_name);
+                    counts.push(0);
+                    next
+                });
             let t = num(base[1])?;
             let v3 = |idx: &[usize]| -> Result<DVec3, GazeError> {
                 Ok(DVec3::new(num(idx[0])?, num(idx[1])?, num(idx[2])?))
@@ -313,7 +319,10 @@ impl Recording {
             .iter()
             .filter_map(|s| {
                 let log_ray = s.usable_ray()?;
-                let name = self.subjects.get(s.subject as usize).map_or("", String::as_str);
+                let name = self
+                    .subjects
+                    .get(s.subject as usize)
+                    .map_or("", String::as_str);
                 let pose = scene.pose(scene.yaw_deg(name, s.t, s.model_yaw_deg), mesh_diagonal);
                 let ray = scene.ray_in_mesh_frame(log_ray, &pose);
                 (ray.origin.is_finite() && ray.direction.is_finite()).then_some(MeshRay {
@@ -328,16 +337,26 @@ impl Recording {
     /// Writes the recording as canonical CSV, in head-pose form if the first sample has a head
     /// pose, else in world-ray form, with `valid` and `model_yaw_deg` (when any sample has it).
     pub fn write_csv<W: Write>(&self, mut w: W) -> std::io::Result<()> {
-        let head = matches!(self.samples.first().map(|s| s.gaze), Some(SampleGaze::Head { .. }));
+        let head = matches!(
+            self.samples.first().map(|s| s.gaze),
+            Some(SampleGaze::Head { .. })
+        );
         let yaw = self.samples.iter().any(|s| s.model_yaw_deg.is_some());
-        let cols: Vec<&str> = if head { HEAD_COLUMNS.to_vec() } else { WORLD_COLUMNS.to_vec() };
+        let cols: Vec<&str> = if head {
+            HEAD_COLUMNS.to_vec()
+        } else {
+            WORLD_COLUMNS.to_vec()
+        };
         write!(w, "subject,t,{},valid", cols.join(","))?;
         if yaw {
             write!(w, ",model_yaw_deg")?;
         }
         writeln!(w)?;
         for s in &self.samples {
-            let name = self.subjects.get(s.subject as usize).map_or("", String::as_str);
+            let name = self
+                .subjects
+                .get(s.subject as usize)
+                .map_or("", String::as_str);
             write!(w, "{},{:.6}", name, s.t)?;
             let values: Vec<f64> = match s.gaze {
                 SampleGaze::Head {
@@ -345,7 +364,9 @@ impl Recording {
                     head_rotation: q,
                     eye_offset: e,
                     gaze: g,
-                } if head => vec![p.x, p.y, p.z, q.x, q.y, q.z, q.w, e.x, e.y, e.z, g.x, g.y, g.z],
+                } if head => vec![
+                    p.x, p.y, p.z, q.x, q.y, q.z, q.w, e.x, e.y, e.z, g.x, g.y, g.z,
+                ],
                 other => {
                     let r = other.world_ray().unwrap_or(Ray {
                         origin: DVec3::NAN,
@@ -397,9 +418,15 @@ mod tests {
             A,0.033,0,1.6,2,0,0,0,1,0,0,-1,0\n";
         let r = read(text).unwrap();
         assert_eq!(r.subjects, vec!["A", "B"]);
-        assert_eq!(r.samples.iter().map(|s| s.index).collect::<Vec<_>>(), vec![0, 0, 1, 2, 3]);
+        assert_eq!(
+            r.samples.iter().map(|s| s.index).collect::<Vec<_>>(),
+            vec![0, 0, 1, 2, 3]
+        );
         let c = r.skip_counts();
-        assert_eq!((c.flagged_invalid, c.non_finite, c.zero_direction), (1, 1, 1));
+        assert_eq!(
+            (c.flagged_invalid, c.non_finite, c.zero_direction),
+            (1, 1, 1)
+        );
         let ray = r.samples[0].usable_ray().unwrap();
         assert_eq!(ray.origin, DVec3::new(0.0, 1.6, 2.0));
         assert_eq!(ray.direction, DVec3::new(0.0, 0.0, -1.0));
@@ -424,16 +451,23 @@ mod tests {
         let e = read("subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z\nA,0,0,0,0,0,0,1\nA,0.1,0,zero,0,0,0,1\n")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("line 3") && e.contains("origin_y") && e.contains("zero"), "{e}");
-        let e = read("subject,t,origin_x,origin_y\nA,0,0,0\n").unwrap_err().to_string();
+        assert!(
+            e.contains("line 3") && e.contains("origin_y") && e.contains("zero"),
+            "{e}"
+        );
+        let e = read("subject,t,origin_x,origin_y\nA,0,0,0\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing column") && e.contains("head_qw"), "{e}");
         let e = read("subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z\nA,0,0,0\n")
             .unwrap_err()
             .to_string();
         assert!(e.contains("line 2"), "{e}");
-        let e = read("subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z,valid\nA,0,0,0,0,0,0,1,maybe\n")
-            .unwrap_err()
-            .to_string();
+        let e = read(
+            "subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z,valid\nA,0,0,0,0,0,0,1,maybe\n",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("valid") && e.contains("maybe"), "{e}");
     }
 

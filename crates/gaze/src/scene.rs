@@ -127,7 +127,11 @@ impl Scene {
     }
 
     fn check(&self) -> Result<(), String> {
-        let finite = self.mesh_position.iter().chain(&self.mesh_rotation).all(|v| v.is_finite());
+        let finite = self
+            .mesh_position
+            .iter()
+            .chain(&self.mesh_rotation)
+            .all(|v| v.is_finite());
         if !finite {
             return Err("mesh_position and mesh_rotation must be finite".into());
         }
@@ -230,7 +234,10 @@ mod tests {
         assert_eq!(s.units, Units::Mm);
         assert_eq!(s.start_yaw_deg("P02"), 90.0);
         assert_eq!(s.start_yaw_deg("P01"), 0.0);
-        assert_eq!(Scene::load(&p).unwrap(), toml::from_str(&s.to_toml()).unwrap());
+        assert_eq!(
+            Scene::load(&p).unwrap(),
+            toml::from_str(&s.to_toml()).unwrap()
+        );
         std::fs::write(&p, "mesh_scale = -1\n").unwrap();
         let e = Scene::load(&p).unwrap_err().to_string();
         assert!(e.contains("mesh_scale"), "{e}");

@@ -19,12 +19,18 @@ fn documented_components_boundaries_and_non_manifold_edges() {
     // (file, faces, components, boundary loops, non-manifold edges) from the meshes' README.
     let cases = [
         ("lt100k/spot/spot.obj", 5856, 1, 0, 0),
-        ("lt100k/bunny10k_textured/bunny10k_textured.obj", 9999, 1, 5, 0),
+        (
+            "lt100k/bunny10k_textured/bunny10k_textured.obj",
+            9999,
+            1,
+            5,
+            0,
+        ),
         ("lt100k/lilium.ply", 6590, 1, 1, 0),
         ("lt100k/armadillo_29k.ply", 29170, 1, 0, 0),
         ("lt100k/stanford_bunny.ply", 69451, 1, 5, 0),
         ("200k_300k/igea.ply", 268686, 1, 0, 0),
-        ("200k_300k/dragon_res2.ply", 202520, 7, 0, 2534) /* 12 edge-connected */,
+        ("200k_300k/dragon_res2.ply", 202520, 7, 0, 2534), /* 12 edge-connected */
         ("300k_600k/S1_pial_lh.ply", 305782, 1, 0, 0),
     ];
     for (file, faces, components, loops, non_manifold) in cases {
@@ -40,7 +46,10 @@ fn documented_components_boundaries_and_non_manifold_edges() {
             assert_eq!(t.components, 1, "{file} components");
         }
         assert_eq!(t.boundary_loops, loops, "{file} boundary loops");
-        assert_eq!(t.non_manifold_edges, non_manifold, "{file} non-manifold edges");
+        assert_eq!(
+            t.non_manifold_edges, non_manifold,
+            "{file} non-manifold edges"
+        );
     }
 }
 
@@ -69,8 +78,11 @@ fn dragon_vrip_degenerate_faces_are_kept_and_reported() {
         eprintln!("skipping: ../shared/meshes not found");
         return;
     };
-    let p = PreparedMesh::open(&root.join("600k_900k/dragon_vrip.ply"), &LoadOptions::default())
-        .expect("dragon_vrip loads");
+    let p = PreparedMesh::open(
+        &root.join("600k_900k/dragon_vrip.ply"),
+        &LoadOptions::default(),
+    )
+    .expect("dragon_vrip loads");
     assert_eq!(p.mesh.faces.len(), 871_414);
     assert!(p.report.load.degenerate_faces >= 108);
     eprintln!("{:?}", p.report.topology);

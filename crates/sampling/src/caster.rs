@@ -36,7 +36,9 @@ impl Caster {
         for &f in &degenerate {
             skip[f as usize] = true;
         }
-        let kept: Vec<u32> = (0..mesh.faces.len() as u32).filter(|&f| !skip[f as usize]).collect();
+        let kept: Vec<u32> = (0..mesh.faces.len() as u32)
+            .filter(|&f| !skip[f as usize])
+            .collect();
         let tris: Vec<Triangle> = kept
             .iter()
             .map(|&f| {
@@ -65,7 +67,11 @@ impl Caster {
             .iter()
             .map(|&i| tris[i as usize])
             .collect();
-        let faces = bvh.primitive_indices.iter().map(|&i| kept[i as usize]).collect();
+        let faces = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| kept[i as usize])
+            .collect();
         Caster {
             bvh,
             triangles,
@@ -115,7 +121,10 @@ mod tests {
             let h = c
                 .closest_hit(DVec3::new(x, y, 2.0), DVec3::new(0.0, 0.0, -1.0))
                 .unwrap();
-            let (i, j) = (((x + 0.5) * 10.0).floor() as usize, ((y + 0.5) * 10.0).floor() as usize);
+            let (i, j) = (
+                ((x + 0.5) * 10.0).floor() as usize,
+                ((y + 0.5) * 10.0).floor() as usize,
+            );
             // In the cell, the diagonal from (i, j) to (i+1, j+1) splits (a,b,c) below from
             // (a,c,d) above.
             let (fx, fy) = ((x + 0.5) * 10.0 - i as f64, (y + 0.5) * 10.0 - j as f64);

@@ -1,7 +1,7 @@
 //! Eq. 8: per-face gaze density, accumulated from the kept hits of every ray of every sample.
 
 use glam::DVec3;
-use meshgaze_gaze::MeshRay;
+use meshgaze_gaze::{MeshRay, Recording, Scene};
 use meshgaze_mesh::Mesh;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -133,4 +133,39 @@ pub fn sample_recording(
         }
     }
     (hits, total)
+}
+
+/// The whole acquisition stage for one recording: gaze rays into the mesh frame with the
+/// scene's poses, then [`sample_recording`]. `mesh` is in the file's frame.
+pub fn acquire(
+    mesh: &Mesh,
+    caster: &Caster,
+    recording: &Recording,
+    scene: &Scene,
+    params: &SamplingParams,
+    progress: &(dyn Fn(u64) + Sync),
+) -> (FaceHits, SamplingSummary) {
+    let rays = recording.mesh_rays(scene, mesh.aabb_diagonal() as f64);
+    let (hits, counts) = sample_recording(
+        mesh,
+        caster,
+        recording.subjects.len(),
+        &rays,
+        params,
+        progress,
+    );
+    let summary = SamplingSummary {
+        faces: mesh.faces.len(),
+        subjects: recording.subjects.len(),
+        samples_total: recording.samples.len() as u64,
+        samples_valid: counts.samples_cast,
+        samples_skipped: recording.skip_counts(),
+        rays_cast: counts.rays_cast,
+        rays_hit: counts.rays_hit,
+        rays_kept: counts.rays_kept,
+        coverage: hits.coverage(),
+        strategy: params.strategy,
+        params: params.clone(),
+    };
+    (hits, summary)
 }

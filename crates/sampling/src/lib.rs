@@ -11,5 +11,5 @@ pub mod rng;
 pub mod view_cone;
 
 pub use caster::{Caster, Hit};
-pub use hits::{sample_recording, FaceHits, SampleRay, SamplingSummary};
+pub use hits::{acquire, sample_recording, FaceHits, RayCounts, SampleRay, SamplingSummary};
 pub use params::{SamplingParams, Spread, Strategy};

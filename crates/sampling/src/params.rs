@@ -84,7 +84,10 @@ impl SamplingParams {
             return Err("rays_per_sample must be at least 1".into());
         }
         if !(self.view_cone_deg > 0.0 && self.view_cone_deg < 180.0) {
-            return Err(format!("view_cone_deg must be in (0, 180), got {}", self.view_cone_deg));
+            return Err(format!(
+                "view_cone_deg must be in (0, 180), got {}",
+                self.view_cone_deg
+            ));
         }
         let s = self.sigma();
         if !(s.is_finite() && s > 0.0) {

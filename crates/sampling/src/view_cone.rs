@@ -77,7 +77,9 @@ pub fn bundle<R: Rng>(gaze: DVec3, params: &SamplingParams, rng: &mut R, out: &m
         crate::Strategy::Srs => out.push(gaze),
         crate::Strategy::Vcs => {
             let align = align_to(gaze);
-            out.extend((0..params.rays_per_sample).map(|_| ray_direction(align, draw_offset(rng, params))));
+            out.extend(
+                (0..params.rays_per_sample).map(|_| ray_direction(align, draw_offset(rng, params))),
+            );
         }
     }
 }
@@ -137,7 +139,10 @@ mod tests {
         };
         let mut rng = sample_rng(1, 0, 0);
         let n = 20_000;
-        let mean: f64 = (0..n).map(|_| draw_offset(&mut rng, &params).eccentricity).sum::<f64>() / n as f64;
+        let mean: f64 = (0..n)
+            .map(|_| draw_offset(&mut rng, &params).eccentricity)
+            .sum::<f64>()
+            / n as f64;
         let expected = 2f64.to_radians() * (std::f64::consts::PI / 2.0).sqrt();
         assert!((mean / expected - 1.0).abs() < 0.02, "{mean} vs {expected}");
     }

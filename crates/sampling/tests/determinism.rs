@@ -26,7 +26,10 @@ fn run(threads: usize, seed: u64) -> FaceHits {
         seed,
         ..Default::default()
     };
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     pool.install(|| sample_recording(&mesh, &caster, 3, &rays, &params, &|_| {}).0)
 }
 

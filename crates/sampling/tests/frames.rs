@@ -17,8 +17,20 @@ fn hits(mesh: &Mesh, csv: &str, scene: &Scene, params: &SamplingParams) -> FaceH
 /// One subject looking at a sphere from a moving head, as CSV rows in right-handed metres
 /// (mirror = false, scale = 1) or Unity's frame and/or millimetres.
 fn recording(mirror: bool, scale: f64) -> String {
-    let m = |v: DVec3| if mirror { DVec3::new(v.x, v.y, -v.z) } else { v };
-    let mq = |q: DQuat| if mirror { DQuat::from_xyzw(-q.x, -q.y, q.z, q.w) } else { q };
+    let m = |v: DVec3| {
+        if mirror {
+            DVec3::new(v.x, v.y, -v.z)
+        } else {
+            v
+        }
+    };
+    let mq = |q: DQuat| {
+        if mirror {
+            DQuat::from_xyzw(-q.x, -q.y, q.z, q.w)
+        } else {
+            q
+        }
+    };
     let mut s = String::from(
         "subject,t,head_x,head_y,head_z,head_qx,head_qy,head_qz,head_qw,eye_x,eye_y,eye_z,gaze_x,gaze_y,gaze_z\n",
     );
@@ -28,7 +40,11 @@ fn recording(mirror: bool, scale: f64) -> String {
         let rot = DQuat::from_rotation_y(0.15 + 0.01 * i as f64) * DQuat::from_rotation_x(-0.1);
         let eye = DVec3::new(0.0, 0.02, -0.05);
         // Look at a point that wanders over the sphere, expressed in the head frame.
-        let target = DVec3::new(0.05 * (i as f64 * 0.3).cos(), 1.2 + 0.05 * (i as f64 * 0.2).sin(), 0.1);
+        let target = DVec3::new(
+            0.05 * (i as f64 * 0.3).cos(),
+            1.2 + 0.05 * (i as f64 * 0.2).sin(),
+            0.1,
+        );
         let origin = head + rot * eye;
         let gaze = rot.inverse() * (target - origin).normalize();
         let (p, q, e, g) = (m(head) * scale, mq(rot), m(eye) * scale, m(gaze));
@@ -61,7 +77,11 @@ fn right_handed_unity_metres_and_millimetres_give_identical_hits() {
             if unity { -40.0 } else { 40.0 },
         ))
         .unwrap();
-        s.mesh_rotation = if unity { [-0.0, -0.2, 0.0, 1.0] } else { [0.0, 0.2, 0.0, 1.0] };
+        s.mesh_rotation = if unity {
+            [-0.0, -0.2, 0.0, 1.0]
+        } else {
+            [0.0, 0.2, 0.0, 1.0]
+        };
         s
     };
     let reference = hits(&mesh, &recording(false, 1.0), &scene(false, false), &params);
@@ -88,7 +108,10 @@ fn fixed_gaze_on_a_turntable_hits_the_analytically_rotated_faces() {
     let mut csv = String::from("subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z\n");
     let times: Vec<f64> = (0..40).map(|i| i as f64 * 0.075).collect();
     for t in &times {
-        csv += &format!("A,{t},{},{},{},{},{},{}\n", origin.x, origin.y, origin.z, dir.x, dir.y, dir.z);
+        csv += &format!(
+            "A,{t},{},{},{},{},{},{}\n",
+            origin.x, origin.y, origin.z, dir.x, dir.y, dir.z
+        );
     }
     let params = SamplingParams {
         strategy: Strategy::Srs,
@@ -99,7 +122,13 @@ fn fixed_gaze_on_a_turntable_hits_the_analytically_rotated_faces() {
     for t in &times {
         // World to mesh is a rotation by -theta about y: (x, z) -> (x cos + ... ).
         let th = (15.0 * t).to_radians();
-        let rot = |v: DVec3| DVec3::new(v.x * th.cos() - v.z * th.sin(), v.y, v.x * th.sin() + v.z * th.cos());
+        let rot = |v: DVec3| {
+            DVec3::new(
+                v.x * th.cos() - v.z * th.sin(),
+                v.y,
+                v.x * th.sin() + v.z * th.cos(),
+            )
+        };
         let (o, d) = (rot(origin), rot(dir));
         let p = o + d * (-o.z / d.z);
         let (fx, fy) = ((p.x + 0.5) * n as f64, (p.y + 0.5) * n as f64);

@@ -46,15 +46,21 @@ fn hit_angles(params: &SamplingParams, samples: u32) -> (Vec<f64>, Vec<f64>, usi
     let mut dirs = Vec::new();
     for i in 0..samples {
         // Gaze directions spread over the sphere.
-        let g = DVec3::new((i as f64 * 0.7).sin(), (i as f64 * 1.3).cos(), 0.4 + (i as f64).sin())
-            .normalize();
+        let g = DVec3::new(
+            (i as f64 * 0.7).sin(),
+            (i as f64 * 1.3).cos(),
+            0.4 + (i as f64).sin(),
+        )
+        .normalize();
         let mut rng = sample_rng(params.seed, 0, i);
         dirs.clear();
         bundle(g, params, &mut rng, &mut dirs);
         let inv = align_to(g).inverse();
         for &d in &dirs {
             cast += 1;
-            let hit = caster.closest_hit(DVec3::ZERO, d).expect("a closed sphere is always hit");
+            let hit = caster
+                .closest_hit(DVec3::ZERO, d)
+                .expect("a closed sphere is always hit");
             let p = d * hit.t as f64;
             angles.push(p.normalize().dot(g).clamp(-1.0, 1.0).acos());
             // Eq. 4 puts roll r at local (sin e sin r, -sin e cos r, cos e).

@@ -1,0 +1,221 @@
+//! `meshgaze simulate`: realistic seeded observers looking at a mesh, for testing the pipeline
+//! against a known truth.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use meshgaze_export::{read_npy_f32, write_atomic, write_json, write_npy};
+use meshgaze_gaze::UpAxis;
+use meshgaze_mesh::Mesh;
+use meshgaze_simulate::{simulate, Simulation, SimulatorParams};
+use serde_json::json;
+
+use super::common::{output_dir, provenance, secs, MeshArgs};
+use crate::progress;
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum UpAxisArg {
+    Y,
+    Z,
+}
+
+/// Observer model flags; unset flags keep the defaults of [`SimulatorParams`] (docs/simulator.md).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SimulatorArgs {
+    /// Simulator parameters as TOML (any field of docs/simulator.md); flags override it.
+    #[arg(long, value_name = "TOML")]
+    pub sim_params: Option<PathBuf>,
+    /// Number of observers [default: 22].
+    #[arg(long)]
+    pub observers: Option<usize>,
+    /// Trial length per observer in seconds [default: 25].
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Tracker rate in Hz [default: 90].
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Turntable speed in deg/s [default: 15].
+    #[arg(long)]
+    pub turntable: Option<f64>,
+    /// Angular tracker noise, degrees per axis [default: 0.5].
+    #[arg(long)]
+    pub noise_deg: Option<f64>,
+    /// World size (AABB diagonal) of the shown mesh in metres.
+    #[arg(long)]
+    pub mesh_size: Option<f64>,
+    /// The mesh file's up axis [default: y].
+    #[arg(long, value_enum)]
+    pub up_axis: Option<UpAxisArg>,
+    /// Seed [default: 0].
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+impl SimulatorArgs {
+    pub fn params(&self) -> Result<SimulatorParams> {
+        let mut p = match &self.sim_params {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read {}", path.display()))?;
+                toml_params(&text).with_context(|| format!("{}", path.display()))?
+            }
+            None => SimulatorParams::default(),
+        };
+        if let Some(v) = self.observers {
+            p.observers = v;
+        }
+        if let Some(v) = self.duration {
+            p.duration_s = v;
+        }
+        if let Some(v) = self.rate {
+            p.rate_hz = v;
+        }
+        if let Some(v) = self.turntable {
+            p.turntable_deg_s = v;
+        }
+        if let Some(v) = self.noise_deg {
+            p.tracker_noise_deg = v;
+        }
+        if let Some(v) = self.mesh_size {
+            p.mesh_size_m = v;
+        }
+        if let Some(v) = self.up_axis {
+            p.up_axis = match v {
+                UpAxisArg::Y => UpAxis::Y,
+                UpAxisArg::Z => UpAxis::Z,
+            };
+        }
+        if let Some(v) = self.seed {
+            p.seed = v;
+        }
+        p.check()?;
+        Ok(p)
+    }
+}
+
+fn toml_params(text: &str) -> Result<SimulatorParams> {
+    toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    mesh: MeshArgs,
+    /// Per-vertex truth field (.npy, float); default: built-in procedural hotspots.
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    #[command(flatten)]
+    sim: SimulatorArgs,
+    /// Output folder: recording.csv, scene.toml, truth.npy, fixations.csv, simulation.json.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Runs the simulator with a progress bar.
+pub fn run_simulation(
+    mesh: &Mesh,
+    truth: Option<&[f32]>,
+    params: &SimulatorParams,
+) -> Result<Simulation> {
+    let bar = progress::bar(
+        (params.observers * params.samples_per_observer()) as u64,
+        "simulating",
+    );
+    let sim = simulate(mesh, truth, params, &|n| bar.inc(n))?;
+    bar.finish_and_clear();
+    Ok(sim)
+}
+
+/// Writes a simulation's files into `dir`.
+pub fn write_simulation(
+    dir: &Path,
+    sim: &Simulation,
+    params: &SimulatorParams,
+    extra: serde_json::Value,
+) -> Result<()> {
+    let mut csv = Vec::new();
+    sim.recording.write_csv(&mut csv)?;
+    write_atomic(&dir.join("recording.csv"), &csv)?;
+    write_atomic(&dir.join("scene.toml"), sim.scene.to_toml().as_bytes())?;
+    write_npy(&dir.join("truth.npy"), &sim.truth)?;
+    let mut fx = String::from(
+        "subject,start_t,duration_s,saccade_s,target_x,target_y,target_z,face,source\n",
+    );
+    for f in &sim.fixations {
+        let name = sim
+            .recording
+            .subjects
+            .get(f.subject as usize)
+            .map_or("", String::as_str);
+        fx += &format!(
+            "{name},{:.6},{:.6},{:.6},{:.7},{:.7},{:.7},{},{:?}\n",
+            f.start_t,
+            f.duration_s,
+            f.saccade_s,
+            f.target.x,
+            f.target.y,
+            f.target.z,
+            f.face,
+            f.source
+        );
+    }
+    write_atomic(&dir.join("fixations.csv"), fx.as_bytes())?;
+    let skipped = sim.recording.skip_counts();
+    let mut summary = json!({
+        "observers": sim.recording.subjects.len(),
+        "samples": sim.recording.samples.len(),
+        "samples_invalid": skipped.total(),
+        "fixations": sim.fixations.len(),
+        "params": params,
+    });
+    if let (serde_json::Value::Object(m), serde_json::Value::Object(e)) = (&mut summary, extra) {
+        m.extend(e);
+    }
+    write_json(&dir.join("simulation.json"), &summary)?;
+    Ok(())
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let start = Instant::now();
+    let params = args.sim.params()?;
+    let prepared = args.mesh.open()?;
+    let truth = match &args.truth {
+        Some(p) => {
+            let t = read_npy_f32(p)?;
+            if t.len() != prepared.mesh.positions.len() {
+                bail!(
+                    "{}: truth has {} values but {} has {} vertices",
+                    p.display(),
+                    t.len(),
+                    args.mesh.mesh.display(),
+                    prepared.mesh.positions.len()
+                );
+            }
+            Some(t)
+        }
+        None => None,
+    };
+    let out = output_dir(&args.out)?;
+    let sim = run_simulation(&prepared.mesh, truth.as_deref(), &params)?;
+    let mut extra = provenance();
+    if let serde_json::Value::Object(m) = &mut extra {
+        m.insert(
+            "mesh".into(),
+            json!({ "path": args.mesh.mesh, "report": prepared.report }),
+        );
+        m.insert("truth".into(), json!(args.truth));
+        m.insert("elapsed_s".into(), json!(secs(start)));
+    }
+    write_simulation(out.path(), &sim, &params, extra)?;
+    let dir = out.commit()?;
+    println!(
+        "simulated {} observers x {} samples ({} fixations) in {:.2} s; wrote {}",
+        sim.recording.subjects.len(),
+        params.samples_per_observer(),
+        sim.fixations.len(),
+        secs(start),
+        dir.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,58 @@
+//! `meshgaze`: VR eye tracking to 3D mesh saliency ground truth, one command per stage.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod commands;
+mod progress;
+
+/// Turn VR eye tracking into per-face hits and saliency ground truth on 3D meshes
+/// (View Cone Sampling + manifold diffusion).
+#[derive(Parser)]
+#[command(name = "meshgaze", version, about, long_about = None)]
+struct Cli {
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Cast a gaze recording against a mesh (VCS or SRS) and write per-face hits.
+    Sample(commands::sample::Args),
+    /// Simulate realistic observers looking at a mesh: a recording with known truth.
+    Simulate(commands::simulate::Args),
+    /// The built-in demo: a procedural scene, simulated observers, VCS and SRS.
+    Demo(commands::demo::Args),
+    /// Load a mesh and report its size, topology and oddities.
+    Info(commands::info::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Some(n) = cli.threads {
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+        {
+            eprintln!("error: cannot start {n} threads: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    let result = match cli.command {
+        Command::Sample(a) => commands::sample::run(a),
+        Command::Simulate(a) => commands::simulate::run(a),
+        Command::Demo(a) => commands::demo::run(a),
+        Command::Info(a) => commands::info::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
