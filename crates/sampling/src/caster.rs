@@ -31,6 +31,11 @@ impl Caster {
     /// Builds the BVH over the non-degenerate faces of `mesh` (degenerate faces cannot be hit).
     /// Coordinates are in the mesh's own frame.
     pub fn new(mesh: &Mesh) -> Caster {
+        Self::with_build_params(mesh, BvhBuildParams::fast_build())
+    }
+
+    /// [`Caster::new`] with explicit BVH build settings (a quality/speed trade-off).
+    pub fn with_build_params(mesh: &Mesh, build: BvhBuildParams) -> Caster {
         let degenerate = mesh.degenerate_faces();
         let mut skip = vec![false; mesh.faces.len()];
         for &f in &degenerate {
@@ -59,7 +64,7 @@ impl Caster {
         }
         let bvh = build_cwbvh_from_tris(
             &tris,
-            BvhBuildParams::fast_build(),
+            build,
             &mut std::time::Duration::default(),
         );
         let triangles: Vec<Triangle> = bvh

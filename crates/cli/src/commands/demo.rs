@@ -20,13 +20,14 @@ pub struct Args {
     out: PathBuf,
     #[command(flatten)]
     sim: SimulatorArgs,
+    /// Sampling flags; `--seed` seeds the simulation too.
     #[command(flatten)]
     sampling: SamplingArgs,
 }
 
 pub fn run(args: Args) -> Result<()> {
     let start = Instant::now();
-    let mut sim_params = args.sim.params()?;
+    let mut sim_params = args.sim.params(args.sampling.seed)?;
     if args.sim.up_axis.is_none() {
         // The procedural scene is built z up.
         sim_params.up_axis = meshgaze_gaze::UpAxis::Z;

@@ -47,13 +47,11 @@ pub struct SimulatorArgs {
     /// The mesh file's up axis [default: y].
     #[arg(long, value_enum)]
     pub up_axis: Option<UpAxisArg>,
-    /// Seed [default: 0].
-    #[arg(long)]
-    pub seed: Option<u64>,
 }
 
 impl SimulatorArgs {
-    pub fn params(&self) -> Result<SimulatorParams> {
+    /// The parameters: file, then flags, then `seed` if given, over the defaults.
+    pub fn params(&self, seed: Option<u64>) -> Result<SimulatorParams> {
         let mut p = match &self.sim_params {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
@@ -86,7 +84,7 @@ impl SimulatorArgs {
                 UpAxisArg::Z => UpAxis::Z,
             };
         }
-        if let Some(v) = self.seed {
+        if let Some(v) = seed {
             p.seed = v;
         }
         p.check()?;
@@ -107,6 +105,9 @@ pub struct Args {
     truth: Option<PathBuf>,
     #[command(flatten)]
     sim: SimulatorArgs,
+    /// Seed of the simulation [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
     /// Output folder: recording.csv, scene.toml, truth.npy, fixations.csv, simulation.json.
     #[arg(long)]
     out: PathBuf,
@@ -178,7 +179,7 @@ pub fn write_simulation(
 
 pub fn run(args: Args) -> Result<()> {
     let start = Instant::now();
-    let params = args.sim.params()?;
+    let params = args.sim.params(args.seed)?;
     let prepared = args.mesh.open()?;
     let truth = match &args.truth {
         Some(p) => {
