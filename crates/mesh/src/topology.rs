@@ -64,6 +64,8 @@ pub struct Topology {
     pub face_neighbors: Csr<FaceNeighbor>,
     /// Faces incident to each vertex.
     pub vertex_faces: Csr<u32>,
+    /// The 1-ring of each vertex: vertices sharing an edge with it, ascending.
+    pub vertex_neighbors: Csr<u32>,
     /// Connected component of each face (connection = shared edge), numbered from 0 in order of
     /// their first face.
     pub face_component: Vec<u32>,
@@ -132,6 +134,7 @@ impl Topology {
         let mut pairs: Vec<(u32, FaceNeighbor)> = Vec::with_capacity(edges.len());
         let mut boundary_sets = DisjointSets::new(nv);
         let mut boundary_vertices: Vec<u32> = Vec::new();
+        let mut ring: Vec<(u32, u32)> = Vec::with_capacity(edges.len());
         let mut i = 0;
         while i < edges.len() {
             let key = edges[i].0;
@@ -141,6 +144,8 @@ impl Topology {
             }
             let edge = [(key >> 32) as u32, key as u32];
             stats.edges += 1;
+            ring.push((edge[0], edge[1]));
+            ring.push((edge[1], edge[0]));
             match j - i {
                 1 => {
                     stats.boundary_edges += 1;
@@ -173,6 +178,8 @@ impl Topology {
             .count();
 
         let face_neighbors = csr_from_pairs(nf, pairs);
+        ring.par_sort_unstable();
+        let vertex_neighbors = csr_from_pairs(nv, ring);
 
         let mut sets = DisjointSets::new(nf);
         for f in 0..nf {
@@ -223,6 +230,7 @@ impl Topology {
         Topology {
             face_neighbors,
             vertex_faces,
+            vertex_neighbors,
             face_component,
             stats,
         }
@@ -301,6 +309,8 @@ mod tests {
         assert_eq!(t.face_neighbors.row(0).len(), 2);
         assert_eq!(t.vertex_faces.row(0), &[0, 1, 2]);
         assert_eq!(t.vertex_faces.row(3), &[1]);
+        assert_eq!(t.vertex_neighbors.row(0), &[1, 2, 3, 4]);
+        assert_eq!(t.vertex_neighbors.row(3), &[0, 1]);
         assert_eq!(t.stats.components, 1);
     }
 }

@@ -1,29 +1,94 @@
 use meshgaze_sampling::*;
+use rayon::prelude::*;
 use std::time::Instant;
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let p = meshgaze_mesh::PreparedMesh::open(a[1].as_ref(), &Default::default()).unwrap();
     let rec = meshgaze_gaze::Recording::load(a[2].as_ref()).unwrap();
     let scene = meshgaze_gaze::Scene::load(a[3].as_ref()).unwrap();
+    let mode = a.get(4).map(String::as_str).unwrap_or("all");
     let rays = rec.mesh_rays(&scene, p.mesh.aabb_diagonal() as f64);
     let params = SamplingParams::default();
     let t = Instant::now();
-    let mut dirs = Vec::new();
-    let mut acc = 0.0;
-    for s in &rays {
-        let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
-        dirs.clear();
-        view_cone::bundle(s.ray.direction, &params, &mut rng, &mut dirs);
-        acc += dirs[0].x;
-    }
-    println!("bundle gen {:.3}s ({acc})", t.elapsed().as_secs_f64());
-    let t = Instant::now();
     let c = Caster::new(&p.mesh);
-    println!("build {:.3}s", t.elapsed().as_secs_f64());
-    for _ in 0..3 {
+    println!("new build {:.3}s", t.elapsed().as_secs_f64());
+    if mode == "all" || mode == "cmp" {
+        let t = Instant::now();
+        let old = CwbvhCaster::new(&p.mesh);
+        println!("old build {:.3}s", t.elapsed().as_secs_f64());
         let t = Instant::now();
         let (_, s) = sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});
         let ct = t.elapsed().as_secs_f64();
-        println!("cast {ct:.3}s {:.3} Mrays/s hit {:.3}", s.rays_cast as f64 / ct / 1e6, s.rays_hit as f64 / s.rays_cast as f64);
+        println!("new cast {ct:.3}s {:.3} Mrays/s", s.rays_cast as f64 / ct / 1e6);
+        let t = Instant::now();
+        let nh: usize = rays.par_iter().map(|s| {
+            let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
+            let mut dirs = Vec::new();
+            view_cone::bundle(s.ray.direction, &params, &mut rng, &mut dirs);
+            dirs.iter().filter(|&&d| old.closest_hit(s.ray.origin, d).is_some()).count()
+        }).sum();
+        let ct = t.elapsed().as_secs_f64();
+        println!("old cast {ct:.3}s {:.3} Mrays/s (hits {nh})", s.rays_cast as f64 / ct / 1e6);
+        // Compare.
+        let (diff, total, tdiff) = rays.par_iter().map(|s| {
+            let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
+            let mut dirs = Vec::new();
+            view_cone::bundle(s.ray.direction, &params, &mut rng, &mut dirs);
+            let mut hits = vec![None; dirs.len()];
+            c.cast_bundle(s.ray.origin, &dirs, &mut hits);
+            let mut diff = 0usize; let mut tdiff = 0usize;
+            for (d, h) in dirs.iter().zip(&hits) {
+                let o = old.closest_hit(s.ray.origin, *d);
+                if o.map(|h| h.face) != h.map(|h| h.face) { diff += 1;
+                    if diff <= 3 { eprintln!("diff {:?} vs {:?}", o, h); }
+                } else if o.map(|h| h.t.to_bits()) != h.map(|h| h.t.to_bits()) { tdiff += 1; }
+            }
+            (diff, dirs.len(), tdiff)
+        }).reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        println!("compare: {diff} face mismatches, {tdiff} t mismatches of {total} rays");
     }
+    if mode == "stats" { sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});  }
+    if mode == "rep" { repeat(&c, &rays, &params, 1); repeat(&c, &rays, &params, 4); repeat(&c, &rays, &params, 1); repeat(&c, &rays, &params, 4); }
+    if mode == "repold" { let old = CwbvhCaster::new(&p.mesh); repeat_old(&old, &rays, &params, 1); repeat_old(&old, &rays, &params, 4); repeat_old(&old, &rays, &params, 1); repeat_old(&old, &rays, &params, 4); }
+    if mode == "all" || mode == "time" {
+        for _ in 0..3 {
+            let t = Instant::now(); let c0 = cpu();
+            let (_, s) = sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});
+            let ct = t.elapsed().as_secs_f64(); let cc = cpu() - c0;
+            println!("cast {ct:.3}s {:.3} Mrays/s wall, {:.3} Mrays/s per cpu-second, hit {:.4}", s.rays_cast as f64 / ct / 1e6, s.rays_cast as f64 / cc / 1e6, s.rays_hit as f64 / s.rays_cast as f64);
+        }
+    }
+}
+pub fn cpu() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap();
+    let f: Vec<&str> = s[s.rfind(')').unwrap() + 2..].split(' ').collect();
+    (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
+}
+pub fn repeat(c: &Caster, rays: &[SampleRay], params: &SamplingParams, reps: usize) {
+    let t = Instant::now(); let c0 = cpu();
+    let mut dirs = Vec::new();
+    let mut hits = vec![None; 100];
+    let mut n = 0usize;
+    for s in rays.iter().take(10000) {
+        let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
+        dirs.clear();
+        view_cone::bundle(s.ray.direction, params, &mut rng, &mut dirs);
+        for _ in 0..reps { c.cast_bundle(s.ray.origin, &dirs, &mut hits); n += dirs.len(); }
+    }
+    let ct = t.elapsed().as_secs_f64(); let cc = cpu() - c0;
+    println!("reps {reps}: {:.3} Mrays/s wall, {:.3} Mrays/s cpu", n as f64 / ct / 1e6, n as f64 / cc / 1e6);
+}
+pub fn repeat_old(c: &CwbvhCaster, rays: &[SampleRay], params: &SamplingParams, reps: usize) {
+    let t = Instant::now();
+    let mut dirs = Vec::new();
+    let mut n = 0usize;
+    let mut h = 0usize;
+    for s in rays.iter().take(10000) {
+        let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
+        dirs.clear();
+        view_cone::bundle(s.ray.direction, params, &mut rng, &mut dirs);
+        for _ in 0..reps { for d in &dirs { h += c.closest_hit(s.ray.origin, *d).is_some() as usize; n += 1; } }
+    }
+    let ct = t.elapsed().as_secs_f64();
+    println!("old reps {reps}: {:.3} Mrays/s {h}", n as f64 / ct / 1e6);
 }

@@ -1,8 +1,12 @@
-//! Closest-hit ray casting against a mesh through a compressed wide BVH (obvhs CWBVH).
+//! Closest-hit ray casting against a mesh: packet traversal of a binary BVH for ray bundles,
+//! and the former single-ray obvhs CWBVH caster as a reference.
 
 use glam::{DVec3, Vec3A};
 use meshgaze_mesh::Mesh;
+
+use crate::packet::{PacketBvh, MAX_PACKET};
 use obvhs::{
+    bvh2::builder::build_bvh2_from_tris,
     cwbvh::{builder::build_cwbvh_from_tris, CwBvh},
     ray::{Ray as BvhRay, RayHit},
     triangle::Triangle,
@@ -18,12 +22,38 @@ pub struct Hit {
     pub t: f32,
 }
 
+/// Triangles of the non-degenerate faces of `mesh` (degenerate faces cannot be hit), with the
+/// face index of each.
+fn hittable_triangles(mesh: &Mesh) -> (Vec<Triangle>, Vec<u32>) {
+    let degenerate = mesh.degenerate_faces();
+    let mut skip = vec![false; mesh.faces.len()];
+    for &f in &degenerate {
+        skip[f as usize] = true;
+    }
+    let kept: Vec<u32> = (0..mesh.faces.len() as u32)
+        .filter(|&f| !skip[f as usize])
+        .collect();
+    let tris = kept
+        .iter()
+        .map(|&f| {
+            let [a, b, c] = mesh.triangle(f as usize);
+            Triangle {
+                v0: a.into(),
+                v1: b.into(),
+                v2: c.into(),
+            }
+        })
+        .collect();
+    (tris, kept)
+}
+
 /// A mesh prepared for ray casting. Built once, shared by all threads.
+///
+/// Bundles of rays from one origin ([`Caster::cast_bundle`]) are traced together as packets
+/// through a binary BVH ([`crate::packet`]); single rays use the same structure.
 pub struct Caster {
-    bvh: CwBvh,
-    /// Triangles in BVH primitive order, so traversal reads them sequentially.
-    triangles: Vec<Triangle>,
-    /// Mesh face index of each BVH primitive.
+    bvh: PacketBvh,
+    /// Mesh face index of each BVH primitive slot.
     faces: Vec<u32>,
 }
 
@@ -36,27 +66,70 @@ impl Caster {
 
     /// [`Caster::new`] with explicit BVH build settings (a quality/speed trade-off).
     pub fn with_build_params(mesh: &Mesh, build: BvhBuildParams) -> Caster {
-        let degenerate = mesh.degenerate_faces();
-        let mut skip = vec![false; mesh.faces.len()];
-        for &f in &degenerate {
-            skip[f as usize] = true;
-        }
-        let kept: Vec<u32> = (0..mesh.faces.len() as u32)
-            .filter(|&f| !skip[f as usize])
-            .collect();
-        let tris: Vec<Triangle> = kept
-            .iter()
-            .map(|&f| {
-                let [a, b, c] = mesh.triangle(f as usize);
-                Triangle {
-                    v0: a.into(),
-                    v1: b.into(),
-                    v2: c.into(),
-                }
-            })
-            .collect();
+        let (tris, kept) = hittable_triangles(mesh);
         if tris.is_empty() {
             return Caster {
+                bvh: PacketBvh::default(),
+                faces: Vec::new(),
+            };
+        }
+        let bvh2 = build_bvh2_from_tris(&tris, build, &mut std::time::Duration::default());
+        let bvh = PacketBvh::from_bvh2(&bvh2, &tris);
+        let faces = (0..bvh.slots() as u32)
+            .map(|p| match bvh.input_index(p) {
+                u32::MAX => u32::MAX,
+                i => kept[i as usize],
+            })
+            .collect();
+        Caster { bvh, faces }
+    }
+
+    /// The closest hit of the ray `origin + t * direction`, `t > 0`, if any. `direction` need
+    /// not be normalized; `t` is returned in units of its length.
+    #[inline]
+    pub fn closest_hit(&self, origin: DVec3, direction: DVec3) -> Option<Hit> {
+        let mut out = [None];
+        self.cast_bundle(origin, &[direction], &mut out);
+        out[0]
+    }
+
+    /// The closest hit of each ray `origin + t * directions[i]` into `hits[i]`, as
+    /// [`Caster::closest_hit`] would give it, but traced as packets: far faster for bundles
+    /// of nearby directions. `hits` must be at least as long as `directions`.
+    pub fn cast_bundle(&self, origin: DVec3, directions: &[DVec3], hits: &mut [Option<Hit>]) {
+        assert!(hits.len() >= directions.len(), "hits shorter than directions");
+        let mut raw = [(u32::MAX, f32::INFINITY); MAX_PACKET];
+        for (dirs, out) in directions
+            .chunks(MAX_PACKET)
+            .zip(hits.chunks_mut(MAX_PACKET))
+        {
+            self.bvh.cast_packet(origin, dirs, &mut raw[..dirs.len()]);
+            for (h, &(prim, t)) in out.iter_mut().zip(&raw[..dirs.len()]) {
+                *h = (prim != u32::MAX).then(|| Hit {
+                    face: self.faces[prim as usize],
+                    t,
+                });
+            }
+        }
+    }
+}
+
+/// The previous caster: one ray at a time through an obvhs compressed wide BVH (CWBVH). Kept as
+/// the baseline for benchmarks and as an independent cross-check of [`Caster`] in tests.
+pub struct CwbvhCaster {
+    bvh: CwBvh,
+    /// Triangles in BVH primitive order, so traversal reads them sequentially.
+    triangles: Vec<Triangle>,
+    /// Mesh face index of each BVH primitive.
+    faces: Vec<u32>,
+}
+
+impl CwbvhCaster {
+    /// Builds the CWBVH over the non-degenerate faces of `mesh` with obvhs' fast preset.
+    pub fn new(mesh: &Mesh) -> CwbvhCaster {
+        let (tris, kept) = hittable_triangles(mesh);
+        if tris.is_empty() {
+            return CwbvhCaster {
                 bvh: CwBvh::default(),
                 triangles: Vec::new(),
                 faces: Vec::new(),
@@ -64,7 +137,7 @@ impl Caster {
         }
         let bvh = build_cwbvh_from_tris(
             &tris,
-            build,
+            BvhBuildParams::fast_build(),
             &mut std::time::Duration::default(),
         );
         let triangles: Vec<Triangle> = bvh
@@ -77,15 +150,14 @@ impl Caster {
             .iter()
             .map(|&i| kept[i as usize])
             .collect();
-        Caster {
+        CwbvhCaster {
             bvh,
             triangles,
             faces,
         }
     }
 
-    /// The closest hit of the ray `origin + t * direction`, `t > 0`, if any. `direction` need
-    /// not be normalized; `t` is returned in units of its length.
+    /// As [`Caster::closest_hit`].
     #[inline]
     pub fn closest_hit(&self, origin: DVec3, direction: DVec3) -> Option<Hit> {
         if self.triangles.is_empty() {

@@ -80,18 +80,22 @@ pub fn sample_recording(
         .par_chunks(CHUNK)
         .enumerate()
         .map(|(c, chunk)| {
-            let mut kept = Vec::with_capacity(chunk.len() * params.rays() as usize / 2);
+            let mut kept = Vec::with_capacity(chunk.len() * params.rays() as usize);
             let mut counts = RayCounts::default();
             let mut dirs = Vec::with_capacity(params.rays() as usize);
+            let mut cast = Vec::with_capacity(params.rays() as usize);
             for (k, s) in chunk.iter().enumerate() {
                 let pos = (c * CHUNK + k) as u32;
                 let mut rng = sample_rng(params.seed, s.subject, s.index);
                 dirs.clear();
                 bundle(s.ray.direction, params, &mut rng, &mut dirs);
+                cast.clear();
+                cast.resize(dirs.len(), None);
+                caster.cast_bundle(s.ray.origin, &dirs, &mut cast);
                 counts.samples_cast += 1;
-                for &d in &dirs {
+                for (&d, &hit) in dirs.iter().zip(&cast) {
                     counts.rays_cast += 1;
-                    if let Some(hit) = caster.closest_hit(s.ray.origin, d) {
+                    if let Some(hit) = hit {
                         counts.rays_hit += 1;
                         let n = normals[hit.face as usize];
                         if keep_hit(n, d, params.grazing_threshold, params.two_sided) {

@@ -6,10 +6,12 @@
 pub mod caster;
 pub mod grazing;
 pub mod hits;
+pub mod packet;
 pub mod params;
 pub mod rng;
+mod simd;
 pub mod view_cone;
 
-pub use caster::{Caster, Hit};
+pub use caster::{Caster, CwbvhCaster, Hit};
 pub use hits::{acquire, sample_recording, FaceHits, RayCounts, SampleRay, SamplingSummary};
 pub use params::{SamplingParams, Spread, Strategy};

@@ -1,0 +1,45 @@
+//! Map: the fifth stage of the pipeline. Diffused per-face density (Eq. 9) becomes the
+//! per-vertex saliency map: face-to-vertex mean (Eq. 10), Laplacian smoothing (Eq. 11), min-max
+//! normalization, and gamma + colormap for display (METHOD step 6).
+
+pub mod colormap;
+pub mod params;
+pub mod smooth;
+
+pub use colormap::Colormap;
+pub use params::MapParams;
+pub use smooth::{face_to_vertex, laplacian_smooth, normalize_min_max};
+
+use meshgaze_mesh::Topology;
+
+/// The ground truth of one mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SaliencyMap {
+    /// Per vertex, in [0, 1], before gamma: the ground truth for metrics and training.
+    pub vertex_saliency: Vec<f32>,
+    /// Per face: normalized S_diff.
+    pub face_saliency: Vec<f32>,
+    /// Per vertex display colour: colormap(vertex_saliency ^ gamma).
+    pub colors: Vec<[u8; 3]>,
+    /// True if the input had no signal at all (the map is all zeros).
+    pub empty: bool,
+}
+
+/// Steps 4-6 of the GT pipeline, shared by HCD and both baselines.
+pub fn build_map(topology: &Topology, face_density: &[f64], params: &MapParams) -> SaliencyMap {
+    let face_saliency = normalize_min_max(face_density);
+    let vertex = face_to_vertex(topology, face_density);
+    let smoothed = laplacian_smooth(topology, &vertex, params.smoothing_lambda, params.smoothing_iterations);
+    let vertex_saliency = normalize_min_max(&smoothed);
+    let empty = face_density.iter().all(|&v| v == 0.0);
+    let colors = vertex_saliency
+        .iter()
+        .map(|&s| params.colormap.rgb8((s as f64).powf(params.gamma)))
+        .collect();
+    SaliencyMap {
+        vertex_saliency,
+        face_saliency,
+        colors,
+        empty,
+    }
+}

@@ -1,0 +1,494 @@
+//! Bundle traversal of a 4-wide BVH for rays that share an origin.
+//!
+//! View Cone Sampling casts, per gaze sample, up to a hundred rays from one eye position within a
+//! few degrees of each other. The BVH here is laid out for that: 4-wide nodes with their
+//! children's boxes side by side and leaves of up to four triangles stored side by side, so one
+//! ray tests four boxes or four triangles per step with 4-lane arithmetic written as plain
+//! loops over `[f32; 4]` that the compiler vectorizes. Rays of a bundle are traced in a
+//! space-filling-curve order so that consecutive rays reuse the nodes already in cache.
+//!
+//! The ray/triangle test is the Möller-Trumbore variant of obvhs' `Triangle::intersect`,
+//! evaluated with the same floating-point operations in the same order, so each ray gets
+//! bit-identical triangle distances to the single-ray obvhs caster it replaces; only the
+//! traversal order differs, which matters only for exact ties (a ray through a shared edge or
+//! vertex).
+
+use glam::{DVec3, Vec3};
+use obvhs::{bvh2::Bvh2, triangle::Triangle};
+
+use crate::simd::F4;
+
+/// Most rays one bundle call orders together; longer bundles are cast in several calls.
+pub(crate) const MAX_PACKET: usize = 128;
+
+/// A node reference: an inner node index, or, with the `LEAF` bit, the first [`Tri4`] block of
+/// a leaf (the leaf's last block has `LAST` in its `valid` bits).
+type NodeRef = u32;
+const LEAF: u32 = 1 << 31;
+const EMPTY: u32 = u32::MAX;
+const LAST: u32 = 1 << 4;
+
+/// Four children: `planes[k][i]` is child `i`'s min x, y, z (k = 0..3) and max x, y, z
+/// (k = 3..6). Empty slots have an inverted box and `child = EMPTY`.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Node4 {
+    planes: [[f32; 4]; 6],
+    child: [NodeRef; 4],
+}
+
+impl Default for Node4 {
+    fn default() -> Self {
+        Node4 {
+            planes: [
+                [f32::INFINITY; 4],
+                [f32::INFINITY; 4],
+                [f32::INFINITY; 4],
+                [f32::NEG_INFINITY; 4],
+                [f32::NEG_INFINITY; 4],
+                [f32::NEG_INFINITY; 4],
+            ],
+            child: [EMPTY; 4],
+        }
+    }
+}
+
+/// Four triangles side by side: vertex `v0` and the Möller-Trumbore edges `e1 = v0 - v1`,
+/// `e2 = v2 - v0`, per axis. Unused lanes repeat a used one and are masked by `valid`.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(16))]
+struct Tri4 {
+    v0: [[f32; 4]; 3],
+    e1: [[f32; 4]; 3],
+    e2: [[f32; 4]; 3],
+    /// Bit `i`: lane `i` holds a triangle; bit 4 (`LAST`): the leaf's last block.
+    valid: u32,
+}
+
+/// `1 / x`, kept finite for (near-)zero `x` so that slab distances never become NaN. The clamp
+/// is only reached by rays within 1e-20 of axis-parallel, for which it is conservative.
+#[inline(always)]
+fn safe_inverse(x: f32) -> f32 {
+    if x.abs() < 1e-20 {
+        if x.is_sign_negative() {
+            -1e20
+        } else {
+            1e20
+        }
+    } else {
+        1.0 / x
+    }
+}
+
+/// Widens a box a little so that slab tests, rounded in `f32`, never cull a ray that the
+/// triangle test accepts near the box's boundary.
+fn padded(min: Vec3, max: Vec3, abs_pad: f32) -> ([f32; 3], [f32; 3]) {
+    let ext = (max - min).max_element();
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    for a in 0..3 {
+        let mag = min[a].abs().max(max[a].abs());
+        let pad = ext * (1.0 / 4096.0) + mag * (1.0 / 1_048_576.0) + abs_pad;
+        lo[a] = min[a] - pad;
+        hi[a] = max[a] + pad;
+    }
+    (lo, hi)
+}
+
+/// A BVH laid out for bundle traversal.
+#[derive(Debug, Default)]
+pub struct PacketBvh {
+    nodes: Vec<Node4>,
+    /// The root: node 0, or a leaf when the whole mesh fits in one.
+    root: NodeRef,
+    blocks: Vec<Tri4>,
+    /// Input triangle index of each primitive slot (`4 * block + lane`), `u32::MAX` if unused.
+    order: Vec<u32>,
+    /// Deepest root-to-leaf path in nodes, to size traversal stacks.
+    depth: usize,
+}
+
+/// One ray prepared for traversal.
+#[derive(Clone, Copy, Debug)]
+struct Ray1 {
+    o: [f32; 3],
+    d: [f32; 3],
+    inv: [f32; 3],
+    /// Index into `Node4::planes` of the entry and exit planes per axis.
+    near: [usize; 3],
+    far: [usize; 3],
+}
+
+impl Ray1 {
+    fn new(o: [f32; 3], d: [f32; 3]) -> Ray1 {
+        let inv = [safe_inverse(d[0]), safe_inverse(d[1]), safe_inverse(d[2])];
+        let near = [
+            if inv[0] >= 0.0 { 0 } else { 3 },
+            if inv[1] >= 0.0 { 1 } else { 4 },
+            if inv[2] >= 0.0 { 2 } else { 5 },
+        ];
+        let far = [(near[0] + 3) % 6, (near[1] + 3) % 6, (near[2] + 3) % 6];
+        Ray1 {
+            o,
+            d,
+            inv,
+            near,
+            far,
+        }
+    }
+}
+
+impl PacketBvh {
+    /// Flattens an obvhs [`Bvh2`] built over `tris` (leaf primitive ranges index
+    /// `bvh.primitive_indices`) into a 4-wide BVH, merging each node with its largest
+    /// descendants.
+    pub fn from_bvh2(bvh: &Bvh2, tris: &[Triangle]) -> PacketBvh {
+        let mut out = PacketBvh::default();
+        if tris.is_empty() || bvh.nodes.is_empty() {
+            return out;
+        }
+        let root = &bvh.nodes[0];
+        let abs_pad = (root.aabb.max - root.aabb.min).length() * 1e-6;
+        if root.is_leaf() {
+            out.root = out.push_leaf(bvh, tris, 0);
+            out.depth = 1;
+            return out;
+        }
+        out.root = 0;
+        let leaves = bvh.nodes.iter().filter(|n| n.is_leaf()).count();
+        out.nodes.reserve_exact(bvh.nodes.len() / 2 + 1);
+        out.blocks.reserve_exact(leaves + tris.len() / 4 + 1);
+        if std::env::var("HUGE").is_ok() {
+            advise(out.nodes.as_ptr() as usize, out.nodes.capacity() * 128);
+            advise(out.blocks.as_ptr() as usize, out.blocks.capacity() * std::mem::size_of::<Tri4>());
+        }
+        out.nodes.push(Node4::default());
+        // (bvh2 node, node4 slot to fill, depth)
+        let mut todo: Vec<(u32, u32, usize)> = vec![(0, 0, 1)];
+        while let Some((n2, slot, depth)) = todo.pop() {
+            out.depth = out.depth.max(depth);
+            // Open the largest inner child until there are four children.
+            let mut kids: Vec<u32> = vec![bvh.nodes[n2 as usize].first_index];
+            kids.push(kids[0] + 1);
+            while kids.len() < 4 {
+                let best = kids
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, &k)| !bvh.nodes[k as usize].is_leaf())
+                    .max_by(|a, b| {
+                        let (ha, hb) = (
+                            bvh.nodes[*a.1 as usize].aabb.half_area(),
+                            bvh.nodes[*b.1 as usize].aabb.half_area(),
+                        );
+                        ha.total_cmp(&hb)
+                    })
+                    .map(|(i, _)| i);
+                let Some(i) = best else { break };
+                let k = kids.swap_remove(i);
+                let first = bvh.nodes[k as usize].first_index;
+                kids.push(first);
+                kids.push(first + 1);
+            }
+            let mut node = Node4::default();
+            let mut inner = Vec::new();
+            for (i, &k) in kids.iter().enumerate() {
+                let b = &bvh.nodes[k as usize];
+                let (lo, hi) = padded(b.aabb.min.into(), b.aabb.max.into(), abs_pad);
+                for a in 0..3 {
+                    node.planes[a][i] = lo[a];
+                    node.planes[a + 3][i] = hi[a];
+                }
+                node.child[i] = if b.is_leaf() {
+                    out.push_leaf(bvh, tris, k)
+                } else {
+                    let s = out.nodes.len() as u32;
+                    out.nodes.push(Node4::default());
+                    inner.push((k, s, depth + 1));
+                    s
+                };
+            }
+            out.nodes[slot as usize] = node;
+            // Depth-first layout: the first child's subtree follows its parent.
+            todo.extend(inner.into_iter().rev());
+        }
+        out
+    }
+
+    /// Stores the triangles of bvh2 leaf `n2` as [`Tri4`] blocks.
+    fn push_leaf(&mut self, bvh: &Bvh2, tris: &[Triangle], n2: u32) -> NodeRef {
+        let leaf = &bvh.nodes[n2 as usize];
+        let prims = &bvh.primitive_indices
+            [leaf.first_index as usize..(leaf.first_index + leaf.prim_count) as usize];
+        let first = self.blocks.len() as u32;
+        for chunk in prims.chunks(4) {
+            let mut b = Tri4::default();
+            for lane in 0..4 {
+                let (i, used) = match chunk.get(lane) {
+                    Some(&i) => (i, true),
+                    None => (chunk[0], false),
+                };
+                let t = &tris[i as usize];
+                let (v0, v1, v2) = (t.v0.to_array(), t.v1.to_array(), t.v2.to_array());
+                for a in 0..3 {
+                    b.v0[a][lane] = v0[a];
+                    b.e1[a][lane] = v0[a] - v1[a];
+                    b.e2[a][lane] = v2[a] - v0[a];
+                }
+                if used {
+                    b.valid |= 1 << lane;
+                }
+                self.order.push(if used { i } else { u32::MAX });
+            }
+            self.blocks.push(b);
+        }
+        if let Some(b) = self.blocks.last_mut() {
+            b.valid |= LAST;
+        }
+        assert!(first < LEAF, "too many triangles for the BVH layout");
+        LEAF | first
+    }
+
+    /// Input triangle index of primitive slot `prim` (as returned by the casts).
+    #[inline]
+    pub fn input_index(&self, prim: u32) -> u32 {
+        self.order[prim as usize]
+    }
+
+    /// Number of primitive slots (`4 *` triangle blocks); unused slots map to `u32::MAX`.
+    pub fn slots(&self) -> usize {
+        self.order.len()
+    }
+
+    /// Whether there is nothing to hit.
+    pub fn is_empty(&self) -> bool {
+        self.blocks.is_empty()
+    }
+
+    /// Closest hits of the rays `origin + t * dirs[i]`, `t >= 0`, written to `out[i]` as
+    /// `(primitive slot, t)` (`(u32::MAX, inf)` for a miss). `dirs.len() <= MAX_PACKET`; the
+    /// result of each ray does not depend on the others.
+    pub fn cast_packet(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
+        assert!(dirs.len() <= MAX_PACKET && out.len() >= dirs.len());
+        if dirs.is_empty() {
+            return;
+        }
+        if self.blocks.is_empty() {
+            out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
+            return;
+        }
+        let o = origin.as_vec3().to_array();
+        let mut stack = vec![(0, 0.0); 3 * self.depth + 1];
+        let mut order = [0u8; MAX_PACKET];
+        morton_order(dirs, &mut order[..dirs.len()]);
+        for &i in &order[..dirs.len()] {
+            let ray = Ray1::new(o, dirs[i as usize].as_vec3().to_array());
+            let (mut prim, mut tmax) = (u32::MAX, f32::INFINITY);
+            self.trace(&ray, self.root, &mut tmax, &mut prim, &mut stack);
+            out[i as usize] = (prim, tmax);
+        }
+    }
+
+    /// Closest hit of one ray in the subtree `start`, improving on `(tmax, prim)`. `stack`
+    /// must hold `3 * depth + 1` entries.
+    #[inline(always)]
+    fn trace(
+        &self,
+        ray: &Ray1,
+        start: NodeRef,
+        tmax: &mut f32,
+        prim: &mut u32,
+        stack: &mut [(NodeRef, f32)],
+    ) {
+        let mut sp = 0usize;
+        let mut cur = start;
+        loop {
+            if cur & LEAF == 0 {
+                let node = &self.nodes[cur as usize];
+                let (tn, hits) = slab4(node, ray, *tmax);
+                if hits != 0 {
+                    let first = hits.trailing_zeros() as usize;
+                    let rest = hits & (hits - 1);
+                    if rest == 0 {
+                        cur = node.child[first];
+                        continue;
+                    }
+                    // Nearest child next; the others on the stack, farthest deepest.
+                    let mut k = [first, 0, 0, 0];
+                    let mut n = 1;
+                    let mut r = rest;
+                    while r != 0 {
+                        k[n] = r.trailing_zeros() as usize;
+                        r &= r - 1;
+                        n += 1;
+                    }
+                    // Insertion sort by entry distance, nearest last.
+                    for i in 1..n {
+                        let mut j = i;
+                        while j > 0 && tn[k[j - 1]] < tn[k[j]] {
+                            k.swap(j - 1, j);
+                            j -= 1;
+                        }
+                    }
+                    for &c in &k[..n - 1] {
+                        stack[sp] = (node.child[c], tn[c]);
+                        sp += 1;
+                    }
+                    cur = node.child[k[n - 1]];
+                    continue;
+                }
+            } else {
+                let mut b = (cur & !LEAF) as usize;
+                loop {
+                    let block = &self.blocks[b];
+                    tri4(block, ray, b as u32, tmax, prim);
+                    if block.valid & LAST != 0 {
+                        break;
+                    }
+                    b += 1;
+                }
+            }
+            // Next pending subtree still in front of the closest hit.
+            loop {
+                if sp == 0 {
+                    return;
+                }
+                sp -= 1;
+                let (r, t) = stack[sp];
+                if t <= *tmax {
+                    cur = r;
+                    break;
+                }
+            }
+        }
+    }
+}
+
+/// Slab test of one ray against the four child boxes of `node`: entry distances and the mask
+/// of children entered before `tmax`.
+#[inline(always)]
+fn slab4(node: &Node4, ray: &Ray1, tmax: f32) -> ([f32; 4], u32) {
+    let p = &node.planes;
+    let o = [F4::splat(ray.o[0]), F4::splat(ray.o[1]), F4::splat(ray.o[2])];
+    let inv = [
+        F4::splat(ray.inv[0]),
+        F4::splat(ray.inv[1]),
+        F4::splat(ray.inv[2]),
+    ];
+    let plane = |k: usize, a: usize| (F4::load(&p[k]) - o[a]) * inv[a];
+    let tnx = plane(ray.near[0], 0);
+    let tny = plane(ray.near[1], 1);
+    let tnz = plane(ray.near[2], 2);
+    let tfx = plane(ray.far[0], 0);
+    let tfy = plane(ray.far[1], 1);
+    let tfz = plane(ray.far[2], 2);
+    let t0 = tnx.max(tny).max(tnz.max(F4::splat(0.0)));
+    let t1 = tfx.min(tfy).min(tfz.min(F4::splat(tmax)));
+    (t0.to_array(), t0.le(t1).bits())
+}
+
+/// obvhs' Möller-Trumbore test (`Triangle::intersect`) of one ray against the four triangles
+/// of `b`, keeping the closest hit below `tmax`.
+#[inline(always)]
+fn tri4(b: &Tri4, ray: &Ray1, block: u32, tmax: &mut f32, prim: &mut u32) {
+    let ld = |a: &[[f32; 4]; 3]| [F4::load(&a[0]), F4::load(&a[1]), F4::load(&a[2])];
+    let (v0, e1, e2) = (ld(&b.v0), ld(&b.e1), ld(&b.e2));
+    let d = [F4::splat(ray.d[0]), F4::splat(ray.d[1]), F4::splat(ray.d[2])];
+    let n = cross4(e1, e2);
+    let c = [
+        v0[0] - F4::splat(ray.o[0]),
+        v0[1] - F4::splat(ray.o[1]),
+        v0[2] - F4::splat(ray.o[2]),
+    ];
+    let r = cross4(d, c);
+    let inv_det = F4::splat(1.0) / dot4(n, d);
+    let u = dot4(r, e2) * inv_det;
+    let v = dot4(r, e1) * inv_det;
+    let w = F4::splat(1.0) - u - v;
+    let t = dot4(n, c) * inv_det;
+    let ok = inv_det
+        .ne(F4::splat(0.0))
+        .and(t.ge(F4::splat(0.0)))
+        .and(t.lt(F4::splat(*tmax)))
+        .bits();
+    let mut m = ok & !F4::any_sign(u, v, w) & b.valid & 0xf;
+    if m == 0 {
+        return;
+    }
+    let t = t.to_array();
+    while m != 0 {
+        let i = m.trailing_zeros() as usize;
+        m &= m - 1;
+        // Strictly closer only: the first of equal distances in lane order wins.
+        if t[i] < *tmax {
+            *tmax = t[i];
+            *prim = 4 * block + i as u32;
+        }
+    }
+}
+
+#[inline(always)]
+fn cross4(a: [F4; 3], b: [F4; 3]) -> [F4; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// `(x + y) + z`, the summation order of glam's `Vec3A::dot` (which obvhs uses).
+#[inline(always)]
+fn dot4(a: [F4; 3], b: [F4; 3]) -> F4 {
+    (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]
+}
+
+/// Fills `order` with the indices of `dirs` sorted along a Morton curve in the plane across
+/// their mean direction, so that consecutive rays take similar paths through the tree.
+fn morton_order(dirs: &[DVec3], order: &mut [u8]) {
+    let n = dirs.len();
+    debug_assert!(n <= MAX_PACKET && order.len() == n);
+    let axis = dirs.iter().copied().sum::<DVec3>().normalize_or(dirs[0]);
+    let (bx, by) = axis.any_orthonormal_pair();
+    let mut xy = [(0.0f64, 0.0f64); MAX_PACKET];
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (c, d) in xy.iter_mut().zip(dirs) {
+        let z = d.dot(axis).max(1e-9);
+        *c = (d.dot(bx) / z, d.dot(by) / z);
+        x0 = x0.min(c.0);
+        x1 = x1.max(c.0);
+        y0 = y0.min(c.1);
+        y1 = y1.max(c.1);
+    }
+    let span = (x1 - x0).max(y1 - y0).max(1e-300);
+    let mut keyed = [(0u32, 0u8); MAX_PACKET];
+    for (i, (k, &(x, y))) in keyed.iter_mut().zip(&xy[..n]).enumerate() {
+        let qx = (((x - x0) / span) * 65535.0) as u32;
+        let qy = (((y - y0) / span) * 65535.0) as u32;
+        *k = (morton2(qx, qy), i as u8);
+    }
+    keyed[..n].sort_unstable();
+    for (o, &(_, i)) in order.iter_mut().zip(&keyed[..n]) {
+        *o = i;
+    }
+}
+
+/// Interleaves the low 16 bits of `x` and `y`.
+fn morton2(x: u32, y: u32) -> u32 {
+    fn spread(mut v: u32) -> u32 {
+        v &= 0xffff;
+        v = (v | (v << 8)) & 0x00ff_00ff;
+        v = (v | (v << 4)) & 0x0f0f_0f0f;
+        v = (v | (v << 2)) & 0x3333_3333;
+        v = (v | (v << 1)) & 0x5555_5555;
+        v
+    }
+    spread(x) | (spread(y) << 1)
+}
+
+fn advise(start: usize, len: usize) {
+    let a = (start + 0x1f_ffff) & !0x1f_ffff;
+    let e = (start + len) & !0x1f_ffff;
+    if e > a {
+        let r = unsafe { libc::madvise(a as *mut libc::c_void, e - a, libc::MADV_HUGEPAGE) };
+        eprintln!("madvise {} MB -> {r}", (e - a) >> 20);
+    }
+}
