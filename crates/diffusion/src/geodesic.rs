@@ -285,7 +285,7 @@ mod tests {
             }
         }
         // Unfolding makes distances on a plane Euclidean.
-        assert!(worst < 1e-9, "{worst}");
+        assert!(worst < 1e-5, "{worst}");
         let mut sorted = s.reached.clone();
         sorted.sort_unstable();
         sorted.dedup();

@@ -12,6 +12,7 @@ fn main() {
     let t = Instant::now();
     let c = Caster::new(&p.mesh);
     println!("new build {:.3}s", t.elapsed().as_secs_f64());
+    if let Ok(s) = std::fs::read_to_string("/proc/self/smaps_rollup") { for l in s.lines().filter(|l| l.contains("AnonHuge")) { println!("{l}"); } }
     if mode == "all" || mode == "cmp" {
         let t = Instant::now();
         let old = CwbvhCaster::new(&p.mesh);
