@@ -23,6 +23,10 @@ struct Cli {
 enum Command {
     /// Cast a gaze recording against a mesh (VCS or SRS) and write per-face hits.
     Sample(commands::sample::Args),
+    /// Per-face hits to the saliency ground truth: HCD, Euclidean or Direct (Eqs. 9-11).
+    Diffuse(commands::diffuse::Args),
+    /// Recording to finished ground truth in one go; `--compare` builds all six pipelines.
+    Run(commands::run::Args),
     /// Simulate realistic observers looking at a mesh: a recording with known truth.
     Simulate(commands::simulate::Args),
     /// The built-in demo: a procedural scene, simulated observers, VCS and SRS.
@@ -45,6 +49,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Sample(a) => commands::sample::run(a),
         Command::Simulate(a) => commands::simulate::run(a),
+        Command::Diffuse(a) => commands::diffuse::run(a),
+        Command::Run(a) => commands::run::run(a),
         Command::Demo(a) => commands::demo::run(a),
         Command::Info(a) => commands::info::run(a),
     };

@@ -1,35 +1,76 @@
 //! The Euclidean baseline: Eq. 9 with straight-line distances between face centroids, cut at
 //! the same 3 sigma, through a k-d tree. It ignores the surface, so it leaks across gaps: that is
 //! the point of the ablation.
+//!
+//! Hit faces are grouped by cells of a grid of side sigma / 2; one k-d tree query per cell (the
+//! cutoff plus the cell's half diagonal) finds every face any member can reach, and the kernel
+//! is then summed exactly per (face, member) pair. No approximation is involved.
 
+use std::collections::BTreeMap;
+
+use glam::DVec3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use meshgaze_mesh::Mesh;
 use rayon::prelude::*;
 
 /// `S_diff(f) = sum_c S_raw(c) exp(-|x_c - x_f|^2 / (2 sigma^2))` over `|x_c - x_f| <= cutoff`.
-/// Evaluated per target face over the hit faces near it, so the result is independent of the
-/// thread count.
+/// The result does not depend on the number of threads.
 pub fn euclidean_diffuse(mesh: &Mesh, values: &[f64], sigma: f64, cutoff: f64) -> Vec<f64> {
-    let centroids = mesh.face_centroids();
-    let sources: Vec<usize> = (0..values.len()).filter(|&f| values[f] > 0.0).collect();
-    if sources.is_empty() {
-        return vec![0.0; values.len()];
+    let nf = values.len();
+    let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
+    let h = 0.5 * sigma;
+    let mut cells: BTreeMap<(i64, i64, i64), Vec<u32>> = BTreeMap::new();
+    for f in (0..nf).filter(|&f| values[f] > 0.0) {
+        let c = centroids[f] / h;
+        cells
+            .entry((c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64))
+            .or_default()
+            .push(f as u32);
     }
-    let points: Vec<[f32; 3]> = sources.iter().map(|&f| centroids[f].to_array()).collect();
+    let mut out = vec![0.0; nf];
+    if cells.is_empty() {
+        return out;
+    }
+    let points: Vec<[f32; 3]> = centroids.iter().map(|c| c.as_vec3().to_array()).collect();
     let tree: ImmutableKdTree<f32, 3> = ImmutableKdTree::new_from_slice(&points);
     let inv2s2 = 1.0 / (2.0 * sigma * sigma);
-    let cut2 = (cutoff * cutoff) as f32;
-    (0..values.len())
-        .into_par_iter()
-        .map(|f| {
-            let x = centroids[f].to_array();
-            let mut near: Vec<_> = tree.within_unsorted::<SquaredEuclidean>(&x, cut2);
-            // Sum in a fixed order for reproducibility.
-            near.sort_unstable_by_key(|n| n.item);
-            near.iter()
-                .filter(|n| n.distance <= cut2)
-                .map(|n| values[sources[n.item as usize]] * (-(n.distance as f64) * inv2s2).exp())
-                .sum()
-        })
-        .collect()
+    let cut2 = cutoff * cutoff;
+    let reach = cutoff + h * 3f64.sqrt() * 0.5 + 1e-6 * cutoff;
+    let groups: Vec<((i64, i64, i64), Vec<u32>)> = cells.into_iter().collect();
+    for chunk in groups.chunks(512) {
+        let parts: Vec<Vec<(u32, f64)>> = chunk
+            .par_iter()
+            .map(|((i, j, k), members)| {
+                let center = DVec3::new(*i as f64 + 0.5, *j as f64 + 0.5, *k as f64 + 0.5) * h;
+                let near = tree.within_unsorted::<SquaredEuclidean>(
+                    &center.as_vec3().to_array(),
+                    (reach * reach) as f32,
+                );
+                let src: Vec<(DVec3, f64)> =
+                    members.iter().map(|&c| (centroids[c as usize], values[c as usize])).collect();
+                let mut part = Vec::with_capacity(near.len());
+                for n in near {
+                    let x = centroids[n.item as usize];
+                    let mut acc = 0.0;
+                    for &(c, m) in &src {
+                        let d2 = (x - c).length_squared();
+                        if d2 <= cut2 {
+                            acc += m * (-d2 * inv2s2).exp();
+                        }
+                    }
+                    if acc > 0.0 {
+                        part.push((n.item as u32, acc));
+                    }
+                }
+                part.sort_unstable_by_key(|p| p.0);
+                part
+            })
+            .collect();
+        for part in parts {
+            for (f, v) in part {
+                out[f as usize] += v;
+            }
+        }
+    }
+    out
 }

@@ -102,9 +102,7 @@ fn diffuse_with(
     if (0..nf).all(|f| value(f) == 0.0) {
         return vec![0.0; nf];
     }
-    let t0 = std::time::Instant::now();
     let system = System::assemble(mesh);
-    eprintln!("TIMING assemble {:.3}", t0.elapsed().as_secs_f64());
     let nv = system.mass.len();
     // Face mass onto vertices, 1/3 each; vertices without area cannot hold a density.
     let mut rhs = vec![0.0; nv];
@@ -125,14 +123,9 @@ fn diffuse_with(
     let t = 0.5 * sigma_abs * sigma_abs;
     let density = match integrator {
         Integrator::Fitted(m) => {
-            let t0 = std::time::Instant::now();
             let (a, coeffs) = resolvent_polynomial(m);
-            eprintln!("TIMING coeffs {:.3}", t0.elapsed().as_secs_f64());
             let solver = Solver::new(&system, &mesh.positions, t / a);
-            let t0 = std::time::Instant::now();
-            let r = apply_polynomial(&solver, &system.mass, rhs, &coeffs);
-            eprintln!("TIMING solves {:.3}", t0.elapsed().as_secs_f64());
-            r
+            apply_polynomial(&solver, &system.mass, rhs, &coeffs)
         }
         Integrator::BackwardEuler(n) => {
             let n = n.max(1);
@@ -287,7 +280,7 @@ fn face_stiffness(mesh: &Mesh, face: &[u32; 3]) -> Option<(f64, [f64; 3])> {
 /// conjugate-gradient fallback should the factorisation fail (out of memory, or a matrix that
 /// rounding made indefinite).
 enum Solver {
-    Cholesky(Cholesky),
+    Cholesky(Box<Cholesky>),
     Cg(LowerCsc),
 }
 
@@ -307,14 +300,8 @@ struct LowerCsc {
 impl Solver {
     fn new(system: &System, positions: &[glam::Vec3], tau: f64) -> Self {
         let matrix = LowerCsc::of(system, tau);
-        let t0 = std::time::Instant::now();
-        let order = if std::env::var("HEAT_AMD").is_ok() { None } else { Some(nested_dissection(system, positions)) };
-        eprintln!("TIMING ordering {:.3}", t0.elapsed().as_secs_f64());
-        let t0 = std::time::Instant::now();
-        let r = matrix.cholesky(order);
-        eprintln!("TIMING cholesky {:.3}", t0.elapsed().as_secs_f64());
-        match r {
-            Some(llt) => Solver::Cholesky(llt),
+        match matrix.cholesky(Some(nested_dissection(system, positions))) {
+            Some(llt) => Solver::Cholesky(Box::new(llt)),
             None => Solver::Cg(matrix),
         }
     }
@@ -384,37 +371,61 @@ fn nested_dissection(system: &System, positions: &[glam::Vec3]) -> Vec<u32> {
                     continue;
                 }
                 let part = &mut verts[a..b];
-                let (mut lo, mut hi) = (glam::Vec3::splat(f32::INFINITY), glam::Vec3::splat(f32::NEG_INFINITY));
+                let (mut lo, mut hi) = (
+                    glam::Vec3::splat(f32::INFINITY),
+                    glam::Vec3::splat(f32::NEG_INFINITY),
+                );
                 for &v in part.iter() {
                     lo = lo.min(pos(v));
                     hi = hi.max(pos(v));
                 }
                 let ext = hi - lo;
-                let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
+                let axis = if ext.x >= ext.y && ext.x >= ext.z {
+                    0
+                } else if ext.y >= ext.z {
+                    1
+                } else {
+                    2
+                };
                 let mid = part.len() / 2;
                 part.select_nth_unstable_by(mid, |&u, &v| pos(u)[axis].total_cmp(&pos(v)[axis]));
                 for (i, &v) in part.iter().enumerate() {
                     side[v as usize] = if i < mid { 1 } else { 2 };
                 }
-                // Lower half: interior first, separator (neighbours in the upper half) last.
-                let lower = &mut part[..mid];
-                let is_sep = |v: u32, side: &[u8]| {
+                // The separator is the boundary (vertices with a neighbour across) of the half
+                // where it is smaller; that half's interior, the other half, then the separator.
+                let across = |v: u32, side: &[u8]| {
+                    let own = side[v as usize];
                     let r = offsets[v as usize] as usize..offsets[v as usize + 1] as usize;
-                    adj[r].iter().any(|&w| side[w as usize] == 2)
+                    adj[r]
+                        .iter()
+                        .any(|&w| side[w as usize] != 0 && side[w as usize] != own)
                 };
+                let lower_sep = part[..mid].iter().filter(|&&v| across(v, &side)).count();
+                let upper_sep = part[mid..].iter().filter(|&&v| across(v, &side)).count();
+                if upper_sep < lower_sep {
+                    // Put the upper half first so that the separator half is always the first.
+                    part.rotate_left(mid);
+                }
+                let first_len = if upper_sep < lower_sep {
+                    part.len() - mid
+                } else {
+                    mid
+                };
+                let first = &mut part[..first_len];
                 let mut k = 0;
-                for i in 0..lower.len() {
-                    if !is_sep(lower[i], &side) {
-                        lower.swap(i, k);
+                for i in 0..first.len() {
+                    if !across(first[i], &side) {
+                        first.swap(i, k);
                         k += 1;
                     }
                 }
                 for &v in part.iter() {
                     side[v as usize] = 0;
                 }
-                // Order: lower interior, upper half, then the separator.
-                stack.push(Task::Emit(a + k, a + mid));
-                stack.push(Task::Split(a + mid, b));
+                // Order: the first half's interior, the second half, then the separator.
+                stack.push(Task::Emit(a + k, a + first_len));
+                stack.push(Task::Split(a + first_len, b));
                 stack.push(Task::Split(a, a + k));
             }
         }
@@ -472,27 +483,31 @@ impl LowerCsc {
         let symbolic =
             SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
         let matrix = SparseColMatRef::new(symbolic, &self.val);
-        let t0 = std::time::Instant::now();
-        let inverse = order.as_ref().map(|fwd| {
-            let mut inv = vec![0u32; n];
+        // The inverse of a valid order; anything else falls back to AMD.
+        let inverse = order.as_ref().and_then(|fwd| {
+            let mut inv = vec![u32::MAX; n];
             for (i, &v) in fwd.iter().enumerate() {
-                inv[v as usize] = i as u32;
+                let slot = inv.get_mut(v as usize)?;
+                if *slot != u32::MAX {
+                    return None;
+                }
+                *slot = i as u32;
             }
-            inv
+            (fwd.len() == n).then_some(inv)
         });
         let ordering = match (&order, &inverse) {
-            (Some(fwd), Some(inv)) if fwd.len() == n => {
-                SymmetricOrdering::Custom(PermRef::new_checked(fwd, inv, n))
-            }
+            (Some(fwd), Some(inv)) => SymmetricOrdering::Custom(PermRef::new_checked(fwd, inv, n)),
             _ => SymmetricOrdering::Amd,
         };
-        let sym = factorize_symbolic_cholesky(symbolic, Side::Lower, ordering, Default::default()).ok()?;
-        eprintln!("TIMING symbolic {:.3} len_val {}", t0.elapsed().as_secs_f64(), sym.len_val());
+        let sym = factorize_symbolic_cholesky(symbolic, Side::Lower, ordering, Default::default())
+            .ok()?;
         let mut values = Vec::new();
         values.try_reserve_exact(sym.len_val()).ok()?;
         values.resize(sym.len_val(), 0.0f64);
         let par = faer::get_global_parallelism();
-        let mut mem = MemBuffer::try_new(sym.factorize_numeric_llt_scratch::<f64>(par, Default::default())).ok()?;
+        let mut mem =
+            MemBuffer::try_new(sym.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
+                .ok()?;
         sym.factorize_numeric_llt(
             &mut values,
             matrix,
@@ -503,7 +518,10 @@ impl LowerCsc {
             Default::default(),
         )
         .ok()?;
-        Some(Cholesky { symbolic: sym, values })
+        Some(Cholesky {
+            symbolic: sym,
+            values,
+        })
     }
 
     /// `y = A x` from the lower triangle.
@@ -540,7 +558,7 @@ impl LowerCsc {
         for _ in 0..10 * n.max(100) {
             self.mul(&p, &mut ap);
             let pap: f64 = p.iter().zip(&ap).map(|(p, a)| p * a).sum();
-            if !(pap > 0.0) {
+            if pap.is_nan() || pap <= 0.0 {
                 break;
             }
             let alpha = rz / pap;
@@ -948,9 +966,7 @@ mod tests {
         for _ in 0..5000 {
             raw[rng.below(nf)] += 1.0;
         }
-        for f in nf - 3..nf {
-            raw[f] = 4.0;
-        }
+        raw[nf - 3..].iter_mut().for_each(|v| *v = 4.0);
         let out = heat_diffuse(&mesh, &topo, &raw, sigma, 4);
         assert!(out.iter().all(|v| v.is_finite() && *v >= 0.0));
         // Hits on one component only (the upper stacked plate's): no other component gets any.
@@ -984,7 +1000,7 @@ mod tests {
             .map(|_| rng.below(1000) as f64 / 1000.0)
             .collect();
         let (mut x1, mut x2) = (b.clone(), b.clone());
-        Solver::Cholesky(llt).solve(&mut x1);
+        Solver::Cholesky(Box::new(llt)).solve(&mut x1);
         matrix.cg_solve(&mut x2);
         let err = x1
             .iter()

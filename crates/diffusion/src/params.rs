@@ -50,7 +50,7 @@ impl Default for DiffusionParams {
             hcd_mode: HcdMode::Geodesic,
             sigma: 0.02,
             cutoff_sigmas: 3.0,
-            merge_radius_sigmas: 0.1,
+            merge_radius_sigmas: 0.5,
             heat_steps: 4,
         }
     }

@@ -10,7 +10,11 @@ fn main() {
     let rays = rec.mesh_rays(&scene, p.mesh.aabb_diagonal() as f64);
     let params = SamplingParams::default();
     let t = Instant::now();
-    let c = Caster::new(&p.mesh);
+    let preset = match std::env::var("PRESET").as_deref() { Ok("vf") => obvhs::BvhBuildParams::very_fast_build(), Ok("m") => obvhs::BvhBuildParams::medium_build(), Ok("s") => obvhs::BvhBuildParams::slow_build(), _ => obvhs::BvhBuildParams::fast_build() };
+    let mut preset = preset;
+    if let Ok(v) = std::env::var("LEAF") { preset.max_prims_per_leaf = v.parse().unwrap(); }
+    if let Ok(v) = std::env::var("COST") { preset.collapse_traversal_cost = v.parse().unwrap(); }
+    let c = Caster::with_build_params(&p.mesh, preset);
     println!("new build {:.3}s", t.elapsed().as_secs_f64());
     if let Ok(s) = std::fs::read_to_string("/proc/self/smaps_rollup") { for l in s.lines().filter(|l| l.contains("AnonHuge")) { println!("{l}"); } }
     if mode == "all" || mode == "cmp" {
@@ -51,8 +55,16 @@ fn main() {
     if mode == "stats" { sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});  }
     if mode == "rep" { repeat(&c, &rays, &params, 1); repeat(&c, &rays, &params, 4); repeat(&c, &rays, &params, 1); repeat(&c, &rays, &params, 4); }
     if mode == "repold" { let old = CwbvhCaster::new(&p.mesh); repeat_old(&old, &rays, &params, 1); repeat_old(&old, &rays, &params, 4); repeat_old(&old, &rays, &params, 1); repeat_old(&old, &rays, &params, 4); }
+    if mode == "stats" {
+        let (_, c) = sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});
+        let s: Vec<u64> = meshgaze_sampling::packet::STATS.iter().map(|a| a.load(std::sync::atomic::Ordering::Relaxed)).collect();
+        let n = c.rays_cast as f64;
+        println!("per ray: node visits {:.2} (children hit {:.2}/visit), leaf blocks {:.2} (fill {:.2}), pops {:.2} (culled {:.2}), visits of nodes shared by >=50 rays {:.2}, 8-49 rays {:.2}",
+            s[0] as f64 / n, s[1] as f64 / s[0] as f64, s[2] as f64 / n, s[3] as f64 / s[2] as f64, s[4] as f64 / n, s[5] as f64 / n, s[6] as f64 / n, s[7] as f64 / n);
+    }
     if mode == "all" || mode == "time" {
-        for _ in 0..3 {
+        let reps: usize = std::env::var("REPS").ok().and_then(|r| r.parse().ok()).unwrap_or(3);
+        for _ in 0..reps {
             let t = Instant::now(); let c0 = cpu();
             let (_, s) = sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});
             let ct = t.elapsed().as_secs_f64(); let cc = cpu() - c0;

@@ -96,7 +96,7 @@ fn padded(min: Vec3, max: Vec3, abs_pad: f32) -> ([f32; 3], [f32; 3]) {
 }
 
 /// A BVH laid out for bundle traversal.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct PacketBvh {
     nodes: Vec<Node4>,
     /// The root: node 0, or a leaf when the whole mesh fits in one.
@@ -106,10 +106,13 @@ pub struct PacketBvh {
     order: Vec<u32>,
     /// Deepest root-to-leaf path in nodes, to size traversal stacks.
     depth: usize,
+    /// A node shared by fewer rays than this is finished ray by ray.
+    packet_min: u32,
 }
 
 /// One ray prepared for traversal.
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
 struct Ray1 {
     o: [f32; 3],
     d: [f32; 3],
@@ -138,6 +141,19 @@ impl Ray1 {
     }
 }
 
+impl Default for PacketBvh {
+    fn default() -> Self {
+        PacketBvh {
+            nodes: Vec::new(),
+            root: 0,
+            blocks: Vec::new(),
+            order: Vec::new(),
+            depth: 0,
+            packet_min: 16,
+        }
+    }
+}
+
 impl PacketBvh {
     /// Flattens an obvhs [`Bvh2`] built over `tris` (leaf primitive ranges index
     /// `bvh.primitive_indices`) into a 4-wide BVH, merging each node with its largest
@@ -155,13 +171,6 @@ impl PacketBvh {
             return out;
         }
         out.root = 0;
-        let leaves = bvh.nodes.iter().filter(|n| n.is_leaf()).count();
-        out.nodes.reserve_exact(bvh.nodes.len() / 2 + 1);
-        out.blocks.reserve_exact(leaves + tris.len() / 4 + 1);
-        if std::env::var("HUGE").is_ok() {
-            advise(out.nodes.as_ptr() as usize, out.nodes.capacity() * 128);
-            advise(out.blocks.as_ptr() as usize, out.blocks.capacity() * std::mem::size_of::<Tri4>());
-        }
         out.nodes.push(Node4::default());
         // (bvh2 node, node4 slot to fill, depth)
         let mut todo: Vec<(u32, u32, usize)> = vec![(0, 0, 1)];
@@ -267,6 +276,9 @@ impl PacketBvh {
     /// Closest hits of the rays `origin + t * dirs[i]`, `t >= 0`, written to `out[i]` as
     /// `(primitive slot, t)` (`(u32::MAX, inf)` for a miss). `dirs.len() <= MAX_PACKET`; the
     /// result of each ray does not depend on the others.
+    ///
+    /// The bundle descends the tree as a packet while many of its rays share a node; below
+    /// that, each ray finishes on its own.
     pub fn cast_packet(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
         assert!(dirs.len() <= MAX_PACKET && out.len() >= dirs.len());
         if dirs.is_empty() {
@@ -276,16 +288,74 @@ impl PacketBvh {
             out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
             return;
         }
+        let mut b = Bundle::new(origin, dirs);
+        let mut rstack = vec![(0, 0.0); 3 * self.depth + 1];
+        let mut pstack: Vec<(NodeRef, u128)> = Vec::with_capacity(3 * self.depth + 1);
+        pstack.push((self.root, b.full));
+        while let Some((r, m)) = pstack.pop() {
+            if r & LEAF != 0 || m.count_ones() < self.packet_min {
+                let mut rest = m;
+                while rest != 0 {
+                    let k = rest.trailing_zeros() as usize;
+                    rest &= rest - 1;
+                    let (g, l) = (k / 4, k % 4);
+                    self.trace(
+                        &b.rays[k],
+                        r,
+                        &mut b.tmax[g][l],
+                        &mut b.prim[k],
+                        &mut rstack,
+                    );
+                }
+                continue;
+            }
+            let node = &self.nodes[r as usize];
+            let cm = b.node_masks(node, m);
+            // Children farthest first (box centre along the bundle axis), so the nearest is
+            // popped next.
+            let mut kids = [(0.0f32, 0usize); 4];
+            let mut nk = 0;
+            for (c, &mc) in cm.iter().enumerate() {
+                if mc != 0 {
+                    let p = &node.planes;
+                    let centre_dot = (p[0][c] + p[3][c]) * b.axis[0]
+                        + (p[1][c] + p[4][c]) * b.axis[1]
+                        + (p[2][c] + p[5][c]) * b.axis[2];
+                    kids[nk] = (centre_dot, c);
+                    nk += 1;
+                }
+            }
+            let kids = &mut kids[..nk];
+            kids.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+            for &(_, c) in kids.iter() {
+                pstack.push((node.child[c], cm[c]));
+            }
+        }
+        b.write_back(out);
+    }
+
+    /// As [`PacketBvh::cast_packet`], tracing every ray on its own from the root (the reference
+    /// for tests and benchmarks of the packet descent).
+    pub fn cast_each(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
+        assert!(out.len() >= dirs.len());
+        if self.blocks.is_empty() {
+            out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
+            return;
+        }
         let o = origin.as_vec3().to_array();
         let mut stack = vec![(0, 0.0); 3 * self.depth + 1];
-        let mut order = [0u8; MAX_PACKET];
-        morton_order(dirs, &mut order[..dirs.len()]);
-        for &i in &order[..dirs.len()] {
-            let ray = Ray1::new(o, dirs[i as usize].as_vec3().to_array());
+        for (d, out) in dirs.iter().zip(out.iter_mut()) {
+            let ray = Ray1::new(o, d.as_vec3().to_array());
             let (mut prim, mut tmax) = (u32::MAX, f32::INFINITY);
             self.trace(&ray, self.root, &mut tmax, &mut prim, &mut stack);
-            out[i as usize] = (prim, tmax);
+            *out = (prim, tmax);
         }
+    }
+
+    /// Rays per node below which the packet splits into single rays (tuning).
+    #[doc(hidden)]
+    pub fn set_packet_min(&mut self, n: u32) {
+        self.packet_min = n;
     }
 
     /// Closest hit of one ray in the subtree `start`, improving on `(tmax, prim)`. `stack`
@@ -360,6 +430,111 @@ impl PacketBvh {
                 }
             }
         }
+    }
+}
+
+const GROUPS: usize = MAX_PACKET / 4;
+
+/// A bundle's rays in Morton order (see [`morton_order`]), per ray and in groups of four.
+struct Bundle {
+    n: usize,
+    full: u128,
+    /// Caller's index of each ray.
+    src: [u8; MAX_PACKET],
+    rays: [Ray1; MAX_PACKET],
+    o: [f32; 3],
+    /// Mean direction, to order children front to back.
+    axis: [f32; 3],
+    inv: [[[f32; 4]; GROUPS]; 3],
+    tmax: [[f32; 4]; GROUPS],
+    prim: [u32; MAX_PACKET],
+}
+
+impl Bundle {
+    fn new(origin: DVec3, dirs: &[DVec3]) -> Bundle {
+        let n = dirs.len();
+        let o = origin.as_vec3().to_array();
+        let idle = Ray1::new(o, [1.0, 1.0, 1.0]);
+        let mut b = Bundle {
+            n,
+            full: if n == MAX_PACKET {
+                !0
+            } else {
+                (1u128 << n) - 1
+            },
+            src: [0; MAX_PACKET],
+            rays: [idle; MAX_PACKET],
+            o,
+            axis: [0.0; 3],
+            inv: [[[1.0; 4]; GROUPS]; 3],
+            // Unused lanes can never hit.
+            tmax: [[-1.0; 4]; GROUPS],
+            prim: [u32::MAX; MAX_PACKET],
+        };
+        let axis = morton_order(dirs, &mut b.src[..n]);
+        b.axis = axis.as_vec3().to_array();
+        for k in 0..n {
+            let ray = Ray1::new(o, dirs[b.src[k] as usize].as_vec3().to_array());
+            let (g, l) = (k / 4, k % 4);
+            for a in 0..3 {
+                b.inv[a][g][l] = ray.inv[a];
+            }
+            b.tmax[g][l] = f32::INFINITY;
+            b.rays[k] = ray;
+        }
+        b
+    }
+
+    fn write_back(&self, out: &mut [(u32, f32)]) {
+        for k in 0..self.n {
+            out[self.src[k] as usize] = (self.prim[k], self.tmax[k / 4][k % 4]);
+        }
+    }
+
+    /// For each child of `node`, the rays of `mask` that enter its box before their closest
+    /// hit so far.
+    #[inline(always)]
+    fn node_masks(&self, node: &Node4, mask: u128) -> [u128; 4] {
+        let mut out = [0u128; 4];
+        let p = &node.planes;
+        let zero = F4::splat(0.0);
+        for (c, out) in out.iter_mut().enumerate() {
+            if node.child[c] == EMPTY {
+                continue;
+            }
+            let lo = [
+                F4::splat(p[0][c] - self.o[0]),
+                F4::splat(p[1][c] - self.o[1]),
+                F4::splat(p[2][c] - self.o[2]),
+            ];
+            let hi = [
+                F4::splat(p[3][c] - self.o[0]),
+                F4::splat(p[4][c] - self.o[1]),
+                F4::splat(p[5][c] - self.o[2]),
+            ];
+            let mut m = 0u128;
+            let mut gm = mask;
+            while gm != 0 {
+                let g = (gm.trailing_zeros() / 4) as usize;
+                gm &= !(0xfu128 << (4 * g));
+                let (ix, iy, iz) = (
+                    F4::load(&self.inv[0][g]),
+                    F4::load(&self.inv[1][g]),
+                    F4::load(&self.inv[2][g]),
+                );
+                let (x0, x1) = (lo[0] * ix, hi[0] * ix);
+                let (y0, y1) = (lo[1] * iy, hi[1] * iy);
+                let (z0, z1) = (lo[2] * iz, hi[2] * iz);
+                let tn = x0.min(x1).max(y0.min(y1)).max(z0.min(z1).max(zero));
+                let tf = x0
+                    .max(x1)
+                    .min(y0.max(y1))
+                    .min(z0.max(z1).min(F4::load(&self.tmax[g])));
+                m |= u128::from(tn.le(tf).bits()) << (4 * g);
+            }
+            *out = m & mask;
+        }
+        out
     }
 }
 
@@ -442,8 +617,9 @@ fn dot4(a: [F4; 3], b: [F4; 3]) -> F4 {
 }
 
 /// Fills `order` with the indices of `dirs` sorted along a Morton curve in the plane across
-/// their mean direction, so that consecutive rays take similar paths through the tree.
-fn morton_order(dirs: &[DVec3], order: &mut [u8]) {
+/// their mean direction, so that consecutive rays take similar paths through the tree. Returns
+/// the mean direction.
+fn morton_order(dirs: &[DVec3], order: &mut [u8]) -> DVec3 {
     let n = dirs.len();
     debug_assert!(n <= MAX_PACKET && order.len() == n);
     let axis = dirs.iter().copied().sum::<DVec3>().normalize_or(dirs[0]);
@@ -469,6 +645,7 @@ fn morton_order(dirs: &[DVec3], order: &mut [u8]) {
     for (o, &(_, i)) in order.iter_mut().zip(&keyed[..n]) {
         *o = i;
     }
+    axis
 }
 
 /// Interleaves the low 16 bits of `x` and `y`.
@@ -482,13 +659,4 @@ fn morton2(x: u32, y: u32) -> u32 {
         v
     }
     spread(x) | (spread(y) << 1)
-}
-
-fn advise(start: usize, len: usize) {
-    let a = (start + 0x1f_ffff) & !0x1f_ffff;
-    let e = (start + len) & !0x1f_ffff;
-    if e > a {
-        let r = unsafe { libc::madvise(a as *mut libc::c_void, e - a, libc::MADV_HUGEPAGE) };
-        eprintln!("madvise {} MB -> {r}", (e - a) >> 20);
-    }
 }

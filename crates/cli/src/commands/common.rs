@@ -149,3 +149,67 @@ pub fn provenance() -> Value {
         "command_line": std::env::args().collect::<Vec<_>>(),
     })
 }
+
+/// A mesh, a recording and its scene, loaded and checked.
+pub struct Inputs {
+    pub prepared: PreparedMesh,
+    pub recording: meshgaze_gaze::Recording,
+    pub scene: meshgaze_gaze::Scene,
+    pub load_s: f64,
+}
+
+/// Loads the inputs of `sample` and `run`.
+pub fn load_inputs(mesh: &MeshArgs, gaze: &Path, scene: Option<&Path>) -> Result<Inputs> {
+    let start = Instant::now();
+    let prepared = mesh.open()?;
+    let scene = match scene {
+        Some(p) => meshgaze_gaze::Scene::load(p)?,
+        None => meshgaze_gaze::Scene::default(),
+    };
+    let recording = meshgaze_gaze::Recording::load(gaze)?;
+    Ok(Inputs {
+        prepared,
+        recording,
+        scene,
+        load_s: secs(start),
+    })
+}
+
+/// Casts a recording with a progress bar; returns the hits, summary and casting time.
+pub fn cast(
+    inputs: &Inputs,
+    caster: &meshgaze_sampling::Caster,
+    params: &SamplingParams,
+) -> (FaceHits, SamplingSummary, f64) {
+    let t = Instant::now();
+    let name = format!("{:?}", params.strategy).to_lowercase();
+    let bar = crate::progress::bar(inputs.recording.samples.len() as u64, &name);
+    let (hits, summary) = meshgaze_sampling::acquire(
+        &inputs.prepared.mesh,
+        caster,
+        &inputs.recording,
+        &inputs.scene,
+        params,
+        &|n| bar.inc(n),
+    );
+    bar.finish_and_clear();
+    (hits, summary, secs(t))
+}
+
+/// The provenance and inputs of a sampling run, for its summary.json.
+pub fn sampling_extra(
+    mesh: &Value,
+    gaze: &Value,
+    scene: &meshgaze_gaze::Scene,
+    scene_path: &Value,
+    timings: Value,
+) -> Value {
+    let mut extra = provenance();
+    if let Value::Object(m) = &mut extra {
+        m.insert("mesh".into(), mesh.clone());
+        m.insert("gaze".into(), gaze.clone());
+        m.insert("scene".into(), json!({ "path": scene_path, "values": scene }));
+        m.insert("timings_s".into(), timings);
+    }
+    extra
+}

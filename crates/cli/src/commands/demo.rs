@@ -6,12 +6,13 @@ use std::time::Instant;
 use anyhow::Result;
 use meshgaze_export::{write_ply, PlyMesh};
 use meshgaze_mesh::{procedural, LoadReport, PreparedMesh};
-use meshgaze_sampling::{acquire, Caster, Strategy};
+use meshgaze_sampling::Strategy;
 use serde_json::json;
 
-use super::common::{output_dir, provenance, secs, write_hits, SamplingArgs};
+use super::common::{output_dir, provenance, secs, Inputs, SamplingArgs};
+use super::gt::GtArgs;
+use super::run::{compare, compare_table, sample_strategies};
 use super::simulate::{run_simulation, write_simulation, SimulatorArgs};
-use crate::progress;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -23,6 +24,11 @@ pub struct Args {
     /// Sampling flags; `--seed` seeds the simulation too.
     #[command(flatten)]
     sampling: SamplingArgs,
+    #[command(flatten)]
+    gt: GtArgs,
+    /// Random subject halves for the split-half consistency.
+    #[arg(long, default_value_t = 3)]
+    splits: usize,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -67,73 +73,58 @@ pub fn run(args: Args) -> Result<()> {
     let sim_s = secs(t_sim);
     write_simulation(out.path(), &sim, &sim_params, provenance())?;
 
-    let t_bvh = Instant::now();
-    let caster = Caster::new(mesh);
-    let bvh_s = secs(t_bvh);
-
-    let mut rows = Vec::new();
-    for strategy in [Strategy::Vcs, Strategy::Srs] {
-        let params = args.sampling.params(strategy)?;
-        let name = format!("{strategy:?}").to_lowercase();
-        let t = Instant::now();
-        let bar = progress::bar(sim.recording.samples.len() as u64, &name);
-        let (hits, summary) = acquire(mesh, &caster, &sim.recording, &sim.scene, &params, &|n| {
-            bar.inc(n)
-        });
-        bar.finish_and_clear();
-        let cast_s = secs(t);
-        let dir = out.file(&name);
-        std::fs::create_dir_all(&dir)?;
-        let mut extra = provenance();
-        if let serde_json::Value::Object(m) = &mut extra {
-            m.insert(
-                "mesh".into(),
-                json!({ "path": "demo_scene.ply", "report": prepared.report }),
-            );
-            m.insert("gaze".into(), json!("recording.csv"));
-            m.insert(
-                "scene".into(),
-                json!({ "path": "scene.toml", "values": sim.scene }),
-            );
-            m.insert(
-                "timings_s".into(),
-                json!({ "bvh_build": bvh_s, "cast": cast_s }),
-            );
-        }
-        write_hits(&dir, &hits, &summary, &sim.recording.subjects, extra)?;
-        rows.push((name, summary, cast_s));
-    }
+    let inputs = Inputs {
+        prepared,
+        recording: sim.recording,
+        scene: sim.scene,
+        load_s: 0.0,
+    };
+    let mesh_json = json!({ "path": "demo_scene.ply", "report": inputs.prepared.report });
+    let t_cast = Instant::now();
+    let sampled = sample_strategies(
+        out.path(),
+        &inputs,
+        &args.sampling,
+        &[Strategy::Vcs, Strategy::Srs],
+        &mesh_json,
+        &json!("recording.csv"),
+        &json!("scene.toml"),
+    )?;
+    let cast_s = secs(t_cast);
+    let t_gt = Instant::now();
+    let seed = args.sampling.seed.unwrap_or(0);
+    let rows = compare(out.path(), &inputs.prepared, &sampled, &args.gt, args.splits, seed)?;
+    let gt_s = secs(t_gt);
     let dir = out.commit()?;
 
     println!(
-        "simulated {} observers x {} s at {} Hz in {:.2} s; BVH built in {:.3} s\n",
-        sim_params.observers, sim_params.duration_s, sim_params.rate_hz, sim_s, bvh_s
+        "\nsimulated {} observers x {} s at {} Hz in {:.2} s; sampled both strategies in {:.2} s; built six ground truths with their consistency in {:.1} s\n",
+        sim_params.observers, sim_params.duration_s, sim_params.rate_hz, sim_s, cast_s, gt_s
     );
-    println!(
-        "| strategy | samples | valid | rays cast | rays kept | faces hit | coverage | cast time |"
-    );
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
-    for (name, s, cast_s) in &rows {
+    println!("| strategy | samples | valid | rays cast | rays kept | faces hit | coverage |");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
+    for s in sampled.iter().map(|s| &s.summary) {
         println!(
-            "| {} | {} | {} | {} | {} | {} | {:.2}% | {:.2} s |",
-            name.to_uppercase(),
+            "| {:?} | {} | {} | {} | {} | {} | {:.2}% |",
+            s.strategy,
             s.samples_total,
             s.samples_valid,
             s.rays_cast,
             s.rays_kept,
             (s.coverage * s.faces as f64).round() as u64,
             100.0 * s.coverage,
-            cast_s
         );
     }
-    if let [(_, vcs, _), (_, srs, _)] = &rows[..] {
-        if srs.coverage > 0.0 {
-            println!(
-                "\nVCS / SRS coverage ratio: {:.2}x",
-                vcs.coverage / srs.coverage
-            );
+    if let [vcs, srs] = &sampled[..] {
+        if srs.summary.coverage > 0.0 {
+            println!("\nVCS / SRS coverage ratio: {:.2}x\n", vcs.summary.coverage / srs.summary.coverage);
         }
     }
+    print!("{}", compare_table(&rows));
+    println!(
+        "\nground truths: {0}/vcs_hcd/saliency.ply (VCS + HCD), {0}/srs_euclidean/saliency.ply (SRS + Euclidean)",
+        dir.display()
+    );
     println!("\nwrote {} in {:.1} s", dir.display(), secs(start));
     Ok(())
 }

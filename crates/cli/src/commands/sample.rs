@@ -4,81 +4,38 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
-use meshgaze_gaze::{Recording, Scene};
-use meshgaze_sampling::{acquire, Caster};
+use meshgaze_sampling::{Caster, SamplingSummary};
 use serde_json::json;
 
 use super::common::{
-    output_dir, provenance, secs, write_hits, MeshArgs, SamplingArgs, StrategyArg,
+    cast, load_inputs, output_dir, sampling_extra, secs, write_hits, MeshArgs, SamplingArgs, StrategyArg,
 };
-use crate::progress;
 
 #[derive(clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    mesh: MeshArgs,
+    pub mesh: MeshArgs,
     /// Gaze recording in the canonical CSV format (docs/formats.md).
     #[arg(long)]
-    gaze: PathBuf,
+    pub gaze: PathBuf,
     /// Scene file (TOML): how the mesh was shown. Without it the mesh sits in world space as
     /// stored, unrotated.
     #[arg(long)]
-    scene: Option<PathBuf>,
+    pub scene: Option<PathBuf>,
     /// View Cone Sampling (100 rays per sample) or Single Ray Sampling.
     #[arg(long, value_enum, default_value = "vcs")]
-    strategy: StrategyArg,
+    pub strategy: StrategyArg,
     #[command(flatten)]
-    sampling: SamplingArgs,
+    pub sampling: SamplingArgs,
     /// Output folder (created; written whole or not at all).
     #[arg(long)]
-    out: PathBuf,
+    pub out: PathBuf,
 }
 
-pub fn run(args: Args) -> Result<()> {
-    let start = Instant::now();
-    let params = args.sampling.params(args.strategy.into())?;
-    let prepared = args.mesh.open()?;
-    let scene = match &args.scene {
-        Some(p) => Scene::load(p)?,
-        None => Scene::default(),
-    };
-    let recording = Recording::load(&args.gaze)?;
-    let load_s = secs(start);
-    let out = output_dir(&args.out)?;
-
-    let t = Instant::now();
-    let caster = Caster::new(&prepared.mesh);
-    let bvh_s = secs(t);
-
-    let t = Instant::now();
-    let bar = progress::bar(recording.samples.len() as u64, "casting");
-    let (hits, summary) = acquire(&prepared.mesh, &caster, &recording, &scene, &params, &|n| {
-        bar.inc(n)
-    });
-    bar.finish_and_clear();
-    let cast_s = secs(t);
-
-    let mut extra = provenance();
-    if let serde_json::Value::Object(m) = &mut extra {
-        m.insert(
-            "mesh".into(),
-            json!({ "path": args.mesh.mesh, "report": prepared.report }),
-        );
-        m.insert("gaze".into(), json!(args.gaze));
-        m.insert(
-            "scene".into(),
-            json!({ "path": args.scene, "values": scene }),
-        );
-        m.insert(
-            "timings_s".into(),
-            json!({ "load": load_s, "bvh_build": bvh_s, "cast": cast_s, "rays_per_s": summary.rays_cast as f64 / cast_s.max(1e-9) }),
-        );
-    }
-    write_hits(out.path(), &hits, &summary, &recording.subjects, extra)?;
-    let dir = out.commit()?;
-
+/// One line about a sampling run for the terminal.
+pub fn describe(summary: &SamplingSummary) -> String {
     let skipped = summary.samples_skipped;
-    println!(
+    format!(
         "{}: {} samples ({} valid; skipped {} invalid, {} NaN, {} zero-direction), {} rays cast, {} hit, {} kept, coverage {:.2}% of {} faces",
         format!("{:?}", summary.strategy).to_uppercase(),
         summary.samples_total,
@@ -91,7 +48,27 @@ pub fn run(args: Args) -> Result<()> {
         summary.rays_kept,
         100.0 * summary.coverage,
         summary.faces
+    )
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let params = args.sampling.params(args.strategy.into())?;
+    let inputs = load_inputs(&args.mesh, &args.gaze, args.scene.as_deref())?;
+    let out = output_dir(&args.out)?;
+    let t = Instant::now();
+    let caster = Caster::new(&inputs.prepared.mesh);
+    let bvh_s = secs(t);
+    let (hits, summary, cast_s) = cast(&inputs, &caster, &params);
+    let extra = sampling_extra(
+        &json!({ "path": args.mesh.mesh, "report": inputs.prepared.report }),
+        &json!(args.gaze),
+        &inputs.scene,
+        &json!(args.scene),
+        json!({ "load": inputs.load_s, "bvh_build": bvh_s, "cast": cast_s, "rays_per_s": summary.rays_cast as f64 / cast_s.max(1e-9) }),
     );
+    write_hits(out.path(), &hits, &summary, &inputs.recording.subjects, extra)?;
+    let dir = out.commit()?;
+    println!("{}", describe(&summary));
     println!(
         "BVH {:.3} s, casting {:.3} s ({:.2} M rays/s); wrote {}",
         bvh_s,

@@ -1,0 +1,263 @@
+//! The ground-truth stages shared by `diffuse`, `run` and `demo`: diffusion (Eq. 9), map
+//! (Eqs. 10-11, normalization, gamma, colour), outputs, and internal consistency (Eq. 12).
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use clap::ValueEnum;
+use meshgaze_diffusion::{diffuse, DiffusionParams, HcdMode, Method};
+use meshgaze_export::{write_json, write_npy, write_ply, PlyMesh};
+use meshgaze_map::{build_map, Colormap, MapParams, SaliencyMap};
+use meshgaze_mesh::PreparedMesh;
+use meshgaze_sampling::FaceHits;
+use serde::Serialize;
+use serde_json::{json, Value};
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+pub enum MethodArg {
+    Hcd,
+    Euclidean,
+    Direct,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+pub enum HcdModeArg {
+    Geodesic,
+    Heat,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+pub enum ColormapArg {
+    Jet,
+    Turbo,
+    Viridis,
+    Gray,
+}
+
+/// Diffusion and map flags; unset flags keep the defaults of [`DiffusionParams`] and
+/// [`MapParams`].
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct GtArgs {
+    /// HCD evaluation: truncated geodesics (faithful to Eq. 9) or the heat kernel.
+    #[arg(long, value_enum)]
+    pub hcd_mode: Option<HcdModeArg>,
+    /// sigma_2 as a fraction of the AABB diagonal [default: 0.02].
+    #[arg(long)]
+    pub sigma: Option<f64>,
+    /// Kernel cut-off in sigmas [default: 3].
+    #[arg(long)]
+    pub cutoff_sigmas: Option<f64>,
+    /// Geodesic mode: hit faces within this many sigmas share one search [default: 0.5].
+    #[arg(long)]
+    pub merge_radius_sigmas: Option<f64>,
+    /// Heat mode: implicit time steps.
+    #[arg(long)]
+    pub heat_steps: Option<u32>,
+    /// lambda of the Laplacian smoothing, Eq. 11 [default: 0.5].
+    #[arg(long)]
+    pub smoothing_lambda: Option<f64>,
+    /// Iterations of Eq. 11 [default: 10].
+    #[arg(long)]
+    pub smoothing_iterations: Option<u32>,
+    /// Display gamma [default: 0.5].
+    #[arg(long)]
+    pub gamma: Option<f64>,
+    /// Colormap of the PLY colours [default: jet].
+    #[arg(long, value_enum)]
+    pub colormap: Option<ColormapArg>,
+}
+
+impl GtArgs {
+    pub fn diffusion(&self, method: Method) -> Result<DiffusionParams> {
+        let d = DiffusionParams::default();
+        let p = DiffusionParams {
+            method,
+            hcd_mode: match self.hcd_mode {
+                Some(HcdModeArg::Geodesic) => HcdMode::Geodesic,
+                Some(HcdModeArg::Heat) => HcdMode::Heat,
+                None => d.hcd_mode,
+            },
+            sigma: self.sigma.unwrap_or(d.sigma),
+            cutoff_sigmas: self.cutoff_sigmas.unwrap_or(d.cutoff_sigmas),
+            merge_radius_sigmas: self.merge_radius_sigmas.unwrap_or(d.merge_radius_sigmas),
+            heat_steps: self.heat_steps.unwrap_or(d.heat_steps),
+        };
+        p.check().map_err(anyhow::Error::msg)?;
+        Ok(p)
+    }
+
+    pub fn map(&self) -> Result<MapParams> {
+        let d = MapParams::default();
+        let p = MapParams {
+            smoothing_lambda: self.smoothing_lambda.unwrap_or(d.smoothing_lambda),
+            smoothing_iterations: self.smoothing_iterations.unwrap_or(d.smoothing_iterations),
+            gamma: self.gamma.unwrap_or(d.gamma),
+            colormap: match self.colormap {
+                Some(ColormapArg::Jet) => Colormap::Jet,
+                Some(ColormapArg::Turbo) => Colormap::Turbo,
+                Some(ColormapArg::Viridis) => Colormap::Viridis,
+                Some(ColormapArg::Gray) => Colormap::Gray,
+                None => d.colormap,
+            },
+        };
+        p.check().map_err(anyhow::Error::msg)?;
+        Ok(p)
+    }
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Method {
+        match m {
+            MethodArg::Hcd => Method::Hcd,
+            MethodArg::Euclidean => Method::Euclidean,
+            MethodArg::Direct => Method::Direct,
+        }
+    }
+}
+
+/// Seconds spent in each ground-truth stage.
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct GtTimings {
+    pub diffusion_s: f64,
+    pub map_s: f64,
+}
+
+/// Steps 3-6 for one set of per-face hits.
+pub fn ground_truth(
+    prepared: &PreparedMesh,
+    face_hits: &[u32],
+    diffusion: &DiffusionParams,
+    map: &MapParams,
+) -> Result<(SaliencyMap, GtTimings)> {
+    if face_hits.len() != prepared.mesh.faces.len() {
+        bail!(
+            "the hits have {} values but the mesh has {} faces (was it sampled on another mesh?)",
+            face_hits.len(),
+            prepared.mesh.faces.len()
+        );
+    }
+    let raw: Vec<f64> = face_hits.iter().map(|&h| h as f64).collect();
+    let t = Instant::now();
+    let s_diff = diffuse(&prepared.mesh, &prepared.topology, &raw, diffusion);
+    let diffusion_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let gt = build_map(&prepared.topology, &s_diff, map);
+    Ok((
+        gt,
+        GtTimings {
+            diffusion_s,
+            map_s: t.elapsed().as_secs_f64(),
+        },
+    ))
+}
+
+/// Writes `vertex_saliency.npy`, `face_saliency.npy`, `saliency.ply` and `summary.json`.
+pub fn write_ground_truth(
+    dir: &Path,
+    prepared: &PreparedMesh,
+    gt: &SaliencyMap,
+    summary: Value,
+) -> Result<()> {
+    write_npy(&dir.join("vertex_saliency.npy"), &gt.vertex_saliency)?;
+    write_npy(&dir.join("face_saliency.npy"), &gt.face_saliency)?;
+    let positions: Vec<[f32; 3]> = prepared.mesh.positions.iter().map(|p| p.to_array()).collect();
+    write_ply(
+        &dir.join("saliency.ply"),
+        &PlyMesh {
+            positions: &positions,
+            faces: &prepared.mesh.faces,
+            colors: Some(&gt.colors),
+            quality: Some(&gt.vertex_saliency),
+            comments: &["meshgaze saliency: quality = vertex saliency in [0, 1], colour = colormap(quality ^ gamma)".to_string()],
+        },
+    )?;
+    write_json(&dir.join("summary.json"), &summary)?;
+    Ok(())
+}
+
+/// Internal consistency of one pipeline: Eq. 12 (odd vs even samples) and split-half by
+/// subject (mean over `splits` random halves, seeded).
+#[derive(Debug, Clone, Serialize)]
+pub struct Consistency {
+    /// IC = CC(psi(E_odd), psi(E_even)) on vertex saliency.
+    pub ic_odd_even: Option<f64>,
+    /// Mean CC of the maps of two random halves of the subjects.
+    pub ic_split_half: Option<f64>,
+    pub split_half_values: Vec<f64>,
+}
+
+/// Sums the per-subject hits of `subjects`.
+fn sum_subjects(hits: &FaceHits, subjects: &[usize]) -> Vec<u32> {
+    let mut out = vec![0u32; hits.face_hits.len()];
+    for &s in subjects {
+        for (o, &h) in out.iter_mut().zip(&hits.face_hits_by_subject[s]) {
+            *o += h;
+        }
+    }
+    out
+}
+
+pub fn consistency(
+    prepared: &PreparedMesh,
+    hits: &FaceHits,
+    diffusion: &DiffusionParams,
+    map: &MapParams,
+    splits: usize,
+    seed: u64,
+) -> Result<Consistency> {
+    let psi = |h: &[u32]| -> Result<Vec<f32>> { Ok(ground_truth(prepared, h, diffusion, map)?.0.vertex_saliency) };
+    let ic_odd_even = meshgaze_metrics::cc(&psi(&hits.face_hits_odd)?, &psi(&hits.face_hits_even)?);
+    let n = hits.face_hits_by_subject.len();
+    let mut values = Vec::new();
+    if n >= 2 {
+        for k in 0..splits {
+            // A seeded Fisher-Yates shuffle of the subjects.
+            let mut order: Vec<usize> = (0..n).collect();
+            let mut state = meshgaze_sampling::rng::mix64(seed ^ (k as u64).wrapping_mul(0x9e37_79b9));
+            for i in (1..n).rev() {
+                state = meshgaze_sampling::rng::mix64(state);
+                order.swap(i, (state % (i as u64 + 1)) as usize);
+            }
+            let (a, b) = order.split_at(n / 2);
+            if let Some(c) = meshgaze_metrics::cc(&psi(&sum_subjects(hits, a))?, &psi(&sum_subjects(hits, b))?) {
+                values.push(c);
+            }
+        }
+    }
+    Ok(Consistency {
+        ic_odd_even,
+        ic_split_half: (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64),
+        split_half_values: values,
+    })
+}
+
+/// The summary of one ground truth: parameters, mesh hash, timings, warnings.
+pub fn gt_summary(
+    prepared: &PreparedMesh,
+    diffusion: &DiffusionParams,
+    map: &MapParams,
+    gt: &SaliencyMap,
+    timings: GtTimings,
+) -> Value {
+    let mut v = super::common::provenance();
+    if let Value::Object(m) = &mut v {
+        m.insert("faces".into(), json!(prepared.mesh.faces.len()));
+        m.insert("vertices".into(), json!(prepared.mesh.positions.len()));
+        m.insert("mesh_hash".into(), json!(prepared.report.hash));
+        m.insert("diffusion".into(), json!(diffusion));
+        m.insert("map".into(), json!(map));
+        m.insert("sigma_in_mesh_units".into(), json!(diffusion.sigma * prepared.report.aabb_diagonal as f64));
+        m.insert("timings_s".into(), json!(timings));
+        m.insert("empty".into(), json!(gt.empty));
+        if gt.empty {
+            m.insert("warning".into(), json!("no hits: the map is all zeros"));
+        }
+    }
+    v
+}
+
+/// A short name of a pipeline for tables and folders, e.g. `vcs_hcd`.
+pub fn pipeline_name(strategy: meshgaze_sampling::Strategy, method: Method) -> String {
+    format!("{strategy:?}_{method:?}").to_lowercase()
+}

@@ -1,0 +1,177 @@
+//! `meshgaze run`: recording to finished ground truth in one go (sample + diffuse), and
+//! `--compare` for the paper's six pipelines side by side with their internal consistency.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Result;
+use meshgaze_diffusion::Method;
+use meshgaze_export::write_json;
+use meshgaze_mesh::PreparedMesh;
+use meshgaze_sampling::{Caster, FaceHits, SamplingSummary, Strategy};
+use serde::Serialize;
+use serde_json::{json, Value};
+
+use super::common::{cast, load_inputs, output_dir, sampling_extra, secs, write_hits, Inputs, SamplingArgs};
+use super::gt::{consistency, ground_truth, gt_summary, pipeline_name, write_ground_truth, Consistency, GtArgs, MethodArg};
+use super::sample;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    sample: sample::Args,
+    /// HCD (geodesic diffusion), the Euclidean baseline, or Direct.
+    #[arg(long, value_enum, default_value = "hcd")]
+    method: MethodArg,
+    #[command(flatten)]
+    gt: GtArgs,
+    /// Build all six pipelines (SRS/VCS x Direct/Euclidean/HCD) with their internal consistency.
+    #[arg(long)]
+    compare: bool,
+    /// Random subject halves for the split-half consistency [default: 5].
+    #[arg(long, default_value_t = 5)]
+    splits: usize,
+}
+
+/// One row of the comparison.
+#[derive(Debug, Clone, Serialize)]
+pub struct CompareRow {
+    pub pipeline: String,
+    pub strategy: Strategy,
+    pub method: Method,
+    pub coverage: f64,
+    pub rays_kept: u64,
+    pub diffusion_s: f64,
+    #[serde(flatten)]
+    pub consistency: Consistency,
+}
+
+/// Hits of both strategies, sampled once each.
+pub struct Sampled {
+    pub strategy: Strategy,
+    pub hits: FaceHits,
+    pub summary: SamplingSummary,
+}
+
+/// Builds the ground truth of every (strategy, method) pair into `dir/<strategy>_<method>/`,
+/// with consistencies, and writes `compare.json` and `compare.md`.
+pub fn compare(
+    dir: &Path,
+    prepared: &PreparedMesh,
+    sampled: &[Sampled],
+    gt_args: &GtArgs,
+    splits: usize,
+    seed: u64,
+) -> Result<Vec<CompareRow>> {
+    let map = gt_args.map()?;
+    let mut rows = Vec::new();
+    for s in sampled {
+        for method in [Method::Direct, Method::Euclidean, Method::Hcd] {
+            let diffusion = gt_args.diffusion(method)?;
+            let name = pipeline_name(s.strategy, method);
+            let (gt, timings) = ground_truth(prepared, &s.hits.face_hits, &diffusion, &map)?;
+            let sub = dir.join(&name);
+            std::fs::create_dir_all(&sub)?;
+            write_ground_truth(&sub, prepared, &gt, gt_summary(prepared, &diffusion, &map, &gt, timings))?;
+            let consistency = consistency(prepared, &s.hits, &diffusion, &map, splits, seed)?;
+            rows.push(CompareRow {
+                pipeline: name,
+                strategy: s.strategy,
+                method,
+                coverage: s.summary.coverage,
+                rays_kept: s.summary.rays_kept,
+                diffusion_s: timings.diffusion_s,
+                consistency,
+            });
+        }
+    }
+    write_json(&dir.join("compare.json"), &json!({ "splits": splits, "seed": seed, "pipelines": rows }))?;
+    meshgaze_export::write_atomic(&dir.join("compare.md"), compare_table(&rows).as_bytes())?;
+    Ok(rows)
+}
+
+/// The comparison as a Markdown table.
+pub fn compare_table(rows: &[CompareRow]) -> String {
+    let f = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.4}"));
+    let mut s = String::from(
+        "| pipeline | coverage | IC (odd/even, Eq. 12) | IC (split-half by subject) | diffusion time |\n|---|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        s += &format!(
+            "| {} | {:.2}% | {} | {} | {:.2} s |\n",
+            r.pipeline.to_uppercase().replace('_', " + "),
+            100.0 * r.coverage,
+            f(r.consistency.ic_odd_even),
+            f(r.consistency.ic_split_half),
+            r.diffusion_s
+        );
+    }
+    s
+}
+
+/// Samples `strategies` and writes each one's hits into `dir/hits_<strategy>/`.
+pub fn sample_strategies(
+    dir: &Path,
+    inputs: &Inputs,
+    sampling: &SamplingArgs,
+    strategies: &[Strategy],
+    mesh_json: &Value,
+    gaze_json: &Value,
+    scene_json: &Value,
+) -> Result<Vec<Sampled>> {
+    let t = Instant::now();
+    let caster = Caster::new(&inputs.prepared.mesh);
+    let bvh_s = secs(t);
+    let mut out = Vec::new();
+    for &strategy in strategies {
+        let params = sampling.params(strategy)?;
+        let (hits, summary, cast_s) = cast(inputs, &caster, &params);
+        let sub = dir.join(format!("hits_{strategy:?}").to_lowercase());
+        std::fs::create_dir_all(&sub)?;
+        let extra = sampling_extra(mesh_json, gaze_json, &inputs.scene, scene_json, json!({ "bvh_build": bvh_s, "cast": cast_s }));
+        write_hits(&sub, &hits, &summary, &inputs.recording.subjects, extra)?;
+        println!("{}", sample::describe(&summary));
+        out.push(Sampled { strategy, hits, summary });
+    }
+    Ok(out)
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let start = Instant::now();
+    let a = &args.sample;
+    let inputs = load_inputs(&a.mesh, &a.gaze, a.scene.as_deref())?;
+    let out = output_dir(&a.out)?;
+    let mesh_json = json!({ "path": a.mesh.mesh, "report": inputs.prepared.report });
+    let strategies: Vec<Strategy> = if args.compare { vec![Strategy::Srs, Strategy::Vcs] } else { vec![a.strategy.into()] };
+    let sampled = sample_strategies(out.path(), &inputs, &a.sampling, &strategies, &mesh_json, &json!(a.gaze), &json!(a.scene))?;
+    if args.compare {
+        let seed = a.sampling.seed.unwrap_or(0);
+        let rows = compare(out.path(), &inputs.prepared, &sampled, &args.gt, args.splits, seed)?;
+        let dir = out.commit()?;
+        println!("\n{}", compare_table(&rows));
+        println!("wrote {} in {:.1} s", dir.display(), secs(start));
+        return Ok(());
+    }
+    let s = &sampled[0];
+    let diffusion = args.gt.diffusion(args.method.into())?;
+    let map = args.gt.map()?;
+    let (gt, timings) = ground_truth(&inputs.prepared, &s.hits.face_hits, &diffusion, &map)?;
+    if gt.empty {
+        eprintln!("warning: no kept hits: the map is all zeros");
+    }
+    let mut summary = gt_summary(&inputs.prepared, &diffusion, &map, &gt, timings);
+    if let Value::Object(m) = &mut summary {
+        m.insert("sampling".into(), serde_json::to_value(&s.summary)?);
+        m.insert("mesh".into(), mesh_json);
+    }
+    write_ground_truth(out.path(), &inputs.prepared, &gt, summary)?;
+    let dir: PathBuf = out.commit()?;
+    println!(
+        "{}: diffusion {:.2} s; wrote {} in {:.1} s",
+        pipeline_name(s.strategy, diffusion.method).to_uppercase().replace('_', " + "),
+        timings.diffusion_s,
+        dir.display(),
+        secs(start)
+    );
+    Ok(())
+}
