@@ -7,7 +7,7 @@ use meshgaze_diffusion::{diffuse, DiffusionParams, HcdMode, Method};
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if args.len() < 3 {
-        eprintln!("usage: time_diffusion MESH HITS.npy");
+        eprintln!("usage: time_diffusion MESH HITS.npy [euclidean|geodesic|heat]");
         std::process::exit(2);
     }
     let p = match meshgaze_mesh::PreparedMesh::open(args[1].as_ref(), &Default::default()) {
@@ -21,11 +21,16 @@ fn main() {
     let hits = read_u32_npy(&bytes);
     let raw: Vec<f64> = hits.iter().map(|&h| h as f64).collect();
     println!("{} faces, {} hit faces", raw.len(), raw.iter().filter(|&&v| v > 0.0).count());
+    let only = args.get(3).cloned().unwrap_or_default();
     for (m, mode) in [(Method::Euclidean, HcdMode::Geodesic), (Method::Hcd, HcdMode::Geodesic), (Method::Hcd, HcdMode::Heat)] {
+        let name = format!("{m:?}/{mode:?}");
+        if !only.is_empty() && !name.to_lowercase().contains(&only) {
+            continue;
+        }
         let params = DiffusionParams { method: m, hcd_mode: mode, ..Default::default() };
         let t = Instant::now();
         let s = diffuse(&p.mesh, &p.topology, &raw, &params);
-        println!("{m:?}/{mode:?}: {:.3} s (sum {:.3e})", t.elapsed().as_secs_f64(), s.iter().sum::<f64>());
+        println!("{name}: {:.3} s (sum {:.3e})", t.elapsed().as_secs_f64(), s.iter().sum::<f64>());
     }
 }
 

@@ -11,6 +11,8 @@ use std::collections::BTreeMap;
 use glam::DVec3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use meshgaze_mesh::Mesh;
+
+use crate::kernel::Sources;
 use rayon::prelude::*;
 
 /// `S_diff(f) = sum_c S_raw(c) exp(-|x_c - x_f|^2 / (2 sigma^2))` over `|x_c - x_f| <= cutoff`.
@@ -46,18 +48,15 @@ pub fn euclidean_diffuse(mesh: &Mesh, values: &[f64], sigma: f64, cutoff: f64) -
                     &center.as_vec3().to_array(),
                     (reach * reach) as f32,
                 );
-                let src: Vec<(DVec3, f64)> =
-                    members.iter().map(|&c| (centroids[c as usize], values[c as usize])).collect();
+                // Offsets from the cell centre keep f32 precise.
+                let mut src = Sources::default();
+                for &c in members {
+                    src.push((centroids[c as usize] - center).to_array(), values[c as usize]);
+                }
                 let mut part = Vec::with_capacity(near.len());
                 for n in near {
-                    let x = centroids[n.item as usize];
-                    let mut acc = 0.0;
-                    for &(c, m) in &src {
-                        let d2 = (x - c).length_squared();
-                        if d2 <= cut2 {
-                            acc += m * (-d2 * inv2s2).exp();
-                        }
-                    }
+                    let x = centroids[n.item as usize] - center;
+                    let acc = src.kernel_sum(x.to_array(), inv2s2, cut2);
                     if acc > 0.0 {
                         part.push((n.item as u32, acc));
                     }

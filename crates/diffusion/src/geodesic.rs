@@ -18,6 +18,8 @@ use glam::DVec3;
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
+use crate::kernel::Sources;
+
 /// Per-face geometry the searches need, computed once per mesh.
 pub struct FaceGraph<'a> {
     pub mesh: &'a Mesh,
@@ -159,12 +161,18 @@ impl<'g, 'a> FaceDijkstra<'g, 'a> {
     }
 }
 
+/// Degree of the tangent-plane Taylor expansion used for clusters (error bound in
+/// [`crate::kernel::TangentExpansion`]).
+const EXPANSION_ORDER: usize = 10;
+/// Its number of coefficients: clusters with more members use the expansion.
+const EXPANSION_TERMS: usize = (EXPANSION_ORDER + 1) * (EXPANSION_ORDER + 2) / 2;
+
 /// A cluster of hit faces sharing one search.
 #[derive(Debug, Clone)]
 struct Cluster {
     seed: u32,
-    /// (face, mass, tangent offset from the seed).
-    members: Vec<(u32, f64, DVec3)>,
+    /// Members' masses and tangent offsets from the seed.
+    members: Sources,
 }
 
 /// Groups hit faces (in face order, deterministic) into clusters of geodesic radius `r`.
@@ -179,7 +187,7 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<Cluster> {
         }
         let n = normals[s];
         let cs = centroids[s];
-        let mut members = Vec::new();
+        let mut members = Sources::default();
         if r > 0.0 {
             search.run(s as u32, r);
             for &c in &search.reached {
@@ -187,12 +195,12 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<Cluster> {
                 if !assigned[c] && values[c] > 0.0 {
                     assigned[c] = true;
                     let v = centroids[c] - cs;
-                    members.push((c as u32, values[c], v - n * v.dot(n)));
+                    members.push((v - n * v.dot(n)).to_array(), values[c]);
                 }
             }
         } else {
             assigned[s] = true;
-            members.push((s as u32, values[s], DVec3::ZERO));
+            members.push([0.0; 3], values[s]);
         }
         out.push(Cluster {
             seed: s as u32,
@@ -230,6 +238,12 @@ pub fn geodesic_diffuse(
                     search.run(cl.seed, cutoff + merge_radius);
                     let cs = centroids[cl.seed as usize];
                     let n = normals[cl.seed as usize];
+                    // Large clusters: one Taylor expansion instead of a sum over members.
+                    let expansion = (cl.members.len() > EXPANSION_TERMS).then(|| {
+                        let e1 = n.any_orthonormal_vector();
+                        let e2 = n.cross(e1);
+                        cl.members.tangent_expansion(e1.to_array(), e2.to_array(), sigma, EXPANSION_ORDER)
+                    });
                     let mut part = Vec::with_capacity(search.reached.len());
                     for &f in &search.reached {
                         let d = search.distance(f);
@@ -237,13 +251,11 @@ pub fn geodesic_diffuse(
                         let t = v - n * v.dot(n);
                         let len = t.length();
                         let u = if len > 0.0 { t * (d / len) } else { DVec3::ZERO };
-                        let mut acc = 0.0;
-                        for &(_, m, delta) in &cl.members {
-                            let d2 = (u - delta).length_squared();
-                            if d2 <= cut2 {
-                                acc += m * (-d2 * inv2s2).exp();
-                            }
-                        }
+                        let acc = match &expansion {
+                            Some(e) if u.length_squared() <= cut2 => e.eval(u.to_array()),
+                            Some(_) => 0.0,
+                            None => cl.members.kernel_sum(u.to_array(), inv2s2, cut2),
+                        };
                         if acc > 0.0 {
                             part.push((f, acc));
                         }

@@ -5,6 +5,7 @@
 pub mod euclidean;
 pub mod geodesic;
 pub mod heat;
+pub mod kernel;
 pub mod params;
 
 pub use params::{DiffusionParams, HcdMode, Method};

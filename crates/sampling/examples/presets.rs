@@ -7,14 +7,16 @@ fn main() {
     let rec = meshgaze_gaze::Recording::load(a[2].as_ref()).unwrap();
     let scene = meshgaze_gaze::Scene::load(a[3].as_ref()).unwrap();
     let mode = a.get(4).map(String::as_str).unwrap_or("all");
-    let rays = rec.mesh_rays(&scene, p.mesh.aabb_diagonal() as f64);
+    let mut rays = rec.mesh_rays(&scene, p.mesh.aabb_diagonal() as f64);
+    if let Ok(v) = std::env::var("SUB") { let n: usize = v.parse().unwrap(); let step = rays.len() / n; rays = rays.chunks(step).take(n / 100).flat_map(|c| c[..100.min(c.len())].to_vec()).collect(); }
     let params = SamplingParams::default();
     let t = Instant::now();
     let preset = match std::env::var("PRESET").as_deref() { Ok("vf") => obvhs::BvhBuildParams::very_fast_build(), Ok("m") => obvhs::BvhBuildParams::medium_build(), Ok("s") => obvhs::BvhBuildParams::slow_build(), _ => obvhs::BvhBuildParams::fast_build() };
     let mut preset = preset;
     if let Ok(v) = std::env::var("LEAF") { preset.max_prims_per_leaf = v.parse().unwrap(); }
     if let Ok(v) = std::env::var("COST") { preset.collapse_traversal_cost = v.parse().unwrap(); }
-    let c = Caster::with_build_params(&p.mesh, preset);
+    let mut c = Caster::with_build_params(&p.mesh, preset);
+    if let Ok(v) = std::env::var("PMIN") { c.set_packet_min(v.parse().unwrap()); }
     println!("new build {:.3}s", t.elapsed().as_secs_f64());
     if let Ok(s) = std::fs::read_to_string("/proc/self/smaps_rollup") { for l in s.lines().filter(|l| l.contains("AnonHuge")) { println!("{l}"); } }
     if mode == "all" || mode == "cmp" {
@@ -55,13 +57,6 @@ fn main() {
     if mode == "stats" { sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});  }
     if mode == "rep" { repeat(&c, &rays, &params, 1); repeat(&c, &rays, &params, 4); repeat(&c, &rays, &params, 1); repeat(&c, &rays, &params, 4); }
     if mode == "repold" { let old = CwbvhCaster::new(&p.mesh); repeat_old(&old, &rays, &params, 1); repeat_old(&old, &rays, &params, 4); repeat_old(&old, &rays, &params, 1); repeat_old(&old, &rays, &params, 4); }
-    if mode == "stats" {
-        let (_, c) = sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});
-        let s: Vec<u64> = meshgaze_sampling::packet::STATS.iter().map(|a| a.load(std::sync::atomic::Ordering::Relaxed)).collect();
-        let n = c.rays_cast as f64;
-        println!("per ray: node visits {:.2} (children hit {:.2}/visit), leaf blocks {:.2} (fill {:.2}), pops {:.2} (culled {:.2}), visits of nodes shared by >=50 rays {:.2}, 8-49 rays {:.2}",
-            s[0] as f64 / n, s[1] as f64 / s[0] as f64, s[2] as f64 / n, s[3] as f64 / s[2] as f64, s[4] as f64 / n, s[5] as f64 / n, s[6] as f64 / n, s[7] as f64 / n);
-    }
     if mode == "all" || mode == "time" {
         let reps: usize = std::env::var("REPS").ok().and_then(|r| r.parse().ok()).unwrap_or(3);
         for _ in 0..reps {

@@ -84,6 +84,12 @@ impl Caster {
         Caster { bvh, faces }
     }
 
+    /// Rays per node below which bundles split into single rays (tuning).
+    #[doc(hidden)]
+    pub fn set_packet_min(&mut self, n: u32) {
+        self.bvh.set_packet_min(n);
+    }
+
     /// The closest hit of the ray `origin + t * direction`, `t > 0`, if any. `direction` need
     /// not be normalized; `t` is returned in units of its length.
     #[inline]

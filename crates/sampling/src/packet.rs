@@ -288,9 +288,25 @@ impl PacketBvh {
             out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
             return;
         }
-        let mut b = Bundle::new(origin, dirs);
-        let mut rstack = vec![(0, 0.0); 3 * self.depth + 1];
-        let mut pstack: Vec<(NodeRef, u128)> = Vec::with_capacity(3 * self.depth + 1);
+        SCRATCH.with_borrow_mut(|scratch| {
+            let (b, pstack, rstack) = scratch.get_or_insert_with(|| {
+                (Box::new(Bundle::empty()), Vec::new(), Vec::new())
+            });
+            rstack.resize(3 * self.depth + 1, (0, 0.0));
+            pstack.clear();
+            b.reset(origin, dirs);
+            self.descend(b, pstack, rstack);
+            b.write_back(out);
+        });
+    }
+
+    /// The packet descent of [`PacketBvh::cast_packet`].
+    fn descend(
+        &self,
+        b: &mut Bundle,
+        pstack: &mut Vec<(NodeRef, u128)>,
+        rstack: &mut [(NodeRef, f32)],
+    ) {
         pstack.push((self.root, b.full));
         while let Some((r, m)) = pstack.pop() {
             if r & LEAF != 0 || m.count_ones() < self.packet_min {
@@ -299,13 +315,7 @@ impl PacketBvh {
                     let k = rest.trailing_zeros() as usize;
                     rest &= rest - 1;
                     let (g, l) = (k / 4, k % 4);
-                    self.trace(
-                        &b.rays[k],
-                        r,
-                        &mut b.tmax[g][l],
-                        &mut b.prim[k],
-                        &mut rstack,
-                    );
+                    self.trace(&b.rays[k], r, &mut b.tmax[g][l], &mut b.prim[k], rstack);
                 }
                 continue;
             }
@@ -331,7 +341,6 @@ impl PacketBvh {
                 pstack.push((node.child[c], cm[c]));
             }
         }
-        b.write_back(out);
     }
 
     /// As [`PacketBvh::cast_packet`], tracing every ray on its own from the root (the reference
@@ -448,41 +457,63 @@ struct Bundle {
     inv: [[[f32; 4]; GROUPS]; 3],
     tmax: [[f32; 4]; GROUPS],
     prim: [u32; MAX_PACKET],
+    /// Scratch for [`morton_order`].
+    keys: [(u32, u8); MAX_PACKET],
+}
+
+type Scratch = Option<(Box<Bundle>, Vec<(NodeRef, u128)>, Vec<(NodeRef, f32)>)>;
+
+thread_local! {
+    /// Per-thread bundle buffers, reused from cast to cast.
+    static SCRATCH: std::cell::RefCell<Scratch> = const { std::cell::RefCell::new(None) };
 }
 
 impl Bundle {
-    fn new(origin: DVec3, dirs: &[DVec3]) -> Bundle {
-        let n = dirs.len();
-        let o = origin.as_vec3().to_array();
-        let idle = Ray1::new(o, [1.0, 1.0, 1.0]);
-        let mut b = Bundle {
-            n,
-            full: if n == MAX_PACKET {
-                !0
-            } else {
-                (1u128 << n) - 1
-            },
+    fn empty() -> Bundle {
+        let idle = Ray1::new([0.0; 3], [1.0; 3]);
+        Bundle {
+            n: 0,
+            full: 0,
             src: [0; MAX_PACKET],
             rays: [idle; MAX_PACKET],
-            o,
+            o: [0.0; 3],
             axis: [0.0; 3],
             inv: [[[1.0; 4]; GROUPS]; 3],
-            // Unused lanes can never hit.
             tmax: [[-1.0; 4]; GROUPS],
             prim: [u32::MAX; MAX_PACKET],
+            keys: [(0, 0); MAX_PACKET],
+        }
+    }
+
+    /// Loads a bundle (`dirs.len() <= MAX_PACKET`), overwriting only what it uses.
+    fn reset(&mut self, origin: DVec3, dirs: &[DVec3]) {
+        let n = dirs.len();
+        let o = origin.as_vec3().to_array();
+        self.n = n;
+        self.full = if n == MAX_PACKET {
+            !0
+        } else {
+            (1u128 << n) - 1
         };
-        let axis = morton_order(dirs, &mut b.src[..n]);
-        b.axis = axis.as_vec3().to_array();
+        self.o = o;
+        let axis = morton_order(dirs, &mut self.keys[..n]);
+        self.axis = axis.as_vec3().to_array();
         for k in 0..n {
-            let ray = Ray1::new(o, dirs[b.src[k] as usize].as_vec3().to_array());
+            let src = self.keys[k].1;
+            self.src[k] = src;
+            let ray = Ray1::new(o, dirs[src as usize].as_vec3().to_array());
             let (g, l) = (k / 4, k % 4);
             for a in 0..3 {
-                b.inv[a][g][l] = ray.inv[a];
+                self.inv[a][g][l] = ray.inv[a];
             }
-            b.tmax[g][l] = f32::INFINITY;
-            b.rays[k] = ray;
+            self.tmax[g][l] = f32::INFINITY;
+            self.prim[k] = u32::MAX;
+            self.rays[k] = ray;
         }
-        b
+        // Lanes past the end of the last group can never hit.
+        for k in n..n.div_ceil(4) * 4 {
+            self.tmax[k / 4][k % 4] = -1.0;
+        }
     }
 
     fn write_back(&self, out: &mut [(u32, f32)]) {
@@ -616,35 +647,32 @@ fn dot4(a: [F4; 3], b: [F4; 3]) -> F4 {
     (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]
 }
 
-/// Fills `order` with the indices of `dirs` sorted along a Morton curve in the plane across
-/// their mean direction, so that consecutive rays take similar paths through the tree. Returns
-/// the mean direction.
-fn morton_order(dirs: &[DVec3], order: &mut [u8]) -> DVec3 {
+/// Sorts the indices of `dirs` along a Morton curve in the plane across their mean direction,
+/// into `keys[i].1`, so that consecutive rays take similar paths through the tree. Returns the
+/// mean direction.
+fn morton_order(dirs: &[DVec3], keys: &mut [(u32, u8)]) -> DVec3 {
     let n = dirs.len();
-    debug_assert!(n <= MAX_PACKET && order.len() == n);
+    debug_assert!(n <= MAX_PACKET && keys.len() == n);
     let axis = dirs.iter().copied().sum::<DVec3>().normalize_or(dirs[0]);
     let (bx, by) = axis.any_orthonormal_pair();
-    let mut xy = [(0.0f64, 0.0f64); MAX_PACKET];
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (c, d) in xy.iter_mut().zip(dirs) {
+    for d in dirs {
         let z = d.dot(axis).max(1e-9);
-        *c = (d.dot(bx) / z, d.dot(by) / z);
-        x0 = x0.min(c.0);
-        x1 = x1.max(c.0);
-        y0 = y0.min(c.1);
-        y1 = y1.max(c.1);
+        let (x, y) = (d.dot(bx) / z, d.dot(by) / z);
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
     }
-    let span = (x1 - x0).max(y1 - y0).max(1e-300);
-    let mut keyed = [(0u32, 0u8); MAX_PACKET];
-    for (i, (k, &(x, y))) in keyed.iter_mut().zip(&xy[..n]).enumerate() {
-        let qx = (((x - x0) / span) * 65535.0) as u32;
-        let qy = (((y - y0) / span) * 65535.0) as u32;
+    let scale = 65535.0 / (x1 - x0).max(y1 - y0).max(1e-300);
+    for (i, (k, d)) in keys.iter_mut().zip(dirs).enumerate() {
+        let z = d.dot(axis).max(1e-9);
+        let (x, y) = (d.dot(bx) / z, d.dot(by) / z);
+        let qx = ((x - x0) * scale) as u32;
+        let qy = ((y - y0) * scale) as u32;
         *k = (morton2(qx, qy), i as u8);
     }
-    keyed[..n].sort_unstable();
-    for (o, &(_, i)) in order.iter_mut().zip(&keyed[..n]) {
-        *o = i;
-    }
+    keys.sort_unstable();
     axis
 }
 
