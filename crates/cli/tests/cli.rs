@@ -55,15 +55,42 @@ fn simulate_then_sample_writes_consistent_outputs() {
     let tmp = tempfile::tempdir().unwrap();
     let mesh = sphere_ply(tmp.path());
     let sim = tmp.path().join("sim");
-    let o = meshgaze(&["simulate", "--mesh", s(&mesh), "--observers", "3", "--duration", "4", "--seed", "2", "--out", s(&sim)]);
+    let o = meshgaze(&[
+        "simulate",
+        "--mesh",
+        s(&mesh),
+        "--observers",
+        "3",
+        "--duration",
+        "4",
+        "--seed",
+        "2",
+        "--out",
+        s(&sim),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    for f in ["recording.csv", "scene.toml", "truth.npy", "fixations.csv", "simulation.json"] {
+    for f in [
+        "recording.csv",
+        "scene.toml",
+        "truth.npy",
+        "fixations.csv",
+        "simulation.json",
+    ] {
         assert!(sim.join(f).is_file(), "{f}");
     }
     let out = tmp.path().join("hits");
     let o = meshgaze(&[
-        "sample", "--mesh", s(&mesh), "--gaze", s(&sim.join("recording.csv")), "--scene", s(&sim.join("scene.toml")),
-        "--seed", "4", "--out", s(&out),
+        "sample",
+        "--mesh",
+        s(&mesh),
+        "--gaze",
+        s(&sim.join("recording.csv")),
+        "--scene",
+        s(&sim.join("scene.toml")),
+        "--seed",
+        "4",
+        "--out",
+        s(&out),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let total = read_npy_u32(&out.join("face_hits.npy")).unwrap();
@@ -71,14 +98,28 @@ fn simulate_then_sample_writes_consistent_outputs() {
     let even = read_npy_u32(&out.join("face_hits_even.npy")).unwrap();
     let by = read_npz_u32(&out.join("face_hits_by_subject.npz")).unwrap();
     assert_eq!(total.len(), 20 * 256);
-    assert_eq!(by.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(), vec!["P01", "P02", "P03"]);
+    assert_eq!(
+        by.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(),
+        vec!["P01", "P02", "P03"]
+    );
     for f in 0..total.len() {
         assert_eq!(total[f], odd[f] + even[f]);
         assert_eq!(total[f], by.iter().map(|(_, a)| a[f]).sum::<u32>());
     }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    for key in ["faces", "subjects", "samples_total", "samples_valid", "rays_cast", "rays_hit", "rays_kept", "coverage", "strategy", "params"] {
+    for key in [
+        "faces",
+        "subjects",
+        "samples_total",
+        "samples_valid",
+        "rays_cast",
+        "rays_hit",
+        "rays_kept",
+        "coverage",
+        "strategy",
+        "params",
+    ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }
     assert_eq!(summary["samples_total"], 3 * 360);
@@ -87,7 +128,10 @@ fn simulate_then_sample_writes_consistent_outputs() {
     assert_eq!(summary["params"]["seed"], 4);
     let kept: u64 = total.iter().map(|&h| h as u64).sum();
     assert_eq!(summary["rays_kept"], kept);
-    assert_eq!(summary["rays_cast"], summary["samples_valid"].as_u64().unwrap() * 100);
+    assert_eq!(
+        summary["rays_cast"],
+        summary["samples_valid"].as_u64().unwrap() * 100
+    );
     let covered = total.iter().filter(|&&h| h > 0).count() as f64 / total.len() as f64;
     assert!((summary["coverage"].as_f64().unwrap() - covered).abs() < 1e-12);
 
@@ -95,11 +139,34 @@ fn simulate_then_sample_writes_consistent_outputs() {
     let again = tmp.path().join("again");
     let srs = tmp.path().join("srs");
     let (rec, scene) = (sim.join("recording.csv"), sim.join("scene.toml"));
-    let common = ["--mesh", s(&mesh), "--gaze", s(&rec), "--scene", s(&scene), "--seed", "4"];
-    let o = meshgaze(&[&["sample", "--threads", "1"], &common[..], &["--out", s(&again)]].concat());
+    let common = [
+        "--mesh",
+        s(&mesh),
+        "--gaze",
+        s(&rec),
+        "--scene",
+        s(&scene),
+        "--seed",
+        "4",
+    ];
+    let o = meshgaze(
+        &[
+            &["sample", "--threads", "1"],
+            &common[..],
+            &["--out", s(&again)],
+        ]
+        .concat(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(read_npy_u32(&again.join("face_hits.npy")).unwrap(), total);
-    let o = meshgaze(&[&["sample", "--strategy", "srs"], &common[..], &["--out", s(&srs)]].concat());
+    let o = meshgaze(
+        &[
+            &["sample", "--strategy", "srs"],
+            &common[..],
+            &["--out", s(&srs)],
+        ]
+        .concat(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let srs_summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(srs.join("summary.json")).unwrap()).unwrap();
@@ -111,7 +178,15 @@ fn simulate_then_sample_writes_consistent_outputs() {
 fn fails_cleanly(tmp: &Path, mesh: &Path, gaze: &Path, expect: &[&str]) {
     let out = tmp.join("out");
     let before = listing(tmp);
-    let o = meshgaze(&["sample", "--mesh", s(mesh), "--gaze", s(gaze), "--out", s(&out)]);
+    let o = meshgaze(&[
+        "sample",
+        "--mesh",
+        s(mesh),
+        "--gaze",
+        s(gaze),
+        "--out",
+        s(&out),
+    ]);
     assert!(!o.status.success());
     let e = stderr(&o);
     for x in expect {
@@ -131,12 +206,30 @@ fn bad_inputs_give_clear_errors_and_no_output() {
     std::fs::write(&good, format!("{HEADER}A,0,0,0,3,0,0,-1\n")).unwrap();
 
     let missing = tmp.path().join("missing.csv");
-    std::fs::write(&missing, "subject,t,origin_x,origin_y,origin_z\nA,0,0,0,3\n").unwrap();
-    fails_cleanly(tmp.path(), &mesh, &missing, &["missing.csv", "missing column", "dir_x"]);
+    std::fs::write(
+        &missing,
+        "subject,t,origin_x,origin_y,origin_z\nA,0,0,0,3\n",
+    )
+    .unwrap();
+    fails_cleanly(
+        tmp.path(),
+        &mesh,
+        &missing,
+        &["missing.csv", "missing column", "dir_x"],
+    );
 
     let malformed = tmp.path().join("malformed.csv");
-    std::fs::write(&malformed, format!("{HEADER}A,0,0,0,3,0,0,-1\nA,0.01,0,0,3,0,north,-1\n")).unwrap();
-    fails_cleanly(tmp.path(), &mesh, &malformed, &["malformed.csv", "line 3", "dir_y", "north"]);
+    std::fs::write(
+        &malformed,
+        format!("{HEADER}A,0,0,0,3,0,0,-1\nA,0.01,0,0,3,0,north,-1\n"),
+    )
+    .unwrap();
+    fails_cleanly(
+        tmp.path(),
+        &mesh,
+        &malformed,
+        &["malformed.csv", "line 3", "dir_y", "north"],
+    );
 
     let truncated = tmp.path().join("truncated.ply");
     let bytes = std::fs::read(&mesh).unwrap();
@@ -153,7 +246,12 @@ fn bad_inputs_give_clear_errors_and_no_output() {
 
     let unknown = tmp.path().join("mesh.xyz");
     std::fs::write(&unknown, "1 2 3\n").unwrap();
-    fails_cleanly(tmp.path(), &unknown, &good, &["mesh.xyz", "unknown mesh extension"]);
+    fails_cleanly(
+        tmp.path(),
+        &unknown,
+        &good,
+        &["mesh.xyz", "unknown mesh extension"],
+    );
 
     let absent = tmp.path().join("absent.csv");
     fails_cleanly(tmp.path(), &mesh, &absent, &["absent.csv"]);
@@ -171,7 +269,17 @@ fn nan_and_invalid_samples_are_skipped_and_counted() {
     )
     .unwrap();
     let out = tmp.path().join("out");
-    let o = meshgaze(&["sample", "--mesh", s(&mesh), "--gaze", s(&gaze), "--strategy", "srs", "--out", s(&out)]);
+    let o = meshgaze(&[
+        "sample",
+        "--mesh",
+        s(&mesh),
+        "--gaze",
+        s(&gaze),
+        "--strategy",
+        "srs",
+        "--out",
+        s(&out),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -185,7 +293,7 @@ fn nan_and_invalid_samples_are_skipped_and_counted() {
 
 #[test]
 fn every_command_has_help() {
-    for cmd in ["sample", "simulate", "demo", "info"] {
+    for cmd in ["sample", "simulate", "diffuse", "run", "demo", "info"] {
         let o = meshgaze(&[cmd, "--help"]);
         assert!(o.status.success(), "{cmd}: {}", stderr(&o));
         assert!(String::from_utf8_lossy(&o.stdout).contains("--"), "{cmd}");
@@ -208,15 +316,190 @@ fn info_reports_topology() {
 fn demo_runs_and_prints_the_table() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("demo");
-    let o = meshgaze(&["demo", "--observers", "2", "--duration", "3", "--out", s(&out)]);
+    let o = meshgaze(&[
+        "demo",
+        "--observers",
+        "2",
+        "--duration",
+        "3",
+        "--out",
+        s(&out),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
-    assert!(text.contains("| VCS |") && text.contains("| SRS |"), "{text}");
-    for f in ["demo_scene.ply", "recording.csv", "scene.toml", "vcs/face_hits.npy", "srs/summary.json"] {
+    assert!(
+        text.contains("| VCS |") && text.contains("| SRS |"),
+        "{text}"
+    );
+    for f in [
+        "demo_scene.ply",
+        "recording.csv",
+        "scene.toml",
+        "hits_vcs/face_hits.npy",
+        "hits_srs/summary.json",
+        "vcs_hcd/saliency.ply",
+        "srs_euclidean/saliency.ply",
+        "compare.json",
+        "compare.md",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    let vcs = read_npy_u32(&out.join("vcs/face_hits.npy")).unwrap();
-    let srs = read_npy_u32(&out.join("srs/face_hits.npy")).unwrap();
+    assert!(
+        text.contains("VCS + HCD") && text.contains("SRS + EUCLIDEAN"),
+        "{text}"
+    );
+    let vcs = read_npy_u32(&out.join("hits_vcs/face_hits.npy")).unwrap();
+    let srs = read_npy_u32(&out.join("hits_srs/face_hits.npy")).unwrap();
     let covered = |h: &[u32]| h.iter().filter(|&&x| x > 0).count();
-    assert!(covered(&vcs) > 2 * covered(&srs), "VCS covers more faces than SRS");
+    assert!(
+        covered(&vcs) > 2 * covered(&srs),
+        "VCS covers more faces than SRS"
+    );
+}
+
+#[test]
+fn diffuse_and_run_write_the_ground_truth() {
+    use meshgaze_export::{read_npy_f32, write_npy};
+    let tmp = tempfile::tempdir().unwrap();
+    let mesh = sphere_ply(tmp.path());
+    let faces = 5120;
+    // A few hit faces.
+    let mut hits = vec![0u32; faces];
+    for f in (0..faces).step_by(301) {
+        hits[f] = 3;
+    }
+    let hp = tmp.path().join("hits.npy");
+    write_npy(&hp, &hits).unwrap();
+    for (method, mode) in [
+        ("hcd", "geodesic"),
+        ("hcd", "heat"),
+        ("euclidean", "geodesic"),
+        ("direct", "geodesic"),
+    ] {
+        let out = tmp.path().join(format!("gt-{method}-{mode}"));
+        let o = meshgaze(&[
+            "diffuse",
+            "--mesh",
+            s(&mesh),
+            "--hits",
+            s(&hp),
+            "--method",
+            method,
+            "--hcd-mode",
+            mode,
+            "--out",
+            s(&out),
+        ]);
+        assert!(o.status.success(), "{method}: {}", stderr(&o));
+        let v = read_npy_f32(&out.join("vertex_saliency.npy")).unwrap();
+        let f = read_npy_f32(&out.join("face_saliency.npy")).unwrap();
+        assert_eq!((v.len(), f.len()), (2562, faces));
+        assert!(v.iter().all(|x| (0.0..=1.0).contains(x)));
+        assert_eq!(v.iter().cloned().fold(0.0, f32::max), 1.0);
+        let ply = std::fs::read(out.join("saliency.ply")).unwrap();
+        assert!(String::from_utf8_lossy(&ply[..400]).contains("property float quality"));
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["diffusion"]["method"], method);
+        assert_eq!(summary["diffusion"]["sigma"], 0.02);
+        assert_eq!(summary["map"]["smoothing_iterations"], 10);
+        assert!(summary["mesh_hash"].is_string());
+    }
+    // Wrong face count: a clear error and no output.
+    let short = tmp.path().join("short.npy");
+    write_npy(&short, &hits[..100]).unwrap();
+    let out = tmp.path().join("bad");
+    let o = meshgaze(&[
+        "diffuse",
+        "--mesh",
+        s(&mesh),
+        "--hits",
+        s(&short),
+        "--out",
+        s(&out),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("100 values") && stderr(&o).contains("5120 faces"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+    // Zero hits: an all-zero map and a warning, not NaN.
+    let zero = tmp.path().join("zero.npy");
+    write_npy(&zero, &vec![0u32; faces]).unwrap();
+    let out = tmp.path().join("zero-gt");
+    let o = meshgaze(&[
+        "diffuse",
+        "--mesh",
+        s(&mesh),
+        "--hits",
+        s(&zero),
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning"));
+    assert!(read_npy_f32(&out.join("vertex_saliency.npy"))
+        .unwrap()
+        .iter()
+        .all(|&x| x == 0.0));
+}
+
+#[test]
+fn run_compare_builds_six_pipelines() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mesh = sphere_ply(tmp.path());
+    let sim = tmp.path().join("sim");
+    let o = meshgaze(&[
+        "simulate",
+        "--mesh",
+        s(&mesh),
+        "--observers",
+        "4",
+        "--duration",
+        "3",
+        "--out",
+        s(&sim),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = tmp.path().join("cmp");
+    let (rec, scene) = (sim.join("recording.csv"), sim.join("scene.toml"));
+    let o = meshgaze(&[
+        "run",
+        "--mesh",
+        s(&mesh),
+        "--gaze",
+        s(&rec),
+        "--scene",
+        s(&scene),
+        "--compare",
+        "--splits",
+        "2",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
+    let rows = c["pipelines"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    for r in rows {
+        let ic = r["ic_odd_even"].as_f64().unwrap();
+        assert!(ic > 0.0 && ic <= 1.0, "{r}");
+        assert_eq!(r["split_half_values"].as_array().unwrap().len(), 2);
+        let name = r["pipeline"].as_str().unwrap();
+        assert!(
+            out.join(name).join("vertex_saliency.npy").is_file(),
+            "{name}"
+        );
+    }
+    assert!(std::fs::read_to_string(out.join("compare.md"))
+        .unwrap()
+        .contains("VCS + HCD"));
+    assert!(
+        out.join("hits_vcs/face_hits.npy").is_file()
+            && out.join("hits_srs/face_hits.npy").is_file()
+    );
 }

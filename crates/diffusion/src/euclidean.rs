@@ -51,7 +51,10 @@ pub fn euclidean_diffuse(mesh: &Mesh, values: &[f64], sigma: f64, cutoff: f64) -
                 // Offsets from the cell centre keep f32 precise.
                 let mut src = Sources::default();
                 for &c in members {
-                    src.push((centroids[c as usize] - center).to_array(), values[c as usize]);
+                    src.push(
+                        (centroids[c as usize] - center).to_array(),
+                        values[c as usize],
+                    );
                 }
                 let mut part = Vec::with_capacity(near.len());
                 for n in near {

@@ -182,7 +182,7 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<Cluster> {
     let mut search = FaceDijkstra::new(graph);
     let mut out = Vec::new();
     for s in 0..values.len() {
-        if assigned[s] || !(values[s] > 0.0) {
+        if assigned[s] || values[s].is_nan() || values[s] <= 0.0 {
             continue;
         }
         let n = normals[s];
@@ -242,7 +242,12 @@ pub fn geodesic_diffuse(
                     let expansion = (cl.members.len() > EXPANSION_TERMS).then(|| {
                         let e1 = n.any_orthonormal_vector();
                         let e2 = n.cross(e1);
-                        cl.members.tangent_expansion(e1.to_array(), e2.to_array(), sigma, EXPANSION_ORDER)
+                        cl.members.tangent_expansion(
+                            e1.to_array(),
+                            e2.to_array(),
+                            sigma,
+                            EXPANSION_ORDER,
+                        )
                     });
                     let mut part = Vec::with_capacity(search.reached.len());
                     for &f in &search.reached {
@@ -250,7 +255,11 @@ pub fn geodesic_diffuse(
                         let v = centroids[f as usize] - cs;
                         let t = v - n * v.dot(n);
                         let len = t.length();
-                        let u = if len > 0.0 { t * (d / len) } else { DVec3::ZERO };
+                        let u = if len > 0.0 {
+                            t * (d / len)
+                        } else {
+                            DVec3::ZERO
+                        };
                         let acc = match &expansion {
                             Some(e) if u.length_squared() <= cut2 => e.eval(u.to_array()),
                             Some(_) => 0.0,

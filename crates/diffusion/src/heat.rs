@@ -21,7 +21,8 @@
 //!
 //! Cost: the factorisation dominates. The vertices are ordered by geometric nested dissection
 //! ([`nested_dissection`]: less fill and a faster factorisation than AMD on large meshes), and
-//! only the faces within [`SUPPORT_SIGMAS`] sigma of a hit along the surface are solved for
+//! only the faces within [`SUPPORT_SIGMAS`] sigma of a hit (in space, a superset of the
+//! geodesic ball) are solved for
 //! ([`support`]) when those are at most half the mesh.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -32,6 +33,7 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Side};
 use glam::DVec3;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
@@ -70,9 +72,10 @@ pub fn heat_diffuse(
     sigma_abs: f64,
     steps: u32,
 ) -> Vec<f64> {
+    let _ = topology; // Connectivity is in the Laplacian; the support needs none.
     diffuse_with(
         mesh,
-        Some(topology),
+        true,
         face_values,
         sigma_abs,
         Integrator::Fitted((steps as usize).clamp(1, MAX_STEPS)),
@@ -82,9 +85,10 @@ pub fn heat_diffuse(
 /// More solves than this buy nothing: the fit is then far below the mesh's own error.
 const MAX_STEPS: usize = 32;
 
-/// Heat is only solved for on faces within this many sigma of a hit along the face graph (see
-/// [`support`]). The Gaussian there is 1.5e-8 of its peak, the fitted kernel's exponential tail
-/// about 1e-5; cutting there changes no value by more than 1e-4 of the peak (tested).
+/// Heat is only solved for on faces within this many sigma of a hit in space (see
+/// [`support`]). The Gaussian there is 1.5e-8 of its peak; cutting there changed no value by
+/// more than 1e-6 of the peak in the tests (the fitted kernel's tail decays exponentially, not
+/// like a Gaussian, so a much tighter cut would show).
 const SUPPORT_SIGMAS: f64 = 6.0;
 
 /// A support larger than this fraction of the faces is not worth finding: solve everywhere.
@@ -100,10 +104,11 @@ enum Integrator {
     BackwardEuler(usize),
 }
 
-/// [`heat_diffuse`] with a choice of integrator; without a topology the whole mesh is solved.
+/// [`heat_diffuse`] with a choice of integrator and of restricting the solve to the hits'
+/// [`support`] (`restrict`) or not.
 fn diffuse_with(
     mesh: &Mesh,
-    topology: Option<&Topology>,
+    restrict: bool,
     face_values: &[f64],
     sigma_abs: f64,
     integrator: Integrator,
@@ -125,7 +130,11 @@ fn diffuse_with(
     if values.iter().all(|&v| v == 0.0) {
         return vec![0.0; nf];
     }
-    let region = topology.and_then(|t| support(mesh, t, &values, SUPPORT_SIGMAS * sigma_abs));
+    let region = if restrict {
+        support(mesh, &values, SUPPORT_SIGMAS * sigma_abs)
+    } else {
+        None
+    };
     let system = System::assemble(mesh, region.as_deref());
     // Face mass onto vertices, 1/3 each; vertices without area cannot hold a density.
     let mut rhs = vec![0.0; system.mass.len()];
@@ -185,30 +194,30 @@ fn diffuse_with(
         .collect()
 }
 
-/// The faces within `radius` of a hit face along the face graph (multi-source Dijkstra over
-/// centroid -> shared-edge midpoint -> centroid steps, which are never shorter than the
-/// geodesic), or `None` when that is more than [`SUPPORT_MAX_FRACTION`] of the faces. Outside,
-/// the result is 0; at the cut the solve has a natural (no-flux) boundary, which keeps the
-/// kernel's far tail inside.
-fn support(mesh: &Mesh, topology: &Topology, values: &[f64], radius: f64) -> Option<Vec<bool>> {
-    use std::cmp::Reverse;
-    use std::collections::{BinaryHeap, HashSet};
+/// The faces whose centroid lies within `radius` in space of a hit face's centroid (give or
+/// take an eighth of `radius`), or `None` when they are more than [`SUPPORT_MAX_FRACTION`] of the
+/// faces. Straight-line distance never exceeds the geodesic one, so this holds the whole
+/// geodesic ball of that radius around every hit, with the surface paths inside it. Parts of
+/// the surface that are near in space only may be inside too; without a hit on a path to them
+/// within the region they stay at exactly 0. Outside the result is 0; at the cut the solve has
+/// a natural (no-flux) boundary, which keeps the kernel's far tail inside.
+fn support(mesh: &Mesh, values: &[f64], radius: f64) -> Option<Vec<bool>> {
+    use std::collections::HashSet;
     let nf = mesh.faces.len();
-    if topology.face_neighbors.rows() != nf {
-        return None;
-    }
     let limit = (SUPPORT_MAX_FRACTION * nf as f64) as usize;
-    let centroids = mesh.face_centroids();
-    // Cheap bound first: the support lies within `radius` in space of a hit, so within the
-    // cells (side `radius`) next to a hit's cell. Too many faces there: give up at once.
-    let cell = |p: glam::Vec3| {
-        let q = (p.as_dvec3() / radius).floor();
+    let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
+    let cell = |p: DVec3, side: f64| {
+        let q = (p / side).floor();
         (q.x as i64, q.y as i64, q.z as i64)
     };
+    // Cheap bound first: faces within `radius` of a hit lie in the 27 cells of side `radius`
+    // around the hit's cell. Too many faces there: give up at once.
     let mut near: HashSet<(i64, i64, i64)> = HashSet::new();
-    for (f, &v) in values.iter().enumerate() {
+    let fine_side = radius / 8.0;
+    let mut fine: HashSet<(i64, i64, i64)> = HashSet::new();
+    for (c, &v) in centroids.iter().zip(values) {
         if v != 0.0 {
-            let (x, y, z) = cell(centroids[f]);
+            let (x, y, z) = cell(*c, radius);
             for dx in -1..=1 {
                 for dy in -1..=1 {
                     for dz in -1..=1 {
@@ -216,58 +225,32 @@ fn support(mesh: &Mesh, topology: &Topology, values: &[f64], radius: f64) -> Opt
                     }
                 }
             }
+            fine.insert(cell(*c, fine_side));
         }
     }
-    let mut candidates = 0usize;
-    for c in &centroids {
-        if near.contains(&cell(*c)) {
-            candidates += 1;
-            if candidates > limit {
-                return None;
-            }
-        }
+    let candidates = centroids
+        .iter()
+        .filter(|c| near.contains(&cell(**c, radius)))
+        .count();
+    if candidates > limit {
+        return None;
     }
-    drop(near);
-    let mut dist = vec![f64::INFINITY; nf];
-    let mut inside = vec![false; nf];
-    let mut count = 0usize;
-    // Non-negative f64 distances order like their bit patterns.
-    let mut heap = BinaryHeap::new();
-    for (f, &v) in values.iter().enumerate() {
-        if v != 0.0 {
-            dist[f] = 0.0;
-            heap.push(Reverse((0u64, f as u32)));
-        }
-    }
-    while let Some(Reverse((bits, f))) = heap.pop() {
-        let f = f as usize;
-        let d = f64::from_bits(bits);
-        if inside[f] || d > dist[f] {
-            continue;
-        }
-        inside[f] = true;
-        count += 1;
-        if count > limit {
-            return None;
-        }
-        let c = centroids[f].as_dvec3();
-        for n in topology.face_neighbors.row(f) {
-            let g = n.face as usize;
-            if g >= nf || inside[g] {
-                continue;
-            }
-            let [p, q] = n
-                .edge
-                .map(|v| mesh.positions.get(v as usize).copied().unwrap_or_default());
-            let mid = ((p + q) * 0.5).as_dvec3();
-            let nd = d + c.distance(mid) + mid.distance(centroids[g].as_dvec3());
-            if nd <= radius && nd < dist[g] {
-                dist[g] = nd;
-                heap.push(Reverse((nd.to_bits(), g as u32)));
-            }
-        }
-    }
-    Some(inside)
+    // Then the hits, grouped by cells of side radius / 8: a face is inside when its centroid is
+    // within `radius` plus half a cell diagonal of an occupied cell's centre.
+    let centres: Vec<[f64; 3]> = fine
+        .iter()
+        .map(|&(x, y, z)| ((DVec3::new(x as f64, y as f64, z as f64) + 0.5) * fine_side).to_array())
+        .collect();
+    let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&centres);
+    let reach = radius + 0.5 * 3f64.sqrt() * fine_side;
+    let inside: Vec<bool> = centroids
+        .par_iter()
+        .map(|c| {
+            near.contains(&cell(*c, radius))
+                && tree.nearest_one::<SquaredEuclidean>(&c.to_array()).distance <= reach * reach
+        })
+        .collect();
+    (inside.iter().filter(|&&i| i).count() <= limit).then_some(inside)
 }
 
 /// Evaluates `p(R) u0 = sum_k c_k P_k(2R - 1) R u0` with `P_k` the Legendre polynomials, by their
@@ -911,7 +894,7 @@ mod tests {
         let hit = nearest_face(&mesh, Vec3::ZERO);
         let mut raw = vec![0.0; mesh.faces.len()];
         raw[hit] = 1.0;
-        let out = diffuse_with(&mesh, None, &raw, sigma, integrator);
+        let out = diffuse_with(&mesh, false, &raw, sigma, integrator);
         let centroids = mesh.face_centroids();
         let (mut h, mut g) = (Vec::new(), Vec::new());
         for (f, c) in centroids.iter().enumerate() {
@@ -945,7 +928,7 @@ mod tests {
         assert!(max_err < 0.15, "max error {max_err}");
         // The support-restricted solve (heat_diffuse) agrees with the whole-mesh one.
         assert!(
-            (out[hit] - peak).abs() < 1e-4 * peak,
+            (out[hit] - peak).abs() < 1e-5 * peak,
             "{} vs {peak}",
             out[hit]
         );
@@ -998,7 +981,6 @@ mod tests {
     #[test]
     fn heat_never_crosses_the_gap_between_parallel_plates() {
         let mesh = parallel_plates(1.0, 60, 0.01);
-        let topo = Topology::build(&mesh);
         let sigma = 0.02 * mesh.aabb_diagonal() as f64;
         let half = mesh.faces.len() / 2;
         let mut rng = Rng(7);
@@ -1012,8 +994,8 @@ mod tests {
         raw[nearest_face(&mesh, Vec3::ZERO)] += 5.0;
         let areas = mesh.face_areas();
         // Both the whole-mesh solve and the support-restricted one.
-        for topology in [None, Some(&topo)] {
-            let out = diffuse_with(&mesh, topology, &raw, sigma, Integrator::Fitted(4));
+        for restrict in [false, true] {
+            let out = diffuse_with(&mesh, restrict, &raw, sigma, Integrator::Fitted(4));
             let mass = |r: std::ops::Range<usize>| r.map(|f| out[f] * areas[f]).sum::<f64>();
             let (upper, lower) = (mass(0..half), mass(half..out.len()));
             assert!(upper > 0.0);
@@ -1039,8 +1021,8 @@ mod tests {
         for n in topo.face_neighbors.row(src) {
             raw[n.face as usize] += 3.0;
         }
-        for topology in [None, Some(&topo)] {
-            let out = diffuse_with(&mesh, topology, &raw, sigma, Integrator::Fitted(4));
+        for restrict in [false, true] {
+            let out = diffuse_with(&mesh, restrict, &raw, sigma, Integrator::Fitted(4));
             let peak = out.iter().copied().fold(0.0, f64::max);
             assert!(peak > 1.0);
             // The whole lower arm beyond the bend region stays dark.
@@ -1072,12 +1054,12 @@ mod tests {
         for _ in 0..500 {
             raw[near[rng.below(near.len())]] += 1.0;
         }
-        let Some(region) = support(&mesh, &topo, &raw, SUPPORT_SIGMAS * sigma) else {
+        let Some(region) = support(&mesh, &raw, SUPPORT_SIGMAS * sigma) else {
             panic!("the support of a cluster should be small");
         };
         let inside = region.iter().filter(|&&r| r).count();
         assert!(inside < mesh.faces.len() / 4, "{inside} faces");
-        let whole = diffuse_with(&mesh, None, &raw, sigma, Integrator::Fitted(4));
+        let whole = diffuse_with(&mesh, false, &raw, sigma, Integrator::Fitted(4));
         let restricted = heat_diffuse(&mesh, &topo, &raw, sigma, 4);
         let peak = whole.iter().copied().fold(0.0, f64::max);
         let err = whole
@@ -1090,7 +1072,7 @@ mod tests {
             mesh.faces.len(),
             err / peak
         );
-        assert!(err < 2e-4 * peak, "max difference {err} vs peak {peak}");
+        assert!(err < 1e-5 * peak, "max difference {err} vs peak {peak}");
     }
 
     #[test]

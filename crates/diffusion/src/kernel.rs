@@ -24,7 +24,13 @@ impl Sources {
     /// The truncated Taylor expansion of this cluster's kernel sum in the tangent plane spanned
     /// by the unit vectors `e1`, `e2`, for offsets measured in units of `sigma` (see
     /// [`TangentExpansion`]).
-    pub fn tangent_expansion(&self, e1: [f64; 3], e2: [f64; 3], sigma: f64, order: usize) -> TangentExpansion {
+    pub fn tangent_expansion(
+        &self,
+        e1: [f64; 3],
+        e2: [f64; 3],
+        sigma: f64,
+        order: usize,
+    ) -> TangentExpansion {
         let mut fact = vec![1.0f64; order + 1];
         for k in 1..=order {
             fact[k] = fact[k - 1] * k as f64;
@@ -138,7 +144,10 @@ mod tests {
             let u = [d * a.cos(), d * a.sin(), 0.0];
             let exact = s.kernel_sum(u, inv2s2, f64::INFINITY);
             let approx = e.eval(u);
-            assert!((exact - approx).abs() < 7e-5 * total_mass, "{exact} vs {approx} at {d}");
+            assert!(
+                (exact - approx).abs() < 7e-5 * total_mass,
+                "{exact} vs {approx} at {d}"
+            );
         }
     }
 

@@ -14,7 +14,12 @@ use meshgaze_mesh::{Mesh, Topology};
 
 /// Step 3 of the GT pipeline: S_diff per face from S_raw per face (hit counts). `mesh` is in its
 /// own units; `sigma` and the cut-off are taken as fractions of its AABB diagonal (step 1).
-pub fn diffuse(mesh: &Mesh, topology: &Topology, face_hits: &[f64], params: &DiffusionParams) -> Vec<f64> {
+pub fn diffuse(
+    mesh: &Mesh,
+    topology: &Topology,
+    face_hits: &[f64],
+    params: &DiffusionParams,
+) -> Vec<f64> {
     let diag = mesh.aabb_diagonal() as f64;
     let sigma = params.sigma * diag;
     let cutoff = params.cutoff_sigmas * sigma;
@@ -30,7 +35,9 @@ pub fn diffuse(mesh: &Mesh, topology: &Topology, face_hits: &[f64], params: &Dif
                 cutoff,
                 params.merge_radius_sigmas * sigma,
             ),
-            HcdMode::Heat => heat::heat_diffuse(mesh, topology, face_hits, sigma, params.heat_steps),
+            HcdMode::Heat => {
+                heat::heat_diffuse(mesh, topology, face_hits, sigma, params.heat_steps)
+            }
         },
     }
 }

@@ -63,9 +63,14 @@ impl DiffusionParams {
             return Err(format!("sigma must be > 0, got {}", self.sigma));
         }
         if !(self.cutoff_sigmas.is_finite() && self.cutoff_sigmas > 0.0) {
-            return Err(format!("cutoff_sigmas must be > 0, got {}", self.cutoff_sigmas));
+            return Err(format!(
+                "cutoff_sigmas must be > 0, got {}",
+                self.cutoff_sigmas
+            ));
         }
-        if !(self.merge_radius_sigmas.is_finite() && (0.0..=1.0).contains(&self.merge_radius_sigmas)) {
+        if !(self.merge_radius_sigmas.is_finite()
+            && (0.0..=1.0).contains(&self.merge_radius_sigmas))
+        {
             return Err(format!(
                 "merge_radius_sigmas must be in [0, 1], got {}",
                 self.merge_radius_sigmas

@@ -45,7 +45,10 @@ fn flat_square_matches_the_analytic_gaussian_and_is_zero_beyond_3_sigma() {
     let sigma = 0.02 * m.aabb_diagonal() as f64;
     let c = m.face_centroids();
     let d: Vec<f64> = c.iter().map(|p| (*p - c[src]).length() as f64).collect();
-    let analytic: Vec<f64> = d.iter().map(|d| (-d * d / (2.0 * sigma * sigma)).exp()).collect();
+    let analytic: Vec<f64> = d
+        .iter()
+        .map(|d| (-d * d / (2.0 * sigma * sigma)).exp())
+        .collect();
     for (method, mode) in [
         (Method::Hcd, HcdMode::Geodesic),
         (Method::Hcd, HcdMode::Heat),
@@ -84,7 +87,11 @@ fn hcd_never_crosses_the_gap_between_parallel_plates_euclidean_leaks() {
         assert!(lower_share(&s) < 1e-6, "{mode:?}: {}", lower_share(&s));
     }
     let e = diffuse(&m, &t, &hits, &params(Method::Euclidean, HcdMode::Geodesic));
-    assert!(lower_share(&e) > 0.3, "Euclidean leaks: {}", lower_share(&e));
+    assert!(
+        lower_share(&e) > 0.3,
+        "Euclidean leaks: {}",
+        lower_share(&e)
+    );
 }
 
 #[test]
@@ -96,10 +103,19 @@ fn folded_strip_arms_stay_apart() {
     // Hits near the free end of the upper arm (z > 0, x near 1).
     let hits: Vec<f64> = c
         .iter()
-        .map(|p| if p.z > 0.0 && p.x > 0.9 && p.x < 0.92 { 1.0 } else { 0.0 })
+        .map(|p| {
+            if p.z > 0.0 && p.x > 0.9 && p.x < 0.92 {
+                1.0
+            } else {
+                0.0
+            }
+        })
         .collect();
     let lower = |s: &[f64]| {
-        (0..s.len()).filter(|&f| c[f].z < 0.0 && c[f].x > 0.5).map(|f| s[f]).sum::<f64>()
+        (0..s.len())
+            .filter(|&f| c[f].z < 0.0 && c[f].x > 0.5)
+            .map(|f| s[f])
+            .sum::<f64>()
             / s.iter().sum::<f64>()
     };
     for mode in [HcdMode::Geodesic, HcdMode::Heat] {
@@ -121,7 +137,10 @@ fn sphere_graph_distances_follow_great_circles() {
     let c0 = c[0].as_dvec3().normalize();
     let mut worst: f64 = 0.0;
     for &f in &s.reached {
-        let g = c0.dot(c[f as usize].as_dvec3().normalize()).clamp(-1.0, 1.0).acos();
+        let g = c0
+            .dot(c[f as usize].as_dvec3().normalize())
+            .clamp(-1.0, 1.0)
+            .acos();
         if g > 0.1 {
             worst = worst.max((s.distance(f) / g - 1.0).abs());
         }
@@ -147,7 +166,12 @@ fn clustering_error_is_bounded_on_a_sphere() {
     let exact = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.0);
     let fast = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.5 * sigma);
     let peak = exact.iter().cloned().fold(0.0, f64::max);
-    let worst = exact.iter().zip(&fast).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / peak;
+    let worst = exact
+        .iter()
+        .zip(&fast)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+        / peak;
     assert!(worst < 0.03, "max error {worst} of the peak");
     assert!(pearson(&exact, &fast) > 0.999);
 }
@@ -168,6 +192,9 @@ fn zero_hits_give_zeros_and_direct_is_identity() {
     }
     let mut hits = zeros.clone();
     hits[5] = 3.0;
-    assert_eq!(diffuse(&m, &t, &hits, &params(Method::Direct, HcdMode::Geodesic)), hits);
+    assert_eq!(
+        diffuse(&m, &t, &hits, &params(Method::Direct, HcdMode::Geodesic)),
+        hits
+    );
     let _ = DVec3::ZERO;
 }

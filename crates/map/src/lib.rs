@@ -29,7 +29,12 @@ pub struct SaliencyMap {
 pub fn build_map(topology: &Topology, face_density: &[f64], params: &MapParams) -> SaliencyMap {
     let face_saliency = normalize_min_max(face_density);
     let vertex = face_to_vertex(topology, face_density);
-    let smoothed = laplacian_smooth(topology, &vertex, params.smoothing_lambda, params.smoothing_iterations);
+    let smoothed = laplacian_smooth(
+        topology,
+        &vertex,
+        params.smoothing_lambda,
+        params.smoothing_iterations,
+    );
     let vertex_saliency = normalize_min_max(&smoothed);
     let empty = face_density.iter().all(|&v| v == 0.0);
     let colors = vertex_saliency

@@ -32,7 +32,10 @@ impl MapParams {
     /// Checks ranges; the message names the parameter.
     pub fn check(&self) -> Result<(), String> {
         if !(self.smoothing_lambda.is_finite() && (0.0..=1.0).contains(&self.smoothing_lambda)) {
-            return Err(format!("smoothing_lambda must be in [0, 1], got {}", self.smoothing_lambda));
+            return Err(format!(
+                "smoothing_lambda must be in [0, 1], got {}",
+                self.smoothing_lambda
+            ));
         }
         if !(self.gamma.is_finite() && self.gamma > 0.0) {
             return Err(format!("gamma must be > 0, got {}", self.gamma));

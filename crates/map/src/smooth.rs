@@ -21,7 +21,12 @@ pub fn face_to_vertex(topology: &Topology, face_values: &[f64]) -> Vec<f64> {
 
 /// Eq. 11, `iterations` times: `S_k(v) = (1 - lambda) S_{k-1}(v) + lambda * mean of S_{k-1}`
 /// over the 1-ring of `v` (vertices without neighbours keep their value).
-pub fn laplacian_smooth(topology: &Topology, values: &[f64], lambda: f64, iterations: u32) -> Vec<f64> {
+pub fn laplacian_smooth(
+    topology: &Topology,
+    values: &[f64],
+    lambda: f64,
+    iterations: u32,
+) -> Vec<f64> {
     let ring = &topology.vertex_neighbors;
     let mut cur = values.to_vec();
     let mut next = vec![0.0; values.len()];
@@ -46,12 +51,17 @@ pub fn normalize_min_max(values: &[f64]) -> Vec<f32> {
     let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
     let (lo, hi) = values
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(finite(v)), hi.max(finite(v))));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(finite(v)), hi.max(finite(v)))
+        });
     let span = hi - lo;
-    if !(span > 0.0) {
+    if span.is_nan() || span <= 0.0 {
         return vec![0.0; values.len()];
     }
-    values.iter().map(|&v| ((finite(v) - lo) / span) as f32).collect()
+    values
+        .iter()
+        .map(|&v| ((finite(v) - lo) / span) as f32)
+        .collect()
 }
 
 #[cfg(test)]

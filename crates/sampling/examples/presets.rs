@@ -8,17 +8,41 @@ fn main() {
     let scene = meshgaze_gaze::Scene::load(a[3].as_ref()).unwrap();
     let mode = a.get(4).map(String::as_str).unwrap_or("all");
     let mut rays = rec.mesh_rays(&scene, p.mesh.aabb_diagonal() as f64);
-    if let Ok(v) = std::env::var("SUB") { let n: usize = v.parse().unwrap(); let step = rays.len() / n; rays = rays.chunks(step).take(n / 100).flat_map(|c| c[..100.min(c.len())].to_vec()).collect(); }
+    if let Ok(v) = std::env::var("SUB") {
+        let n: usize = v.parse().unwrap();
+        let step = rays.len() / n;
+        rays = rays
+            .chunks(step)
+            .take(n / 100)
+            .flat_map(|c| c[..100.min(c.len())].to_vec())
+            .collect();
+    }
     let params = SamplingParams::default();
     let t = Instant::now();
-    let preset = match std::env::var("PRESET").as_deref() { Ok("vf") => obvhs::BvhBuildParams::very_fast_build(), Ok("m") => obvhs::BvhBuildParams::medium_build(), Ok("s") => obvhs::BvhBuildParams::slow_build(), _ => obvhs::BvhBuildParams::fast_build() };
+    let preset = match std::env::var("PRESET").as_deref() {
+        Ok("vf") => obvhs::BvhBuildParams::very_fast_build(),
+        Ok("m") => obvhs::BvhBuildParams::medium_build(),
+        Ok("s") => obvhs::BvhBuildParams::slow_build(),
+        _ => obvhs::BvhBuildParams::fast_build(),
+    };
     let mut preset = preset;
-    if let Ok(v) = std::env::var("LEAF") { preset.max_prims_per_leaf = v.parse().unwrap(); }
-    if let Ok(v) = std::env::var("COST") { preset.collapse_traversal_cost = v.parse().unwrap(); }
+    if let Ok(v) = std::env::var("LEAF") {
+        preset.max_prims_per_leaf = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("COST") {
+        preset.collapse_traversal_cost = v.parse().unwrap();
+    }
     let mut c = Caster::with_build_params(&p.mesh, preset);
-    if let Ok(v) = std::env::var("PMIN") { c.set_packet_min(v.parse().unwrap()); }
+    if let Ok(v) = std::env::var("MODE") { meshgaze_sampling::caster::MODE.store(v.parse().unwrap(), std::sync::atomic::Ordering::Relaxed); }
+    if let Ok(v) = std::env::var("PMIN") {
+        c.set_packet_min(v.parse().unwrap());
+    }
     println!("new build {:.3}s", t.elapsed().as_secs_f64());
-    if let Ok(s) = std::fs::read_to_string("/proc/self/smaps_rollup") { for l in s.lines().filter(|l| l.contains("AnonHuge")) { println!("{l}"); } }
+    if let Ok(s) = std::fs::read_to_string("/proc/self/smaps_rollup") {
+        for l in s.lines().filter(|l| l.contains("AnonHuge")) {
+            println!("{l}");
+        }
+    }
     if mode == "all" || mode == "cmp" {
         let t = Instant::now();
         let old = CwbvhCaster::new(&p.mesh);
@@ -26,44 +50,87 @@ fn main() {
         let t = Instant::now();
         let (_, s) = sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});
         let ct = t.elapsed().as_secs_f64();
-        println!("new cast {ct:.3}s {:.3} Mrays/s", s.rays_cast as f64 / ct / 1e6);
+        println!(
+            "new cast {ct:.3}s {:.3} Mrays/s",
+            s.rays_cast as f64 / ct / 1e6
+        );
         let t = Instant::now();
-        let nh: usize = rays.par_iter().map(|s| {
-            let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
-            let mut dirs = Vec::new();
-            view_cone::bundle(s.ray.direction, &params, &mut rng, &mut dirs);
-            dirs.iter().filter(|&&d| old.closest_hit(s.ray.origin, d).is_some()).count()
-        }).sum();
+        let nh: usize = rays
+            .par_iter()
+            .map(|s| {
+                let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
+                let mut dirs = Vec::new();
+                view_cone::bundle(s.ray.direction, &params, &mut rng, &mut dirs);
+                dirs.iter()
+                    .filter(|&&d| old.closest_hit(s.ray.origin, d).is_some())
+                    .count()
+            })
+            .sum();
         let ct = t.elapsed().as_secs_f64();
-        println!("old cast {ct:.3}s {:.3} Mrays/s (hits {nh})", s.rays_cast as f64 / ct / 1e6);
+        println!(
+            "old cast {ct:.3}s {:.3} Mrays/s (hits {nh})",
+            s.rays_cast as f64 / ct / 1e6
+        );
         // Compare.
-        let (diff, total, tdiff) = rays.par_iter().map(|s| {
-            let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
-            let mut dirs = Vec::new();
-            view_cone::bundle(s.ray.direction, &params, &mut rng, &mut dirs);
-            let mut hits = vec![None; dirs.len()];
-            c.cast_bundle(s.ray.origin, &dirs, &mut hits);
-            let mut diff = 0usize; let mut tdiff = 0usize;
-            for (d, h) in dirs.iter().zip(&hits) {
-                let o = old.closest_hit(s.ray.origin, *d);
-                if o.map(|h| h.face) != h.map(|h| h.face) { diff += 1;
-                    if diff <= 3 { eprintln!("diff {:?} vs {:?}", o, h); }
-                } else if o.map(|h| h.t.to_bits()) != h.map(|h| h.t.to_bits()) { tdiff += 1; }
-            }
-            (diff, dirs.len(), tdiff)
-        }).reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        let (diff, total, tdiff) = rays
+            .par_iter()
+            .map(|s| {
+                let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
+                let mut dirs = Vec::new();
+                view_cone::bundle(s.ray.direction, &params, &mut rng, &mut dirs);
+                let mut hits = vec![None; dirs.len()];
+                c.cast_bundle(s.ray.origin, &dirs, &mut hits);
+                let mut diff = 0usize;
+                let mut tdiff = 0usize;
+                for (d, h) in dirs.iter().zip(&hits) {
+                    let o = old.closest_hit(s.ray.origin, *d);
+                    if o.map(|h| h.face) != h.map(|h| h.face) {
+                        diff += 1;
+                        if diff <= 3 {
+                            eprintln!("diff {:?} vs {:?}", o, h);
+                        }
+                    } else if o.map(|h| h.t.to_bits()) != h.map(|h| h.t.to_bits()) {
+                        tdiff += 1;
+                    }
+                }
+                (diff, dirs.len(), tdiff)
+            })
+            .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
         println!("compare: {diff} face mismatches, {tdiff} t mismatches of {total} rays");
     }
-    if mode == "stats" { sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});  }
-    if mode == "rep" { repeat(&c, &rays, &params, 1); repeat(&c, &rays, &params, 4); repeat(&c, &rays, &params, 1); repeat(&c, &rays, &params, 4); }
-    if mode == "repold" { let old = CwbvhCaster::new(&p.mesh); repeat_old(&old, &rays, &params, 1); repeat_old(&old, &rays, &params, 4); repeat_old(&old, &rays, &params, 1); repeat_old(&old, &rays, &params, 4); }
+    if mode == "stats" {
+        sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});
+    }
+    if mode == "rep" {
+        repeat(&c, &rays, &params, 1);
+        repeat(&c, &rays, &params, 4);
+        repeat(&c, &rays, &params, 1);
+        repeat(&c, &rays, &params, 4);
+    }
+    if mode == "repold" {
+        let old = CwbvhCaster::new(&p.mesh);
+        repeat_old(&old, &rays, &params, 1);
+        repeat_old(&old, &rays, &params, 4);
+        repeat_old(&old, &rays, &params, 1);
+        repeat_old(&old, &rays, &params, 4);
+    }
     if mode == "all" || mode == "time" {
-        let reps: usize = std::env::var("REPS").ok().and_then(|r| r.parse().ok()).unwrap_or(3);
+        let reps: usize = std::env::var("REPS")
+            .ok()
+            .and_then(|r| r.parse().ok())
+            .unwrap_or(3);
         for _ in 0..reps {
-            let t = Instant::now(); let c0 = cpu();
+            let t = Instant::now();
+            let c0 = cpu();
             let (_, s) = sample_recording(&p.mesh, &c, rec.subjects.len(), &rays, &params, &|_| {});
-            let ct = t.elapsed().as_secs_f64(); let cc = cpu() - c0;
-            println!("cast {ct:.3}s {:.3} Mrays/s wall, {:.3} Mrays/s per cpu-second, hit {:.4}", s.rays_cast as f64 / ct / 1e6, s.rays_cast as f64 / cc / 1e6, s.rays_hit as f64 / s.rays_cast as f64);
+            let ct = t.elapsed().as_secs_f64();
+            let cc = cpu() - c0;
+            println!(
+                "cast {ct:.3}s {:.3} Mrays/s wall, {:.3} Mrays/s per cpu-second, hit {:.4}",
+                s.rays_cast as f64 / ct / 1e6,
+                s.rays_cast as f64 / cc / 1e6,
+                s.rays_hit as f64 / s.rays_cast as f64
+            );
         }
     }
 }
@@ -73,7 +140,8 @@ pub fn cpu() -> f64 {
     (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
 }
 pub fn repeat(c: &Caster, rays: &[SampleRay], params: &SamplingParams, reps: usize) {
-    let t = Instant::now(); let c0 = cpu();
+    let t = Instant::now();
+    let c0 = cpu();
     let mut dirs = Vec::new();
     let mut hits = vec![None; 100];
     let mut n = 0usize;
@@ -81,10 +149,18 @@ pub fn repeat(c: &Caster, rays: &[SampleRay], params: &SamplingParams, reps: usi
         let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
         dirs.clear();
         view_cone::bundle(s.ray.direction, params, &mut rng, &mut dirs);
-        for _ in 0..reps { c.cast_bundle(s.ray.origin, &dirs, &mut hits); n += dirs.len(); }
+        for _ in 0..reps {
+            c.cast_bundle(s.ray.origin, &dirs, &mut hits);
+            n += dirs.len();
+        }
     }
-    let ct = t.elapsed().as_secs_f64(); let cc = cpu() - c0;
-    println!("reps {reps}: {:.3} Mrays/s wall, {:.3} Mrays/s cpu", n as f64 / ct / 1e6, n as f64 / cc / 1e6);
+    let ct = t.elapsed().as_secs_f64();
+    let cc = cpu() - c0;
+    println!(
+        "reps {reps}: {:.3} Mrays/s wall, {:.3} Mrays/s cpu",
+        n as f64 / ct / 1e6,
+        n as f64 / cc / 1e6
+    );
 }
 pub fn repeat_old(c: &CwbvhCaster, rays: &[SampleRay], params: &SamplingParams, reps: usize) {
     let t = Instant::now();
@@ -95,7 +171,12 @@ pub fn repeat_old(c: &CwbvhCaster, rays: &[SampleRay], params: &SamplingParams, 
         let mut rng = rng::sample_rng(params.seed, s.subject, s.index);
         dirs.clear();
         view_cone::bundle(s.ray.direction, params, &mut rng, &mut dirs);
-        for _ in 0..reps { for d in &dirs { h += c.closest_hit(s.ray.origin, *d).is_some() as usize; n += 1; } }
+        for _ in 0..reps {
+            for d in &dirs {
+                h += c.closest_hit(s.ray.origin, *d).is_some() as usize;
+                n += 1;
+            }
+        }
     }
     let ct = t.elapsed().as_secs_f64();
     println!("old reps {reps}: {:.3} Mrays/s {h}", n as f64 / ct / 1e6);

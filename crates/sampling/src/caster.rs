@@ -47,6 +47,9 @@ fn hittable_triangles(mesh: &Mesh) -> (Vec<Triangle>, Vec<u32>) {
     (tris, kept)
 }
 
+#[doc(hidden)]
+pub static MODE: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+
 /// A mesh prepared for ray casting. Built once, shared by all threads.
 ///
 /// Bundles of rays from one origin ([`Caster::cast_bundle`]) are traced together as packets
@@ -103,13 +106,20 @@ impl Caster {
     /// [`Caster::closest_hit`] would give it, but traced as packets: far faster for bundles
     /// of nearby directions. `hits` must be at least as long as `directions`.
     pub fn cast_bundle(&self, origin: DVec3, directions: &[DVec3], hits: &mut [Option<Hit>]) {
-        assert!(hits.len() >= directions.len(), "hits shorter than directions");
+        assert!(
+            hits.len() >= directions.len(),
+            "hits shorter than directions"
+        );
         let mut raw = [(u32::MAX, f32::INFINITY); MAX_PACKET];
         for (dirs, out) in directions
             .chunks(MAX_PACKET)
             .zip(hits.chunks_mut(MAX_PACKET))
         {
-            self.bvh.cast_packet(origin, dirs, &mut raw[..dirs.len()]);
+            match MODE.load(std::sync::atomic::Ordering::Relaxed) {
+                0 => self.bvh.cast_packet(origin, dirs, &mut raw[..dirs.len()]),
+                1 => self.bvh.cast_each(origin, dirs, &mut raw[..dirs.len()]),
+                _ => self.bvh.cast_interleaved(origin, dirs, &mut raw[..dirs.len()]),
+            }
             for (h, &(prim, t)) in out.iter_mut().zip(&raw[..dirs.len()]) {
                 *h = (prim != u32::MAX).then(|| Hit {
                     face: self.faces[prim as usize],

@@ -289,9 +289,8 @@ impl PacketBvh {
             return;
         }
         SCRATCH.with_borrow_mut(|scratch| {
-            let (b, pstack, rstack) = scratch.get_or_insert_with(|| {
-                (Box::new(Bundle::empty()), Vec::new(), Vec::new())
-            });
+            let (b, pstack, rstack) =
+                scratch.get_or_insert_with(|| (Box::new(Bundle::empty()), Vec::new(), Vec::new()));
             rstack.resize(3 * self.depth + 1, (0, 0.0));
             pstack.clear();
             b.reset(origin, dirs);
@@ -358,6 +357,154 @@ impl PacketBvh {
             let (mut prim, mut tmax) = (u32::MAX, f32::INFINITY);
             self.trace(&ray, self.root, &mut tmax, &mut prim, &mut stack);
             *out = (prim, tmax);
+        }
+    }
+
+    /// As [`PacketBvh::cast_each`], but `LANES_K` rays are traced at once, interleaved step
+    /// by step, so that the processor overlaps their memory and dependency latencies.
+    pub fn cast_interleaved(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
+        assert!(dirs.len() <= MAX_PACKET && out.len() >= dirs.len());
+        if dirs.is_empty() {
+            return;
+        }
+        if self.blocks.is_empty() {
+            out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
+            return;
+        }
+        SCRATCH.with_borrow_mut(|scratch| {
+            let (b, _, rstack) = scratch.get_or_insert_with(|| {
+                (Box::new(Bundle::empty()), Vec::new(), Vec::new())
+            });
+            let stride = 3 * self.depth + 1;
+            rstack.resize(LANES_K * stride, (0, 0.0));
+            b.reset(origin, dirs);
+            let mut jobs = [(0u8, 0u32); MAX_PACKET];
+            for (k, j) in jobs[..b.n].iter_mut().enumerate() {
+                *j = (k as u8, self.root);
+            }
+            self.run_jobs(b, &jobs[..b.n], rstack, stride);
+            b.write_back(out);
+        });
+    }
+
+    /// Traces each job `(ray, start node)` of `jobs` to completion, `LANES_K` at a time.
+    #[inline(always)]
+    fn run_jobs(
+        &self,
+        b: &mut Bundle,
+        jobs: &[(u8, NodeRef)],
+        stacks: &mut [(NodeRef, f32)],
+        stride: usize,
+    ) {
+        #[derive(Clone, Copy)]
+        struct Slot {
+            k: usize,
+            cur: NodeRef,
+            sp: usize,
+            live: bool,
+        }
+        let mut slots = [Slot {
+            k: 0,
+            cur: 0,
+            sp: 0,
+            live: false,
+        }; LANES_K];
+        let mut next = 0;
+        for s in slots.iter_mut() {
+            if next < jobs.len() {
+                *s = Slot {
+                    k: jobs[next].0 as usize,
+                    cur: jobs[next].1,
+                    sp: 0,
+                    live: true,
+                };
+                next += 1;
+            }
+        }
+        let mut live = slots.iter().filter(|s| s.live).count();
+        while live > 0 {
+            for (j, s) in slots.iter_mut().enumerate() {
+                if !s.live {
+                    continue;
+                }
+                let stack = &mut stacks[j * stride..(j + 1) * stride];
+                let k = s.k;
+                let (g, l) = (k / 4, k % 4);
+                let ray = &b.rays[k];
+                let mut tmax = b.tmax[g][l];
+                let cur = s.cur;
+                let mut go = None;
+                if cur & LEAF == 0 {
+                    let node = &self.nodes[cur as usize];
+                    let (tn, hits) = slab4(node, ray, tmax);
+                    if hits != 0 {
+                        let first = hits.trailing_zeros() as usize;
+                        let rest = hits & (hits - 1);
+                        if rest == 0 {
+                            go = Some(node.child[first]);
+                        } else {
+                            let mut kk = [first, 0, 0, 0];
+                            let mut n = 1;
+                            let mut r = rest;
+                            while r != 0 {
+                                kk[n] = r.trailing_zeros() as usize;
+                                r &= r - 1;
+                                n += 1;
+                            }
+                            for i in 1..n {
+                                let mut q = i;
+                                while q > 0 && tn[kk[q - 1]] < tn[kk[q]] {
+                                    kk.swap(q - 1, q);
+                                    q -= 1;
+                                }
+                            }
+                            for &c in &kk[..n - 1] {
+                                stack[s.sp] = (node.child[c], tn[c]);
+                                s.sp += 1;
+                            }
+                            go = Some(node.child[kk[n - 1]]);
+                        }
+                    }
+                } else {
+                    let mut bi = (cur & !LEAF) as usize;
+                    loop {
+                        let block = &self.blocks[bi];
+                        tri4(block, ray, bi as u32, &mut tmax, &mut b.prim[k]);
+                        if block.valid & LAST != 0 {
+                            break;
+                        }
+                        bi += 1;
+                    }
+                    b.tmax[g][l] = tmax;
+                }
+                if go.is_none() {
+                    while s.sp > 0 {
+                        s.sp -= 1;
+                        let (r, t) = stack[s.sp];
+                        if t <= tmax {
+                            go = Some(r);
+                            break;
+                        }
+                    }
+                }
+                match go {
+                    Some(r) => s.cur = r,
+                    None => {
+                        if next < jobs.len() {
+                            *s = Slot {
+                                k: jobs[next].0 as usize,
+                                cur: jobs[next].1,
+                                sp: 0,
+                                live: true,
+                            };
+                            next += 1;
+                        } else {
+                            s.live = false;
+                            live -= 1;
+                        }
+                    }
+                }
+            }
         }
     }
 
@@ -443,6 +590,8 @@ impl PacketBvh {
 }
 
 const GROUPS: usize = MAX_PACKET / 4;
+/// Rays traced at once by [`PacketBvh::cast_interleaved`].
+const LANES_K: usize = 4;
 
 /// A bundle's rays in Morton order (see [`morton_order`]), per ray and in groups of four.
 struct Bundle {
@@ -574,7 +723,11 @@ impl Bundle {
 #[inline(always)]
 fn slab4(node: &Node4, ray: &Ray1, tmax: f32) -> ([f32; 4], u32) {
     let p = &node.planes;
-    let o = [F4::splat(ray.o[0]), F4::splat(ray.o[1]), F4::splat(ray.o[2])];
+    let o = [
+        F4::splat(ray.o[0]),
+        F4::splat(ray.o[1]),
+        F4::splat(ray.o[2]),
+    ];
     let inv = [
         F4::splat(ray.inv[0]),
         F4::splat(ray.inv[1]),
@@ -598,7 +751,11 @@ fn slab4(node: &Node4, ray: &Ray1, tmax: f32) -> ([f32; 4], u32) {
 fn tri4(b: &Tri4, ray: &Ray1, block: u32, tmax: &mut f32, prim: &mut u32) {
     let ld = |a: &[[f32; 4]; 3]| [F4::load(&a[0]), F4::load(&a[1]), F4::load(&a[2])];
     let (v0, e1, e2) = (ld(&b.v0), ld(&b.e1), ld(&b.e2));
-    let d = [F4::splat(ray.d[0]), F4::splat(ray.d[1]), F4::splat(ray.d[2])];
+    let d = [
+        F4::splat(ray.d[0]),
+        F4::splat(ray.d[1]),
+        F4::splat(ray.d[2]),
+    ];
     let n = cross4(e1, e2);
     let c = [
         v0[0] - F4::splat(ray.o[0]),

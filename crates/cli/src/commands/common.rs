@@ -208,7 +208,10 @@ pub fn sampling_extra(
     if let Value::Object(m) = &mut extra {
         m.insert("mesh".into(), mesh.clone());
         m.insert("gaze".into(), gaze.clone());
-        m.insert("scene".into(), json!({ "path": scene_path, "values": scene }));
+        m.insert(
+            "scene".into(),
+            json!({ "path": scene_path, "values": scene }),
+        );
         m.insert("timings_s".into(), timings);
     }
     extra

@@ -93,7 +93,14 @@ pub fn run(args: Args) -> Result<()> {
     let cast_s = secs(t_cast);
     let t_gt = Instant::now();
     let seed = args.sampling.seed.unwrap_or(0);
-    let rows = compare(out.path(), &inputs.prepared, &sampled, &args.gt, args.splits, seed)?;
+    let rows = compare(
+        out.path(),
+        &inputs.prepared,
+        &sampled,
+        &args.gt,
+        args.splits,
+        seed,
+    )?;
     let gt_s = secs(t_gt);
     let dir = out.commit()?;
 
@@ -105,8 +112,8 @@ pub fn run(args: Args) -> Result<()> {
     println!("|---|---:|---:|---:|---:|---:|---:|");
     for s in sampled.iter().map(|s| &s.summary) {
         println!(
-            "| {:?} | {} | {} | {} | {} | {} | {:.2}% |",
-            s.strategy,
+            "| {} | {} | {} | {} | {} | {} | {:.2}% |",
+            format!("{:?}", s.strategy).to_uppercase(),
             s.samples_total,
             s.samples_valid,
             s.rays_cast,
@@ -117,7 +124,10 @@ pub fn run(args: Args) -> Result<()> {
     }
     if let [vcs, srs] = &sampled[..] {
         if srs.summary.coverage > 0.0 {
-            println!("\nVCS / SRS coverage ratio: {:.2}x\n", vcs.summary.coverage / srs.summary.coverage);
+            println!(
+                "\nVCS / SRS coverage ratio: {:.2}x\n",
+                vcs.summary.coverage / srs.summary.coverage
+            );
         }
     }
     print!("{}", compare_table(&rows));

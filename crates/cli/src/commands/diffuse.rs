@@ -34,7 +34,10 @@ pub fn run(args: Args) -> Result<()> {
     let (gt, timings) = ground_truth(&prepared, &hits, &diffusion, &map)
         .with_context(|| format!("{} on {}", args.hits.display(), args.mesh.mesh.display()))?;
     if gt.empty {
-        eprintln!("warning: {} has no hits: the map is all zeros", args.hits.display());
+        eprintln!(
+            "warning: {} has no hits: the map is all zeros",
+            args.hits.display()
+        );
     }
     let mut summary = gt_summary(&prepared, &diffusion, &map, &gt, timings);
     if let serde_json::Value::Object(m) = &mut summary {

@@ -161,7 +161,12 @@ pub fn write_ground_truth(
 ) -> Result<()> {
     write_npy(&dir.join("vertex_saliency.npy"), &gt.vertex_saliency)?;
     write_npy(&dir.join("face_saliency.npy"), &gt.face_saliency)?;
-    let positions: Vec<[f32; 3]> = prepared.mesh.positions.iter().map(|p| p.to_array()).collect();
+    let positions: Vec<[f32; 3]> = prepared
+        .mesh
+        .positions
+        .iter()
+        .map(|p| p.to_array())
+        .collect();
     write_ply(
         &dir.join("saliency.ply"),
         &PlyMesh {
@@ -206,7 +211,9 @@ pub fn consistency(
     splits: usize,
     seed: u64,
 ) -> Result<Consistency> {
-    let psi = |h: &[u32]| -> Result<Vec<f32>> { Ok(ground_truth(prepared, h, diffusion, map)?.0.vertex_saliency) };
+    let psi = |h: &[u32]| -> Result<Vec<f32>> {
+        Ok(ground_truth(prepared, h, diffusion, map)?.0.vertex_saliency)
+    };
     let ic_odd_even = meshgaze_metrics::cc(&psi(&hits.face_hits_odd)?, &psi(&hits.face_hits_even)?);
     let n = hits.face_hits_by_subject.len();
     let mut values = Vec::new();
@@ -214,20 +221,24 @@ pub fn consistency(
         for k in 0..splits {
             // A seeded Fisher-Yates shuffle of the subjects.
             let mut order: Vec<usize> = (0..n).collect();
-            let mut state = meshgaze_sampling::rng::mix64(seed ^ (k as u64).wrapping_mul(0x9e37_79b9));
+            let mut state =
+                meshgaze_sampling::rng::mix64(seed ^ (k as u64).wrapping_mul(0x9e37_79b9));
             for i in (1..n).rev() {
                 state = meshgaze_sampling::rng::mix64(state);
                 order.swap(i, (state % (i as u64 + 1)) as usize);
             }
             let (a, b) = order.split_at(n / 2);
-            if let Some(c) = meshgaze_metrics::cc(&psi(&sum_subjects(hits, a))?, &psi(&sum_subjects(hits, b))?) {
+            if let Some(c) =
+                meshgaze_metrics::cc(&psi(&sum_subjects(hits, a))?, &psi(&sum_subjects(hits, b))?)
+            {
                 values.push(c);
             }
         }
     }
     Ok(Consistency {
         ic_odd_even,
-        ic_split_half: (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64),
+        ic_split_half: (!values.is_empty())
+            .then(|| values.iter().sum::<f64>() / values.len() as f64),
         split_half_values: values,
     })
 }
@@ -247,7 +258,10 @@ pub fn gt_summary(
         m.insert("mesh_hash".into(), json!(prepared.report.hash));
         m.insert("diffusion".into(), json!(diffusion));
         m.insert("map".into(), json!(map));
-        m.insert("sigma_in_mesh_units".into(), json!(diffusion.sigma * prepared.report.aabb_diagonal as f64));
+        m.insert(
+            "sigma_in_mesh_units".into(),
+            json!(diffusion.sigma * prepared.report.aabb_diagonal as f64),
+        );
         m.insert("timings_s".into(), json!(timings));
         m.insert("empty".into(), json!(gt.empty));
         if gt.empty {

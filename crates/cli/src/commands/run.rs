@@ -12,8 +12,13 @@ use meshgaze_sampling::{Caster, FaceHits, SamplingSummary, Strategy};
 use serde::Serialize;
 use serde_json::{json, Value};
 
-use super::common::{cast, load_inputs, output_dir, sampling_extra, secs, write_hits, Inputs, SamplingArgs};
-use super::gt::{consistency, ground_truth, gt_summary, pipeline_name, write_ground_truth, Consistency, GtArgs, MethodArg};
+use super::common::{
+    cast, load_inputs, output_dir, sampling_extra, secs, write_hits, Inputs, SamplingArgs,
+};
+use super::gt::{
+    consistency, ground_truth, gt_summary, pipeline_name, write_ground_truth, Consistency, GtArgs,
+    MethodArg,
+};
 use super::sample;
 
 #[derive(clap::Args)]
@@ -72,7 +77,12 @@ pub fn compare(
             let (gt, timings) = ground_truth(prepared, &s.hits.face_hits, &diffusion, &map)?;
             let sub = dir.join(&name);
             std::fs::create_dir_all(&sub)?;
-            write_ground_truth(&sub, prepared, &gt, gt_summary(prepared, &diffusion, &map, &gt, timings))?;
+            write_ground_truth(
+                &sub,
+                prepared,
+                &gt,
+                gt_summary(prepared, &diffusion, &map, &gt, timings),
+            )?;
             let consistency = consistency(prepared, &s.hits, &diffusion, &map, splits, seed)?;
             rows.push(CompareRow {
                 pipeline: name,
@@ -85,7 +95,10 @@ pub fn compare(
             });
         }
     }
-    write_json(&dir.join("compare.json"), &json!({ "splits": splits, "seed": seed, "pipelines": rows }))?;
+    write_json(
+        &dir.join("compare.json"),
+        &json!({ "splits": splits, "seed": seed, "pipelines": rows }),
+    )?;
     meshgaze_export::write_atomic(&dir.join("compare.md"), compare_table(&rows).as_bytes())?;
     Ok(rows)
 }
@@ -128,10 +141,20 @@ pub fn sample_strategies(
         let (hits, summary, cast_s) = cast(inputs, &caster, &params);
         let sub = dir.join(format!("hits_{strategy:?}").to_lowercase());
         std::fs::create_dir_all(&sub)?;
-        let extra = sampling_extra(mesh_json, gaze_json, &inputs.scene, scene_json, json!({ "bvh_build": bvh_s, "cast": cast_s }));
+        let extra = sampling_extra(
+            mesh_json,
+            gaze_json,
+            &inputs.scene,
+            scene_json,
+            json!({ "bvh_build": bvh_s, "cast": cast_s }),
+        );
         write_hits(&sub, &hits, &summary, &inputs.recording.subjects, extra)?;
         println!("{}", sample::describe(&summary));
-        out.push(Sampled { strategy, hits, summary });
+        out.push(Sampled {
+            strategy,
+            hits,
+            summary,
+        });
     }
     Ok(out)
 }
@@ -142,11 +165,30 @@ pub fn run(args: Args) -> Result<()> {
     let inputs = load_inputs(&a.mesh, &a.gaze, a.scene.as_deref())?;
     let out = output_dir(&a.out)?;
     let mesh_json = json!({ "path": a.mesh.mesh, "report": inputs.prepared.report });
-    let strategies: Vec<Strategy> = if args.compare { vec![Strategy::Srs, Strategy::Vcs] } else { vec![a.strategy.into()] };
-    let sampled = sample_strategies(out.path(), &inputs, &a.sampling, &strategies, &mesh_json, &json!(a.gaze), &json!(a.scene))?;
+    let strategies: Vec<Strategy> = if args.compare {
+        vec![Strategy::Srs, Strategy::Vcs]
+    } else {
+        vec![a.strategy.into()]
+    };
+    let sampled = sample_strategies(
+        out.path(),
+        &inputs,
+        &a.sampling,
+        &strategies,
+        &mesh_json,
+        &json!(a.gaze),
+        &json!(a.scene),
+    )?;
     if args.compare {
         let seed = a.sampling.seed.unwrap_or(0);
-        let rows = compare(out.path(), &inputs.prepared, &sampled, &args.gt, args.splits, seed)?;
+        let rows = compare(
+            out.path(),
+            &inputs.prepared,
+            &sampled,
+            &args.gt,
+            args.splits,
+            seed,
+        )?;
         let dir = out.commit()?;
         println!("\n{}", compare_table(&rows));
         println!("wrote {} in {:.1} s", dir.display(), secs(start));
@@ -168,7 +210,9 @@ pub fn run(args: Args) -> Result<()> {
     let dir: PathBuf = out.commit()?;
     println!(
         "{}: diffusion {:.2} s; wrote {} in {:.1} s",
-        pipeline_name(s.strategy, diffusion.method).to_uppercase().replace('_', " + "),
+        pipeline_name(s.strategy, diffusion.method)
+            .to_uppercase()
+            .replace('_', " + "),
         timings.diffusion_s,
         dir.display(),
         secs(start)

@@ -8,7 +8,8 @@ use meshgaze_sampling::{Caster, SamplingSummary};
 use serde_json::json;
 
 use super::common::{
-    cast, load_inputs, output_dir, sampling_extra, secs, write_hits, MeshArgs, SamplingArgs, StrategyArg,
+    cast, load_inputs, output_dir, sampling_extra, secs, write_hits, MeshArgs, SamplingArgs,
+    StrategyArg,
 };
 
 #[derive(clap::Args)]
@@ -66,7 +67,13 @@ pub fn run(args: Args) -> Result<()> {
         &json!(args.scene),
         json!({ "load": inputs.load_s, "bvh_build": bvh_s, "cast": cast_s, "rays_per_s": summary.rays_cast as f64 / cast_s.max(1e-9) }),
     );
-    write_hits(out.path(), &hits, &summary, &inputs.recording.subjects, extra)?;
+    write_hits(
+        out.path(),
+        &hits,
+        &summary,
+        &inputs.recording.subjects,
+        extra,
+    )?;
     let dir = out.commit()?;
     println!("{}", describe(&summary));
     println!(
