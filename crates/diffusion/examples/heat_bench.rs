@@ -70,5 +70,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         out.iter().copied().fold(0.0, f64::max),
         peak_mib().unwrap_or(f64::NAN)
     );
+    let hash = out.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| {
+        (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3)
+    });
+    println!("output hash {hash:016x}");
     Ok(())
 }

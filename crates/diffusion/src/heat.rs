@@ -22,8 +22,7 @@
 //! Cost: the factorisation dominates. The vertices are ordered by geometric nested dissection
 //! ([`nested_dissection`]: less fill and a faster factorisation than AMD on large meshes), and
 //! only the faces within [`SUPPORT_SIGMAS`] sigma of a hit (in space, a superset of the
-//! geodesic ball) are solved for
-//! ([`support`]) when those are at most half the mesh.
+//! geodesic ball) are solved for ([`support`]) when those are at most half the mesh.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::perm::PermRef;
@@ -41,6 +40,9 @@ use rayon::prelude::*;
 /// stiffness scaled down to this bound: the sum stays positive semi-definite and the matrix
 /// stays well conditioned.
 const COT_CAP: f64 = 1e4;
+
+/// Iteration bound of the conjugate-gradient fallback.
+const CG_MAX_ITERATIONS: usize = 5000;
 
 /// Faces whose doubled area is at most this fraction of their longest edge squared (angles of
 /// about 1e-12 rad), or that repeat a vertex, are degenerate: they get neither stiffness nor
@@ -358,7 +360,8 @@ impl System {
             }
         }
         drop(per_face);
-        keyed.par_sort_unstable_by_key(|e| e.0);
+        // Ties broken by value, so that sums over an edge's faces are in a fixed order.
+        keyed.par_sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
         let mut edges: Vec<(u32, u32, f64)> = Vec::with_capacity(keyed.len() / 2 + 1);
         for (key, w) in keyed {
             let (lo, hi) = ((key >> 32) as u32, key as u32);
@@ -463,11 +466,12 @@ impl Solver {
 }
 
 /// A fill-reducing elimination order for the vertex graph: geometric nested dissection. The
-/// vertex set is split at the median of its longest bounding-box axis; the vertices of the lower
-/// half with a neighbour in the upper half form the separator, which is eliminated after both
-/// halves, recursively. On a surface a plane cuts a curve, O(sqrt n) vertices, which keeps the
-/// factor's fill near O(n log n); approximate minimum degree fills several times more on large
-/// meshes. Returns the order (position -> vertex).
+/// vertex set is split at the median of its longest bounding-box axis; the vertices of one half
+/// (the one where they are fewer) with a neighbour in the other form the separator, which is
+/// eliminated after both halves, recursively. On a surface a plane cuts a curve, O(sqrt n)
+/// vertices, which keeps the factor's fill near O(n log n). On igea_loop1 (537 k vertices) it
+/// gives 44 M factor entries against 53 M for faer's AMD, and a factorisation about 1.5 times
+/// faster (supernodes follow the separators). Returns the order (position -> vertex).
 fn nested_dissection(system: &System, positions: &[glam::Vec3]) -> Vec<u32> {
     let nv = system.mass.len();
     // Symmetric adjacency (CSR) from the edge list.
@@ -677,7 +681,9 @@ impl LowerCsc {
         }
     }
 
-    /// Jacobi-preconditioned conjugate gradients, in place, to a relative residual of 1e-12.
+    /// Jacobi-preconditioned conjugate gradients, in place, to a relative residual of 1e-12 or
+    /// [`CG_MAX_ITERATIONS`] (`M + tau L` with tau ~ sigma^2 is well conditioned: a few hundred
+    /// iterations).
     fn cg_solve(&self, b: &mut [f64]) {
         let n = self.n();
         let inv_diag: Vec<f64> = (0..n)
@@ -693,7 +699,7 @@ impl LowerCsc {
         let mut p = z.clone();
         let mut ap = vec![0.0; n];
         let mut rz: f64 = r.iter().zip(&z).map(|(r, z)| r * z).sum();
-        for _ in 0..10 * n.max(100) {
+        for _ in 0..CG_MAX_ITERATIONS {
             self.mul(&p, &mut ap);
             let pap: f64 = p.iter().zip(&ap).map(|(p, a)| p * a).sum();
             if pap.is_nan() || pap <= 0.0 {
