@@ -9,15 +9,7 @@ use meshgaze_diffusion::{
 use meshgaze_mesh::{procedural, Mesh, Topology};
 
 fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma) * (x - ma);
-        sbb += (y - mb) * (y - mb);
-    }
-    sab / (saa * sbb).sqrt()
+    meshgaze_metrics::cc(a, b).unwrap_or(f64::NAN)
 }
 
 fn params(method: Method, mode: HcdMode) -> DiffusionParams {
