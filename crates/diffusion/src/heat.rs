@@ -1,9 +1,12 @@
 //! HCD in heat mode: the Gaussian of geodesic distance of Eq. 9 realised as the surface heat
 //! kernel. On a surface, heat diffusing for time t from a point spreads as
 //! `exp(-d^2 / (4 t)) / (4 pi t)` to leading order in the geodesic distance d, so with
-//! t = sigma^2 / 2 it is Eq. 9's Gaussian divided by its 2-D integral 2 pi sigma^2. Heat flows
-//! only along the surface (through the cotangent Laplacian's entries), so it never crosses a gap
-//! between parts that touch only in space.
+//! t = sigma^2 / 2 it is Eq. 9's Gaussian divided by its 2-D integral 2 pi sigma^2 on a flat
+//! surface; near boundaries, on thin or small parts the Gaussian's mass is smaller while heat's
+//! stays 1, and each hit's heat is scaled by its own kernel mass (`kernel_mass`). Heat flows
+//! only along the surface (through the cotangent Laplacian's entries, with a vertex shared by
+//! two components split in two), so it never crosses a gap between parts that touch only in
+//! space.
 //!
 //! Discretisation: linear finite elements on the vertices: cotangent Laplacian `L` (stiffness)
 //! and lumped barycentric mass `M`. The propagator `exp(-t M^-1 L)` is approximated by a
@@ -14,15 +17,18 @@
 //! backward-Euler steps (which are the special case `p(r) = r^steps`, `tau = t / steps`), but the
 //! fitted `p` is far more accurate for the same cost: relative L2 error of the flat-plane kernel
 //! 2.5 % with 4 solves and 0.37 % with 6, against 16 % and 11 % for 4 and 6 backward-Euler steps
-//! (see [`resolvent_polynomial`]). Measured on a 200 x 200 grid, one hit, against
+//! (see `resolvent_polynomial`). Measured on a 200 x 200 grid, one hit, against
 //! `exp(-d^2 / (2 sigma^2))` within 4 sigma: largest error 3.1 % of the peak with 4 solves, 0.8 %
 //! with 6 (the mesh's own floor is about 0.7 %), against 32 % and 19 % for backward Euler, whose
 //! peak is `n / (n - 1)` times too high.
 //!
 //! Cost: the factorisation dominates. The vertices are ordered by geometric nested dissection
-//! ([`nested_dissection`]: less fill and a faster factorisation than AMD on large meshes), and
-//! only the faces within [`SUPPORT_SIGMAS`] sigma of a hit (in space, a superset of the
-//! geodesic ball) are solved for ([`support`]) when those are at most half the mesh.
+//! (`nested_dissection`: less fill and a faster factorisation than AMD on large meshes), and
+//! only the faces within `SUPPORT_SIGMAS` sigma of a hit (in space, a superset of the
+//! geodesic ball) are solved for (`support`) when those are at most half the mesh. Release
+//! build, 2 shared cores, 3000 random hits, 4 steps: 0.5 s for 269 k faces, 2.2 s for 1.07 M
+//! faces (peak memory 0.7 GiB for the whole process); hits clustered within 0.1 of the
+//! diagonal: 0.2 s and 0.5 s.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::perm::PermRef;
@@ -41,6 +47,11 @@ use rayon::prelude::*;
 /// stays well conditioned.
 const COT_CAP: f64 = 1e4;
 
+/// faer runs single-threaded: its parallel factorisation rounds differently with the number of
+/// threads, and on two cores it was no faster. The result then does not depend on the thread
+/// count.
+const FAER_PAR: faer::Par = faer::Par::Seq;
+
 /// Iteration bound of the conjugate-gradient fallback.
 const CG_MAX_ITERATIONS: usize = 5000;
 
@@ -54,19 +65,21 @@ const DEGENERATE_RATIO: f64 = 1e-12;
 ///
 /// `face_values` is S_raw per face (Eq. 8, hit counts as f64; missing or non-finite entries count
 /// as 0) and `sigma_abs` sigma_2 in mesh units (`params.sigma * aabb_diagonal`). The result is
-/// per-face S_diff on Eq. 9's scale, `sum_c S_raw(c) exp(-d^2 / (2 sigma^2))`: the heat density
-/// (hits per unit area) times 2 pi sigma^2, the Gaussian's 2-D integral, so that one hit gives a
-/// peak of about 1 on its own face and the total `sum_f S_diff(f) area(f)` equals
-/// `2 pi sigma^2 * sum_c S_raw(c)`, as for the direct sum on a flat surface. Unlike Eq. 9 the
-/// kernel is not cut at 3 sigma (heat has no hard front; the tail beyond is below 1.1 % of the
-/// peak).
+/// per-face S_diff on Eq. 9's scale, `sum_c S_raw(c) exp(-d^2 / (2 sigma^2))`: the heat from
+/// each hit carries the Gaussian's mass around it (`kernel_mass`; on a flat surface its 2-D
+/// integral 2 pi sigma^2), so that one hit peaks at about 1 on its own face, on open surfaces
+/// and also at boundaries, on thin tubes and on parts smaller than the kernel. On a flat
+/// surface the total `sum_f S_diff(f) area(f)` is `2 pi sigma^2 * sum_c S_raw(c)`. Unlike Eq. 9
+/// the kernel is not cut at 3 sigma (heat has no hard front; beyond it the Gaussian is below
+/// 1.1 % of its peak).
 ///
 /// Each face's S_raw goes to its three vertices (1/3 each), diffuses for t = sigma^2 / 2 with
 /// `steps` solves (1 to 32; 4 is a good default, 6 is more accurate for 50 % more solve time)
 /// of one Cholesky factorisation (see the module doc), and each face reads the mean of its
 /// three vertex values. Degenerate faces carry no area or stiffness; they read their vertices
-/// like any other face, and mass put on a vertex with no area is dropped. Values are clamped at
-/// 0: from 5 steps on the fit rings slightly below 0 in the far tail (-3e-4 of the peak).
+/// like any other face (0 where they form a component of their own), and mass put on a vertex
+/// with no area is dropped. Values are clamped at 0: from 5 steps on the fit rings slightly
+/// below 0 in the far tail (-3e-4 of the peak).
 pub fn heat_diffuse(
     mesh: &Mesh,
     topology: &Topology,
@@ -74,9 +87,9 @@ pub fn heat_diffuse(
     sigma_abs: f64,
     steps: u32,
 ) -> Vec<f64> {
-    let _ = topology; // Connectivity is in the Laplacian; the support needs none.
     diffuse_with(
         mesh,
+        topology,
         true,
         face_values,
         sigma_abs,
@@ -110,6 +123,7 @@ enum Integrator {
 /// [`support`] (`restrict`) or not.
 fn diffuse_with(
     mesh: &Mesh,
+    topology: &Topology,
     restrict: bool,
     face_values: &[f64],
     sigma_abs: f64,
@@ -137,16 +151,16 @@ fn diffuse_with(
     } else {
         None
     };
-    let system = System::assemble(mesh, region.as_deref());
-    // Face mass onto vertices, 1/3 each; vertices without area cannot hold a density.
+    let system = System::assemble(mesh, &topology.face_component, region.as_deref());
+    // Each hit's mass is S_raw times its kernel mass Z; onto the face's vertices, 1/3 each.
+    // Vertices without area cannot hold a density.
+    let z = kernel_mass(mesh, topology, &values, sigma_abs, region.as_deref());
     let mut rhs = vec![0.0; system.mass.len()];
-    for (face, &v) in mesh.faces.iter().zip(&values) {
+    for ((corners, &v), &zf) in system.corners.iter().zip(&values).zip(&z) {
         if v != 0.0 {
-            for &i in face {
-                if let Some(&l) = system.local.get(i as usize) {
-                    if let Some(b) = rhs.get_mut(l as usize) {
-                        *b += v / 3.0;
-                    }
+            for &l in corners {
+                if let Some(b) = rhs.get_mut(l as usize) {
+                    *b += v * zf / 3.0;
                 }
             }
         }
@@ -182,18 +196,233 @@ fn diffuse_with(
         }
     };
 
-    let scale = std::f64::consts::TAU * sigma_abs * sigma_abs;
-    let read = |i: u32| {
-        let l = system.local.get(i as usize).copied().unwrap_or(u32::MAX);
-        density.get(l as usize).copied().unwrap_or(0.0)
-    };
-    mesh.faces
+    system
+        .corners
         .par_iter()
-        .map(|face| {
-            let s: f64 = face.iter().map(|&i| read(i)).sum();
-            (s / 3.0 * scale).max(0.0)
+        .map(|corners| {
+            let s: f64 = corners
+                .iter()
+                .map(|&l| density.get(l as usize).copied().unwrap_or(0.0))
+                .sum();
+            (s / 3.0).max(0.0)
         })
         .collect()
+}
+
+/// A multiplicative (Fx-style) hasher for small integer keys: the cell maps hash a million keys
+/// per call, where SipHash's DoS resistance buys nothing.
+#[derive(Default, Clone, Copy)]
+struct FastHash;
+
+struct FastHasher(u64);
+
+impl std::hash::BuildHasher for FastHash {
+    type Hasher = FastHasher;
+    fn build_hasher(&self) -> FastHasher {
+        FastHasher(0)
+    }
+}
+
+impl std::hash::Hasher for FastHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(v as u64);
+    }
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+}
+
+/// Share of a flat disc's Gaussian mass `2 pi sigma^2` within 3 sigma: `1 - exp(-4.5)`.
+const FLAT_SHARE_3_SIGMA: f64 = 0.988_891_003_461_758_4;
+
+/// Side of the cells that [`kernel_mass`] lumps faces into, in sigma.
+const KERNEL_CELL_SIGMAS: f64 = 0.25;
+
+/// Eq. 9's kernel mass around each hit face, `Z = integral of exp(-d^2 / (2 sigma^2)) dA`
+/// (0 on faces without hits): `2 pi sigma^2` on a flat open patch, about half that at a
+/// boundary, the part's area on a part smaller than the kernel, `w sqrt(2 pi) sigma` on a thin
+/// tube of girth `w`. The heat kernel is normalised (its mass is 1 everywhere) while Eq. 9's
+/// Gaussian is not, so heat from a hit is scaled by its Z: then both peak at about 1 per hit on
+/// any such geometry, where a constant `2 pi sigma^2` would pile heat up on small parts (10 to
+/// 30 times Eq. 9 on a model's teeth) and double it at boundaries.
+///
+/// Faces are lumped into cells of side sigma / 4 per component (area, area-weighted centroid;
+/// cells adjacent when faces across an edge are). Z sums the cells reached from the hit's cell
+/// through cells whose centroids lie within 3 sigma in space, with the straight-line distance
+/// for d (close to the geodesic one at that range), divided by [`FLAT_SHARE_3_SIGMA`] so that a
+/// flat patch gives `2 pi sigma^2`, and capped there: more area than a flat disc within that
+/// ball comes from curvature (straight lines are shorter than geodesics) or folds (other sheets,
+/// far along the surface), which Eq. 9 would not count. Sheets of one component closer than a
+/// cell may share cells; that can only raise Z, up to the cap. Hits in one cell share its Z,
+/// evaluated at their weighted mean centroid. With a `region` (the [`support`], which holds
+/// every face within 3 sigma of a hit) only its faces are lumped.
+fn kernel_mass(
+    mesh: &Mesh,
+    topology: &Topology,
+    values: &[f64],
+    sigma: f64,
+    region: Option<&[bool]>,
+) -> Vec<f64> {
+    use std::collections::HashMap;
+    let nf = mesh.faces.len();
+    let flat = std::f64::consts::TAU * sigma * sigma;
+    let mut z = vec![0.0; nf];
+    if topology.face_neighbors.rows() != nf || topology.face_component.len() != nf {
+        for (zf, &v) in z.iter_mut().zip(values) {
+            if v != 0.0 {
+                *zf = flat;
+            }
+        }
+        return z;
+    }
+    let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
+    let areas = mesh.face_areas();
+    // Cells: id per face, area and area-weighted centroid per cell.
+    let side = KERNEL_CELL_SIGMAS * sigma;
+    let mut ids: HashMap<(u32, i64, i64, i64), u32, FastHash> = HashMap::default();
+    let mut cell_of = Vec::with_capacity(nf);
+    let mut cell_area: Vec<f64> = Vec::new();
+    let mut cell_moment: Vec<DVec3> = Vec::new();
+    for f in 0..nf {
+        if region.is_some_and(|r| !r.get(f).copied().unwrap_or(false)) {
+            cell_of.push(u32::MAX);
+            continue;
+        }
+        let q = (centroids[f] / side).floor();
+        let key = (
+            topology.face_component[f],
+            q.x as i64,
+            q.y as i64,
+            q.z as i64,
+        );
+        let id = *ids.entry(key).or_insert_with(|| {
+            cell_area.push(0.0);
+            cell_moment.push(DVec3::ZERO);
+            cell_area.len() as u32 - 1
+        });
+        cell_of.push(id);
+        let a = if areas[f].is_finite() { areas[f] } else { 0.0 };
+        cell_area[id as usize] += a;
+        cell_moment[id as usize] += centroids[f] * a;
+    }
+    drop(ids);
+    let nc = cell_area.len();
+    let cell_centre: Vec<DVec3> = (0..nc)
+        .map(|c| {
+            if cell_area[c] > 0.0 {
+                cell_moment[c] / cell_area[c]
+            } else {
+                DVec3::ZERO
+            }
+        })
+        .collect();
+    drop(cell_moment);
+    // Cell adjacency (CSR).
+    let mut pairs: Vec<(u32, u32)> = Vec::new();
+    for f in 0..nf {
+        let cf = cell_of[f];
+        if cf == u32::MAX {
+            continue;
+        }
+        for n in topology.face_neighbors.row(f) {
+            if let Some(&cg) = cell_of.get(n.face as usize) {
+                if cg != cf && cg != u32::MAX {
+                    pairs.push((cf, cg));
+                }
+            }
+        }
+    }
+    pairs.par_sort_unstable();
+    pairs.dedup();
+    let mut offsets = vec![0u32; nc + 1];
+    for &(a, _) in &pairs {
+        offsets[a as usize + 1] += 1;
+    }
+    for c in 0..nc {
+        offsets[c + 1] += offsets[c];
+    }
+    let adjacent = |c: u32| {
+        let r = offsets[c as usize] as usize..offsets[c as usize + 1] as usize;
+        pairs[r].iter().map(|p| p.1)
+    };
+    // Hit groups: the hits of one cell, at their weighted mean centroid.
+    let mut groups: HashMap<u32, (f64, DVec3), FastHash> = HashMap::default();
+    for (f, &v) in values.iter().enumerate() {
+        if v != 0.0 && cell_of[f] != u32::MAX {
+            let e = groups.entry(cell_of[f]).or_insert((0.0, DVec3::ZERO));
+            e.0 += v.abs();
+            e.1 += centroids[f] * v.abs();
+        }
+    }
+    let groups: Vec<(u32, DVec3)> = groups
+        .into_iter()
+        .map(|(c, (w, m))| {
+            (
+                c,
+                if w > 0.0 {
+                    m / w
+                } else {
+                    cell_centre[c as usize]
+                },
+            )
+        })
+        .collect();
+    let reach2 = 9.0 * sigma * sigma;
+    let inv2s2 = 1.0 / (2.0 * sigma * sigma);
+    let per_cell: Vec<(u32, f64)> = groups
+        .par_iter()
+        .map_init(
+            || (vec![u32::MAX; nc], Vec::new()),
+            |(stamp, queue), &(start, p)| {
+                queue.clear();
+                stamp[start as usize] = start;
+                queue.push(start);
+                let mut sum = 0.0;
+                let mut head = 0;
+                while let Some(&c) = queue.get(head) {
+                    head += 1;
+                    let d2 = cell_centre[c as usize].distance_squared(p);
+                    sum += cell_area[c as usize] * (-d2 * inv2s2).exp();
+                    for g in adjacent(c) {
+                        if stamp[g as usize] != start
+                            && cell_centre[g as usize].distance_squared(p) <= reach2
+                        {
+                            stamp[g as usize] = start;
+                            queue.push(g);
+                        }
+                    }
+                }
+                let zg = sum / FLAT_SHARE_3_SIGMA;
+                let zg = if zg.is_finite() && zg > 0.0 {
+                    zg.min(flat)
+                } else {
+                    flat
+                };
+                (start, zg)
+            },
+        )
+        .collect();
+    let mut z_of_cell = vec![0.0; nc];
+    for (c, zc) in per_cell {
+        z_of_cell[c as usize] = zc;
+    }
+    for ((zf, &v), &c) in z.iter_mut().zip(values).zip(&cell_of) {
+        if v != 0.0 {
+            *zf = z_of_cell.get(c as usize).copied().unwrap_or(flat);
+        }
+    }
+    z
 }
 
 /// The faces whose centroid lies within `radius` in space of a hit face's centroid (give or
@@ -214,9 +443,9 @@ fn support(mesh: &Mesh, values: &[f64], radius: f64) -> Option<Vec<bool>> {
     };
     // Cheap bound first: faces within `radius` of a hit lie in the 27 cells of side `radius`
     // around the hit's cell. Too many faces there: give up at once.
-    let mut near: HashSet<(i64, i64, i64)> = HashSet::new();
+    let mut near: HashSet<(i64, i64, i64), FastHash> = HashSet::default();
     let fine_side = radius / 8.0;
-    let mut fine: HashSet<(i64, i64, i64)> = HashSet::new();
+    let mut fine: HashSet<(i64, i64, i64), FastHash> = HashSet::default();
     for (c, &v) in centroids.iter().zip(values) {
         if v != 0.0 {
             let (x, y, z) = cell(*c, radius);
@@ -297,12 +526,14 @@ fn apply_polynomial(solver: &Solver, mass: &[f64], rhs: Vec<f64>, coeffs: &[f64]
 }
 
 /// Lumped mass and cotangent stiffness on the vertices of the faces solved for, renumbered
-/// `0..n` in order of first use.
+/// `0..n` in order of first use. A vertex shared by faces of several components (connected
+/// through no edge: a bow-tie or a part touching another at a point) gets one copy per
+/// component, so that heat, like the face adjacency, never passes there.
 struct System {
     /// Local index -> mesh vertex.
     vertex: Vec<u32>,
-    /// Mesh vertex -> local index (`u32::MAX` when not solved for).
-    local: Vec<u32>,
+    /// Local indices of each face's corners (`u32::MAX` for faces not solved for).
+    corners: Vec<[u32; 3]>,
     /// Barycentric vertex areas (1/3 of each incident non-degenerate face).
     mass: Vec<f64>,
     /// Off-diagonal stiffness as (lo, hi, w) with lo < hi (local indices), sorted, one entry
@@ -313,26 +544,45 @@ struct System {
 }
 
 impl System {
-    /// Over the faces with `region[f]` (all faces without a region). Faces with an index out of
-    /// range are skipped.
-    fn assemble(mesh: &Mesh, region: Option<&[bool]>) -> Self {
+    /// Over the faces with `region[f]` (all faces without a region); `component[f]` is each
+    /// face's connected component (missing entries count as component 0). Faces with an index
+    /// out of range are skipped.
+    fn assemble(mesh: &Mesh, component: &[u32], region: Option<&[bool]>) -> Self {
+        use std::collections::HashMap;
         let nv = mesh.positions.len();
         let used = |f: usize, face: &[u32; 3]| {
             region.is_none_or(|r| r.get(f).copied().unwrap_or(false))
                 && face.iter().all(|&i| (i as usize) < nv)
         };
-        let mut local = vec![u32::MAX; nv];
+        // (local index, component) of each vertex's first copy; further components' copies.
+        let mut first = vec![(u32::MAX, 0u32); nv];
+        let mut more: HashMap<(u32, u32), u32> = HashMap::new();
         let mut vertex = Vec::new();
+        let mut corners = vec![[u32::MAX; 3]; mesh.faces.len()];
         for (f, face) in mesh.faces.iter().enumerate() {
-            if used(f, face) {
-                for &i in face {
-                    if local[i as usize] == u32::MAX {
-                        local[i as usize] = vertex.len() as u32;
+            if !used(f, face) {
+                continue;
+            }
+            let c = component.get(f).copied().unwrap_or(0);
+            for (k, &i) in face.iter().enumerate() {
+                let slot = &mut first[i as usize];
+                let l = if slot.0 == u32::MAX {
+                    *slot = (vertex.len() as u32, c);
+                    vertex.push(i);
+                    slot.0
+                } else if slot.1 == c {
+                    slot.0
+                } else {
+                    *more.entry((i, c)).or_insert_with(|| {
                         vertex.push(i);
-                    }
-                }
+                        vertex.len() as u32 - 1
+                    })
+                };
+                corners[f][k] = l;
             }
         }
+        drop(first);
+        drop(more);
         let n = vertex.len();
         // Per face: area and the weight of each edge (opposite corner i: edge (i+1, i+2)).
         let per_face: Vec<Option<(f64, [f64; 3])>> = mesh
@@ -348,26 +598,42 @@ impl System {
             })
             .collect();
         let mut mass = vec![0.0; n];
-        let mut keyed: Vec<(u64, f64)> = Vec::with_capacity(3 * per_face.len());
-        for (face, fs) in mesh.faces.iter().zip(&per_face) {
-            let Some((area, w)) = fs else { continue };
-            let l = face.map(|i| local[i as usize]);
-            for (i, &wi) in w.iter().enumerate() {
+        // Edge weights bucketed by their lower vertex (a counting sort), then merged per row.
+        let mut start = vec![0u32; n + 1];
+        for (&l, fs) in corners.iter().zip(&per_face) {
+            let Some((area, _)) = fs else { continue };
+            for i in 0..3 {
                 mass[l[i] as usize] += area / 3.0;
                 let (j, k) = (l[(i + 1) % 3], l[(i + 2) % 3]);
-                let (lo, hi) = (j.min(k), j.max(k));
-                keyed.push(((lo as u64) << 32 | hi as u64, wi));
+                start[j.min(k) as usize + 1] += 1;
             }
         }
+        for v in 0..n {
+            start[v + 1] += start[v];
+        }
+        let mut next = start.clone();
+        let mut bucket = vec![(0u32, 0.0f64); start[n] as usize];
+        for (&l, fs) in corners.iter().zip(&per_face) {
+            let Some((_, w)) = fs else { continue };
+            for (i, &wi) in w.iter().enumerate() {
+                let (j, k) = (l[(i + 1) % 3], l[(i + 2) % 3]);
+                let slot = &mut next[j.min(k) as usize];
+                bucket[*slot as usize] = (j.max(k), wi);
+                *slot += 1;
+            }
+        }
+        drop(next);
         drop(per_face);
-        // Ties broken by value, so that sums over an edge's faces are in a fixed order.
-        keyed.par_sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
-        let mut edges: Vec<(u32, u32, f64)> = Vec::with_capacity(keyed.len() / 2 + 1);
-        for (key, w) in keyed {
-            let (lo, hi) = ((key >> 32) as u32, key as u32);
-            match edges.last_mut() {
-                Some(last) if last.0 == lo && last.1 == hi => last.2 += w,
-                _ => edges.push((lo, hi, w)),
+        let mut edges: Vec<(u32, u32, f64)> = Vec::with_capacity(bucket.len() / 2 + 1);
+        for lo in 0..n {
+            let row = &mut bucket[start[lo] as usize..start[lo + 1] as usize];
+            // Ties broken by value, so that sums over an edge's faces are in a fixed order.
+            row.sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
+            for &(hi, w) in row.iter() {
+                match edges.last_mut() {
+                    Some(last) if last.0 == lo as u32 && last.1 == hi => last.2 += w,
+                    _ => edges.push((lo as u32, hi, w)),
+                }
             }
         }
         let mut diag = vec![0.0; n];
@@ -377,7 +643,7 @@ impl System {
         }
         System {
             vertex,
-            local,
+            corners,
             mass,
             edges,
             diag,
@@ -451,7 +717,7 @@ impl Solver {
         match self {
             Solver::Cholesky(c) => {
                 let n = b.len();
-                let par = faer::get_global_parallelism();
+                let par = FAER_PAR;
                 let mut mem = MemBuffer::new(c.symbolic.solve_in_place_scratch::<f64>(1, par));
                 LltRef::new(&c.symbolic, &c.values).solve_in_place_with_conj(
                     Conj::No,
@@ -646,7 +912,7 @@ impl LowerCsc {
         let mut values = Vec::new();
         values.try_reserve_exact(sym.len_val()).ok()?;
         values.resize(sym.len_val(), 0.0f64);
-        let par = faer::get_global_parallelism();
+        let par = FAER_PAR;
         let mut mem =
             MemBuffer::try_new(sym.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
                 .ok()?;
@@ -900,7 +1166,14 @@ mod tests {
         let hit = nearest_face(&mesh, Vec3::ZERO);
         let mut raw = vec![0.0; mesh.faces.len()];
         raw[hit] = 1.0;
-        let out = diffuse_with(&mesh, false, &raw, sigma, integrator);
+        let out = diffuse_with(
+            &mesh,
+            &Topology::build(&mesh),
+            false,
+            &raw,
+            sigma,
+            integrator,
+        );
         let centroids = mesh.face_centroids();
         let (mut h, mut g) = (Vec::new(), Vec::new());
         for (f, c) in centroids.iter().enumerate() {
@@ -950,6 +1223,89 @@ mod tests {
 
     /// Fitted resolvent polynomial vs backward Euler with the same number of solves: the table
     /// behind the default `heat_steps`; fails if the fit is not better than backward Euler.
+    /// Eq. 9 at its own face is 1 per hit wherever the hit is; the normalised heat kernel alone
+    /// would give about 2 at a boundary, 8 on a sphere of radius sigma / 4 and 3 on a tube of
+    /// radius sigma / 8. The kernel mass Z keeps the scale.
+    #[test]
+    fn heat_keeps_eq9s_scale_at_boundaries_small_parts_and_thin_tubes() {
+        let single = |mesh: &Mesh, hit: usize, sigma: f64| {
+            let topo = Topology::build(mesh);
+            let mut raw = vec![0.0; mesh.faces.len()];
+            raw[hit] = 1.0;
+            heat_diffuse(mesh, &topo, &raw, sigma, 4)
+        };
+        // Boundary: a hit on the edge of a square.
+        let mesh = grid_plane(1.0, 200);
+        let sigma = 0.02 * mesh.aabb_diagonal() as f64;
+        let hit = nearest_face(&mesh, Vec3::new(0.0, -0.5, 0.0));
+        let out = single(&mesh, hit, sigma);
+        let c = mesh.face_centroids();
+        let (mut h, mut g) = (Vec::new(), Vec::new());
+        for (f, x) in c.iter().enumerate() {
+            let d = x.distance(c[hit]) as f64;
+            if d < 4.0 * sigma {
+                h.push(out[f]);
+                g.push((-d * d / (2.0 * sigma * sigma)).exp());
+            }
+        }
+        let cc = pearson(&h, &g);
+        println!("boundary: peak {:.4}, CC {cc:.5}", out[hit]);
+        assert!(
+            (out[hit] - 1.0).abs() < 0.15 && cc > 0.99,
+            "boundary: peak {}, CC {cc}",
+            out[hit]
+        );
+
+        // A part smaller than the kernel: a sphere of radius sigma / 4.
+        let sigma = 0.02;
+        let mesh = icosphere(0.25 * sigma as f32, 3);
+        let hit = 0;
+        let out = single(&mesh, hit, sigma);
+        let c = mesh.face_centroids();
+        let dir = c[hit].normalize().as_dvec3();
+        let worst = c
+            .iter()
+            .zip(&out)
+            .map(|(x, v)| {
+                let gd = 0.25 * sigma * x.normalize().as_dvec3().dot(dir).clamp(-1.0, 1.0).acos();
+                (v / (-gd * gd / (2.0 * sigma * sigma)).exp() - 1.0).abs()
+            })
+            .fold(0.0, f64::max);
+        println!(
+            "small sphere: peak {:.4}, worst ratio error {worst:.3}",
+            out[hit]
+        );
+        // Heat evens out over so small a part (Eq. 9 falls to 0.73 at the far side): the scale
+        // holds, the shape only roughly.
+        assert!(
+            (out[hit] - 1.0).abs() < 0.15,
+            "small sphere: peak {}",
+            out[hit]
+        );
+        assert!(worst < 0.35, "small sphere: {worst}");
+
+        // A thin tube: radius sigma / 8; Eq. 9 is a Gaussian of the distance along it.
+        let mesh = meshgaze_mesh::procedural::cylinder(0.125 * sigma as f32, 0.5, 16, 500);
+        let hit = nearest_face(&mesh, Vec3::new(0.0025, 0.0, 0.25));
+        let out = single(&mesh, hit, sigma);
+        let c = mesh.face_centroids();
+        let (mut h, mut g) = (Vec::new(), Vec::new());
+        for (f, x) in c.iter().enumerate() {
+            let d = (x.z - c[hit].z).abs() as f64;
+            if d < 4.0 * sigma {
+                h.push(out[f]);
+                g.push((-d * d / (2.0 * sigma * sigma)).exp());
+            }
+        }
+        let cc = pearson(&h, &g);
+        println!("thin tube: peak {:.4}, CC {cc:.5}", out[hit]);
+        assert!(
+            (out[hit] - 1.0).abs() < 0.2 && cc > 0.98,
+            "tube: peak {}, CC {cc}",
+            out[hit]
+        );
+    }
+
     #[test]
     fn heat_fitted_polynomial_beats_backward_euler() {
         println!("solves | fitted: CC, max err, peak | backward Euler: CC, max err, peak");
@@ -987,6 +1343,7 @@ mod tests {
     #[test]
     fn heat_never_crosses_the_gap_between_parallel_plates() {
         let mesh = parallel_plates(1.0, 60, 0.01);
+        let topo = Topology::build(&mesh);
         let sigma = 0.02 * mesh.aabb_diagonal() as f64;
         let half = mesh.faces.len() / 2;
         let mut rng = Rng(7);
@@ -1001,7 +1358,7 @@ mod tests {
         let areas = mesh.face_areas();
         // Both the whole-mesh solve and the support-restricted one.
         for restrict in [false, true] {
-            let out = diffuse_with(&mesh, restrict, &raw, sigma, Integrator::Fitted(4));
+            let out = diffuse_with(&mesh, &topo, restrict, &raw, sigma, Integrator::Fitted(4));
             let mass = |r: std::ops::Range<usize>| r.map(|f| out[f] * areas[f]).sum::<f64>();
             let (upper, lower) = (mass(0..half), mass(half..out.len()));
             assert!(upper > 0.0);
@@ -1028,7 +1385,7 @@ mod tests {
             raw[n.face as usize] += 3.0;
         }
         for restrict in [false, true] {
-            let out = diffuse_with(&mesh, restrict, &raw, sigma, Integrator::Fitted(4));
+            let out = diffuse_with(&mesh, &topo, restrict, &raw, sigma, Integrator::Fitted(4));
             let peak = out.iter().copied().fold(0.0, f64::max);
             assert!(peak > 1.0);
             // The whole lower arm beyond the bend region stays dark.
@@ -1065,7 +1422,7 @@ mod tests {
         };
         let inside = region.iter().filter(|&&r| r).count();
         assert!(inside < mesh.faces.len() / 4, "{inside} faces");
-        let whole = diffuse_with(&mesh, false, &raw, sigma, Integrator::Fitted(4));
+        let whole = diffuse_with(&mesh, &topo, false, &raw, sigma, Integrator::Fitted(4));
         let restricted = heat_diffuse(&mesh, &topo, &raw, sigma, 4);
         let peak = whole.iter().copied().fold(0.0, f64::max);
         let err = whole
@@ -1177,9 +1534,38 @@ mod tests {
     }
 
     #[test]
+    fn heat_does_not_pass_through_a_vertex_shared_by_two_components() {
+        // Two squares touching at one corner (a bow-tie): two components for the face
+        // adjacency, one vertex for a naive Laplacian.
+        let mut mesh = grid_plane(0.2, 10);
+        let corner = mesh.positions.len() as u32 - 1; // (+0.1, +0.1)
+        let other =
+            grid_plane(0.2, 10).transformed(1.0, glam::Quat::IDENTITY, Vec3::new(0.2, 0.2, 0.0));
+        let base = mesh.positions.len() as u32;
+        mesh.append(&other);
+        for face in mesh.faces.iter_mut().skip(200) {
+            for v in face.iter_mut() {
+                if *v == base {
+                    *v = corner; // the other square's (-0.1, -0.1) corner, welded
+                }
+            }
+        }
+        let topo = Topology::build(&mesh);
+        assert_eq!(topo.stats.components, 2);
+        let mut raw = vec![0.0; mesh.faces.len()];
+        raw[199] = 5.0; // the first square's face at the shared corner
+        let out = heat_diffuse(&mesh, &topo, &raw, 0.02, 4);
+        assert!(out[199] > 0.1);
+        assert!(
+            out[200..].iter().all(|&v| v == 0.0),
+            "heat crossed the shared vertex"
+        );
+    }
+
+    #[test]
     fn heat_cholesky_and_cg_solve_the_same_system() {
         let mesh = icosphere(1.0, 3);
-        let system = System::assemble(&mesh, None);
+        let system = System::assemble(&mesh, &[], None);
         let matrix = LowerCsc::of(&system, 0.01);
         let Some(llt) = matrix.cholesky(Some(nested_dissection(&system, &mesh.positions))) else {
             panic!("the SPD matrix did not factorise");
@@ -1207,6 +1593,27 @@ mod tests {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         assert!(res < 1e-10, "residual {res}");
+    }
+
+    #[test]
+    fn heat_does_not_depend_on_the_thread_count() {
+        let mesh = icosphere(1.0, 5);
+        let topo = Topology::build(&mesh);
+        let mut rng = Rng(13);
+        let mut raw = vec![0.0; mesh.faces.len()];
+        for _ in 0..3000 {
+            raw[rng.below(mesh.faces.len())] += 1.0;
+        }
+        let run = |threads: usize| {
+            let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
+                panic!("no thread pool");
+            };
+            pool.install(|| heat_diffuse(&mesh, &topo, &raw, 0.05, 4))
+        };
+        let one = run(1);
+        assert!(one.iter().any(|&v| v > 0.0));
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
     }
 
     /// Timing on real meshes (printed, not asserted); skipped when shared/meshes is absent.

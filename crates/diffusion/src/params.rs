@@ -39,7 +39,8 @@ pub struct DiffusionParams {
     /// Geodesic mode: hit faces whose centroids lie within this fraction of sigma of a cluster
     /// seed share that seed's distance field (see [`crate::geodesic`] for the error bound).
     pub merge_radius_sigmas: f64,
-    /// Heat mode: implicit (backward Euler) steps splitting t = sigma^2 / 2.
+    /// Heat mode: linear solves with one factorisation (a fitted polynomial in the resolvent,
+    /// see [`crate::heat`]); 4 gives about 3% of the peak, 6 under 1%.
     pub heat_steps: u32,
 }
 
