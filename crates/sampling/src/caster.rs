@@ -93,6 +93,12 @@ impl Caster {
         self.bvh.set_packet_min(n);
     }
 
+    /// Turns the run-time selected AVX node test off (tuning and tests).
+    #[doc(hidden)]
+    pub fn set_avx(&mut self, on: bool) {
+        self.bvh.set_avx(on);
+    }
+
     /// The closest hit of the ray `origin + t * direction`, `t > 0`, if any. `direction` need
     /// not be normalized; `t` is returned in units of its length.
     #[inline]
@@ -118,7 +124,7 @@ impl Caster {
             match MODE.load(std::sync::atomic::Ordering::Relaxed) {
                 0 => self.bvh.cast_packet(origin, dirs, &mut raw[..dirs.len()]),
                 1 => self.bvh.cast_each(origin, dirs, &mut raw[..dirs.len()]),
-                _ => self.bvh.cast_interleaved(origin, dirs, &mut raw[..dirs.len()]),
+                _ => self.bvh.cast_each(origin, dirs, &mut raw[..dirs.len()]),
             }
             for (h, &(prim, t)) in out.iter_mut().zip(&raw[..dirs.len()]) {
                 *h = (prim != u32::MAX).then(|| Hit {

@@ -8,6 +8,9 @@ use serde::Serialize;
 
 use crate::{grazing::keep_hit, rng::sample_rng, view_cone::bundle, Caster, SamplingParams};
 
+/// Kept hits of one chunk of samples, bucketed by face range: (face, subject << 1 | parity).
+type FaceBuckets = Vec<Vec<(u32, u32)>>;
+
 /// A usable gaze ray in the mesh frame (re-exported from the gaze stage).
 pub type SampleRay = MeshRay;
 
@@ -72,20 +75,34 @@ pub fn sample_recording(
     params: &SamplingParams,
     progress: &(dyn Fn(u64) + Sync),
 ) -> (FaceHits, RayCounts) {
-    let normals: Vec<DVec3> = mesh.face_normals().iter().map(|n| n.as_dvec3()).collect();
     let nf = mesh.faces.len();
-    const CHUNK: usize = 512;
-    // Per chunk: (sample position in `rays`, kept face) pairs in order, plus counts.
-    let chunks: Vec<(Vec<(u32, u32)>, RayCounts)> = rays
+    let (normals, order) =
+        rayon::join(|| mesh.face_normals(), || spatial_order(mesh, caster, rays));
+    // Kept hits are bucketed by face range so that the ranges can be summed in parallel; the
+    // counts do not depend on how the work is split.
+    let parts = rayon::current_num_threads().clamp(1, 64);
+    let part_len = nf.div_ceil(parts).max(1);
+    const CHUNK: usize = 256;
+    // Per chunk: per face range, (kept face, subject << 1 | sample parity), plus counts.
+    let chunks: Vec<(FaceBuckets, RayCounts)> = order
         .par_chunks(CHUNK)
-        .enumerate()
-        .map(|(c, chunk)| {
-            let mut kept = Vec::with_capacity(chunk.len() * params.rays() as usize);
+        .map(|chunk| {
+            let expected = chunk.len() * params.rays() as usize / parts + 16;
+            let mut kept: Vec<Vec<(u32, u32)>> =
+                (0..parts).map(|_| Vec::with_capacity(expected)).collect();
             let mut counts = RayCounts::default();
             let mut dirs = Vec::with_capacity(params.rays() as usize);
             let mut cast = Vec::with_capacity(params.rays() as usize);
-            for (k, s) in chunk.iter().enumerate() {
-                let pos = (c * CHUNK + k) as u32;
+            for &pos in chunk {
+                let s = &rays[pos as usize];
+                // Subjects past `subjects` count only in the totals, as a subject that no
+                // per-subject array has.
+                let subject = if (s.subject as usize) < subjects {
+                    s.subject
+                } else {
+                    u32::MAX >> 1
+                };
+                let tag = (subject << 1) | (s.index & 1);
                 let mut rng = sample_rng(params.seed, s.subject, s.index);
                 dirs.clear();
                 bundle(s.ray.direction, params, &mut rng, &mut dirs);
@@ -93,14 +110,14 @@ pub fn sample_recording(
                 cast.resize(dirs.len(), None);
                 caster.cast_bundle(s.ray.origin, &dirs, &mut cast);
                 counts.samples_cast += 1;
+                counts.rays_cast += dirs.len() as u64;
                 for (&d, &hit) in dirs.iter().zip(&cast) {
-                    counts.rays_cast += 1;
                     if let Some(hit) = hit {
                         counts.rays_hit += 1;
-                        let n = normals[hit.face as usize];
+                        let n = normals[hit.face as usize].as_dvec3();
                         if keep_hit(n, d, params.grazing_threshold, params.two_sided) {
                             counts.rays_kept += 1;
-                            kept.push((pos, hit.face));
+                            kept[hit.face as usize / part_len].push((hit.face, tag));
                         }
                     }
                 }
@@ -117,26 +134,83 @@ pub fn sample_recording(
         face_hits_by_subject: vec![vec![0; nf]; subjects],
     };
     let mut total = RayCounts::default();
-    for (kept, counts) in chunks {
+    for (_, counts) in &chunks {
         total.samples_cast += counts.samples_cast;
         total.rays_cast += counts.rays_cast;
         total.rays_hit += counts.rays_hit;
         total.rays_kept += counts.rays_kept;
-        for (pos, face) in kept {
-            let s = &rays[pos as usize];
-            let f = face as usize;
-            hits.face_hits[f] += 1;
-            if s.index % 2 == 1 {
-                hits.face_hits_odd[f] += 1;
-            } else {
-                hits.face_hits_even[f] += 1;
-            }
-            if let Some(sub) = hits.face_hits_by_subject.get_mut(s.subject as usize) {
-                sub[f] += 1;
-            }
+    }
+    // One task per face range, each with its own slices of every array.
+    let mut by_subject: Vec<Vec<&mut [u32]>> = (0..parts).map(|_| Vec::new()).collect();
+    for sub in hits.face_hits_by_subject.iter_mut() {
+        for (p, slice) in sub.chunks_mut(part_len).enumerate() {
+            by_subject[p].push(slice);
         }
     }
+    hits.face_hits
+        .par_chunks_mut(part_len)
+        .zip(hits.face_hits_odd.par_chunks_mut(part_len))
+        .zip(hits.face_hits_even.par_chunks_mut(part_len))
+        .zip(by_subject.par_iter_mut())
+        .enumerate()
+        .for_each(|(p, (((all, odd), even), by_subject))| {
+            let start = (p * part_len) as u32;
+            for (kept, _) in &chunks {
+                for &(face, tag) in &kept[p] {
+                    let f = (face - start) as usize;
+                    all[f] += 1;
+                    if tag & 1 == 1 {
+                        odd[f] += 1;
+                    } else {
+                        even[f] += 1;
+                    }
+                    if let Some(sub) = by_subject.get_mut((tag >> 1) as usize) {
+                        sub[f] += 1;
+                    }
+                }
+            }
+        });
     (hits, total)
+}
+
+/// Positions in `rays` ordered so that samples looking at the same part of the mesh follow each
+/// other (a Morton curve over where each gaze ray hits, or ends up near the mesh if it misses):
+/// consecutive bundles then reuse the BVH nodes and triangles already in cache. Only the order
+/// of work changes; every sample's hits are the same.
+fn spatial_order(mesh: &Mesh, caster: &Caster, rays: &[SampleRay]) -> Vec<u32> {
+    let (lo, hi) = mesh.aabb();
+    let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
+    let centre = (lo + hi) * 0.5;
+    let scale = (hi - lo).max_element().max(f64::MIN_POSITIVE);
+    let mut keyed: Vec<(u64, u32)> = rays
+        .par_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let (o, d) = (s.ray.origin, s.ray.direction);
+            let p = match caster.closest_hit(o, d) {
+                Some(h) => o + d * h.t as f64,
+                None => o + d * (centre - o).length(),
+            };
+            let q = ((p - lo) / scale).clamp(DVec3::ZERO, DVec3::ONE) * ((1u64 << 21) - 1) as f64;
+            (morton3(q.x as u64, q.y as u64, q.z as u64), i as u32)
+        })
+        .collect();
+    keyed.par_sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
+/// Interleaves the low 21 bits of `x`, `y` and `z`.
+fn morton3(x: u64, y: u64, z: u64) -> u64 {
+    fn spread(mut v: u64) -> u64 {
+        v &= 0x1f_ffff;
+        v = (v | (v << 32)) & 0x001f_0000_0000_ffff;
+        v = (v | (v << 16)) & 0x001f_0000_ff00_00ff;
+        v = (v | (v << 8)) & 0x100f_00f0_0f00_f00f;
+        v = (v | (v << 4)) & 0x10c3_0c30_c30c_30c3;
+        v = (v | (v << 2)) & 0x1249_2492_4924_9249;
+        v
+    }
+    spread(x) | (spread(y) << 1) | (spread(z) << 2)
 }
 
 /// The whole acquisition stage for one recording: gaze rays into the mesh frame with the

@@ -28,27 +28,30 @@ const LEAF: u32 = 1 << 31;
 const EMPTY: u32 = u32::MAX;
 const LAST: u32 = 1 << 4;
 
-/// Four children: `planes[k][i]` is child `i`'s min x, y, z (k = 0..3) and max x, y, z
+/// Children per node.
+const W: usize = 8;
+
+/// `W` children: `planes[k][i]` is child `i`'s min x, y, z (k = 0..3) and max x, y, z
 /// (k = 3..6). Empty slots have an inverted box and `child = EMPTY`.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-struct Node4 {
-    planes: [[f32; 4]; 6],
-    child: [NodeRef; 4],
+struct Node {
+    planes: [[f32; W]; 6],
+    child: [NodeRef; W],
 }
 
-impl Default for Node4 {
+impl Default for Node {
     fn default() -> Self {
-        Node4 {
+        Node {
             planes: [
-                [f32::INFINITY; 4],
-                [f32::INFINITY; 4],
-                [f32::INFINITY; 4],
-                [f32::NEG_INFINITY; 4],
-                [f32::NEG_INFINITY; 4],
-                [f32::NEG_INFINITY; 4],
+                [f32::INFINITY; W],
+                [f32::INFINITY; W],
+                [f32::INFINITY; W],
+                [f32::NEG_INFINITY; W],
+                [f32::NEG_INFINITY; W],
+                [f32::NEG_INFINITY; W],
             ],
-            child: [EMPTY; 4],
+            child: [EMPTY; W],
         }
     }
 }
@@ -61,6 +64,8 @@ struct Tri4 {
     v0: [[f32; 4]; 3],
     e1: [[f32; 4]; 3],
     e2: [[f32; 4]; 3],
+    /// `e1 x e2`.
+    n: [[f32; 4]; 3],
     /// Bit `i`: lane `i` holds a triangle; bit 4 (`LAST`): the leaf's last block.
     valid: u32,
 }
@@ -98,7 +103,7 @@ fn padded(min: Vec3, max: Vec3, abs_pad: f32) -> ([f32; 3], [f32; 3]) {
 /// A BVH laid out for bundle traversal.
 #[derive(Debug)]
 pub struct PacketBvh {
-    nodes: Vec<Node4>,
+    nodes: Vec<Node>,
     /// The root: node 0, or a leaf when the whole mesh fits in one.
     root: NodeRef,
     blocks: Vec<Tri4>,
@@ -108,6 +113,8 @@ pub struct PacketBvh {
     depth: usize,
     /// A node shared by fewer rays than this is finished ray by ray.
     packet_min: u32,
+    /// Run-time detected AVX support, for eight-lane node tests.
+    avx: bool,
 }
 
 /// One ray prepared for traversal.
@@ -117,7 +124,7 @@ struct Ray1 {
     o: [f32; 3],
     d: [f32; 3],
     inv: [f32; 3],
-    /// Index into `Node4::planes` of the entry and exit planes per axis.
+    /// Index into `Node::planes` of the entry and exit planes per axis.
     near: [usize; 3],
     far: [usize; 3],
 }
@@ -150,6 +157,7 @@ impl Default for PacketBvh {
             order: Vec::new(),
             depth: 0,
             packet_min: 16,
+            avx: detect_avx(),
         }
     }
 }
@@ -171,7 +179,7 @@ impl PacketBvh {
             return out;
         }
         out.root = 0;
-        out.nodes.push(Node4::default());
+        out.nodes.push(Node::default());
         // (bvh2 node, node4 slot to fill, depth)
         let mut todo: Vec<(u32, u32, usize)> = vec![(0, 0, 1)];
         while let Some((n2, slot, depth)) = todo.pop() {
@@ -179,7 +187,7 @@ impl PacketBvh {
             // Open the largest inner child until there are four children.
             let mut kids: Vec<u32> = vec![bvh.nodes[n2 as usize].first_index];
             kids.push(kids[0] + 1);
-            while kids.len() < 4 {
+            while kids.len() < W {
                 let best = kids
                     .iter()
                     .enumerate()
@@ -198,7 +206,7 @@ impl PacketBvh {
                 kids.push(first);
                 kids.push(first + 1);
             }
-            let mut node = Node4::default();
+            let mut node = Node::default();
             let mut inner = Vec::new();
             for (i, &k) in kids.iter().enumerate() {
                 let b = &bvh.nodes[k as usize];
@@ -211,7 +219,7 @@ impl PacketBvh {
                     out.push_leaf(bvh, tris, k)
                 } else {
                     let s = out.nodes.len() as u32;
-                    out.nodes.push(Node4::default());
+                    out.nodes.push(Node::default());
                     inner.push((k, s, depth + 1));
                     s
                 };
@@ -242,6 +250,16 @@ impl PacketBvh {
                     b.v0[a][lane] = v0[a];
                     b.e1[a][lane] = v0[a] - v1[a];
                     b.e2[a][lane] = v2[a] - v0[a];
+                }
+                let e = |v: &[[f32; 4]; 3]| [v[0][lane], v[1][lane], v[2][lane]];
+                let (e1, e2) = (e(&b.e1), e(&b.e2));
+                let n = [
+                    e1[1] * e2[2] - e1[2] * e2[1],
+                    e1[2] * e2[0] - e1[0] * e2[2],
+                    e1[0] * e2[1] - e1[1] * e2[0],
+                ];
+                for (row, &v) in b.n.iter_mut().zip(&n) {
+                    row[lane] = v;
                 }
                 if used {
                     b.valid |= 1 << lane;
@@ -294,13 +312,34 @@ impl PacketBvh {
             rstack.resize(3 * self.depth + 1, (0, 0.0));
             pstack.clear();
             b.reset(origin, dirs);
-            self.descend(b, pstack, rstack);
+            #[cfg(target_arch = "x86_64")]
+            if self.avx {
+                // SAFETY: AVX support was detected at run time.
+                unsafe { self.descend_avx(b, pstack, rstack) };
+                b.write_back(out);
+                return;
+            }
+            self.descend::<false>(b, pstack, rstack);
             b.write_back(out);
         });
     }
 
-    /// The packet descent of [`PacketBvh::cast_packet`].
-    fn descend(
+    /// [`PacketBvh::descend`] compiled for AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn descend_avx(
+        &self,
+        b: &mut Bundle,
+        pstack: &mut Vec<(NodeRef, u128)>,
+        rstack: &mut [(NodeRef, f32)],
+    ) {
+        self.descend::<true>(b, pstack, rstack)
+    }
+
+    /// The packet descent of [`PacketBvh::cast_packet`]; `AVX`: eight-lane node tests (only in
+    /// code compiled with AVX enabled).
+    #[inline(always)]
+    fn descend<const AVX: bool>(
         &self,
         b: &mut Bundle,
         pstack: &mut Vec<(NodeRef, u128)>,
@@ -313,16 +352,18 @@ impl PacketBvh {
                 while rest != 0 {
                     let k = rest.trailing_zeros() as usize;
                     rest &= rest - 1;
-                    let (g, l) = (k / 4, k % 4);
-                    self.trace(&b.rays[k], r, &mut b.tmax[g][l], &mut b.prim[k], rstack);
+                    let (g, l) = (k / GL, k % GL);
+                    let (mut t, mut prim) = (b.tmax[g][l], b.prim[k]);
+                    self.trace_one::<AVX>(&b.rays[k], r, &mut t, &mut prim, rstack);
+                    (b.tmax[g][l], b.prim[k]) = (t, prim);
                 }
                 continue;
             }
             let node = &self.nodes[r as usize];
-            let cm = b.node_masks(node, m);
+            let cm = b.node_masks::<AVX>(node, m);
             // Children farthest first (box centre along the bundle axis), so the nearest is
             // popped next.
-            let mut kids = [(0.0f32, 0usize); 4];
+            let mut kids = [(0.0f32, 0usize); W];
             let mut nk = 0;
             for (c, &mc) in cm.iter().enumerate() {
                 if mc != 0 {
@@ -350,161 +391,31 @@ impl PacketBvh {
             out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
             return;
         }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: AVX support was detected at run time.
+            unsafe { self.each_avx(origin, dirs, out) };
+            return;
+        }
+        self.each::<false>(origin, dirs, out);
+    }
+
+    /// [`PacketBvh::each`] compiled for AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn each_avx(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
+        self.each::<true>(origin, dirs, out)
+    }
+
+    #[inline(always)]
+    fn each<const AVX: bool>(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
         let o = origin.as_vec3().to_array();
         let mut stack = vec![(0, 0.0); 3 * self.depth + 1];
         for (d, out) in dirs.iter().zip(out.iter_mut()) {
             let ray = Ray1::new(o, d.as_vec3().to_array());
             let (mut prim, mut tmax) = (u32::MAX, f32::INFINITY);
-            self.trace(&ray, self.root, &mut tmax, &mut prim, &mut stack);
+            self.trace_one::<AVX>(&ray, self.root, &mut tmax, &mut prim, &mut stack);
             *out = (prim, tmax);
-        }
-    }
-
-    /// As [`PacketBvh::cast_each`], but `LANES_K` rays are traced at once, interleaved step
-    /// by step, so that the processor overlaps their memory and dependency latencies.
-    pub fn cast_interleaved(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
-        assert!(dirs.len() <= MAX_PACKET && out.len() >= dirs.len());
-        if dirs.is_empty() {
-            return;
-        }
-        if self.blocks.is_empty() {
-            out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
-            return;
-        }
-        SCRATCH.with_borrow_mut(|scratch| {
-            let (b, _, rstack) = scratch.get_or_insert_with(|| {
-                (Box::new(Bundle::empty()), Vec::new(), Vec::new())
-            });
-            let stride = 3 * self.depth + 1;
-            rstack.resize(LANES_K * stride, (0, 0.0));
-            b.reset(origin, dirs);
-            let mut jobs = [(0u8, 0u32); MAX_PACKET];
-            for (k, j) in jobs[..b.n].iter_mut().enumerate() {
-                *j = (k as u8, self.root);
-            }
-            self.run_jobs(b, &jobs[..b.n], rstack, stride);
-            b.write_back(out);
-        });
-    }
-
-    /// Traces each job `(ray, start node)` of `jobs` to completion, `LANES_K` at a time.
-    #[inline(always)]
-    fn run_jobs(
-        &self,
-        b: &mut Bundle,
-        jobs: &[(u8, NodeRef)],
-        stacks: &mut [(NodeRef, f32)],
-        stride: usize,
-    ) {
-        #[derive(Clone, Copy)]
-        struct Slot {
-            k: usize,
-            cur: NodeRef,
-            sp: usize,
-            live: bool,
-        }
-        let mut slots = [Slot {
-            k: 0,
-            cur: 0,
-            sp: 0,
-            live: false,
-        }; LANES_K];
-        let mut next = 0;
-        for s in slots.iter_mut() {
-            if next < jobs.len() {
-                *s = Slot {
-                    k: jobs[next].0 as usize,
-                    cur: jobs[next].1,
-                    sp: 0,
-                    live: true,
-                };
-                next += 1;
-            }
-        }
-        let mut live = slots.iter().filter(|s| s.live).count();
-        while live > 0 {
-            for (j, s) in slots.iter_mut().enumerate() {
-                if !s.live {
-                    continue;
-                }
-                let stack = &mut stacks[j * stride..(j + 1) * stride];
-                let k = s.k;
-                let (g, l) = (k / 4, k % 4);
-                let ray = &b.rays[k];
-                let mut tmax = b.tmax[g][l];
-                let cur = s.cur;
-                let mut go = None;
-                if cur & LEAF == 0 {
-                    let node = &self.nodes[cur as usize];
-                    let (tn, hits) = slab4(node, ray, tmax);
-                    if hits != 0 {
-                        let first = hits.trailing_zeros() as usize;
-                        let rest = hits & (hits - 1);
-                        if rest == 0 {
-                            go = Some(node.child[first]);
-                        } else {
-                            let mut kk = [first, 0, 0, 0];
-                            let mut n = 1;
-                            let mut r = rest;
-                            while r != 0 {
-                                kk[n] = r.trailing_zeros() as usize;
-                                r &= r - 1;
-                                n += 1;
-                            }
-                            for i in 1..n {
-                                let mut q = i;
-                                while q > 0 && tn[kk[q - 1]] < tn[kk[q]] {
-                                    kk.swap(q - 1, q);
-                                    q -= 1;
-                                }
-                            }
-                            for &c in &kk[..n - 1] {
-                                stack[s.sp] = (node.child[c], tn[c]);
-                                s.sp += 1;
-                            }
-                            go = Some(node.child[kk[n - 1]]);
-                        }
-                    }
-                } else {
-                    let mut bi = (cur & !LEAF) as usize;
-                    loop {
-                        let block = &self.blocks[bi];
-                        tri4(block, ray, bi as u32, &mut tmax, &mut b.prim[k]);
-                        if block.valid & LAST != 0 {
-                            break;
-                        }
-                        bi += 1;
-                    }
-                    b.tmax[g][l] = tmax;
-                }
-                if go.is_none() {
-                    while s.sp > 0 {
-                        s.sp -= 1;
-                        let (r, t) = stack[s.sp];
-                        if t <= tmax {
-                            go = Some(r);
-                            break;
-                        }
-                    }
-                }
-                match go {
-                    Some(r) => s.cur = r,
-                    None => {
-                        if next < jobs.len() {
-                            *s = Slot {
-                                k: jobs[next].0 as usize,
-                                cur: jobs[next].1,
-                                sp: 0,
-                                live: true,
-                            };
-                            next += 1;
-                        } else {
-                            s.live = false;
-                            live -= 1;
-                        }
-                    }
-                }
-            }
         }
     }
 
@@ -514,10 +425,62 @@ impl PacketBvh {
         self.packet_min = n;
     }
 
+    /// Turns the AVX node test off (tuning and tests of the portable path).
+    #[doc(hidden)]
+    pub fn set_avx(&mut self, on: bool) {
+        self.avx = on && detect_avx();
+    }
+
+    /// [`PacketBvh::trace`] as its own function (compiled for AVX when `AVX`), called once per
+    /// ray and subtree.
+    #[inline(always)]
+    fn trace_one<const AVX: bool>(
+        &self,
+        ray: &Ray1,
+        start: NodeRef,
+        tmax: &mut f32,
+        prim: &mut u32,
+        stack: &mut [(NodeRef, f32)],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if AVX {
+            // SAFETY: `AVX` is only set in code running with AVX detected.
+            unsafe { self.trace_avx(ray, start, tmax, prim, stack) };
+            return;
+        }
+        self.trace_portable(ray, start, tmax, prim, stack);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline(never)]
+    unsafe fn trace_avx(
+        &self,
+        ray: &Ray1,
+        start: NodeRef,
+        tmax: &mut f32,
+        prim: &mut u32,
+        stack: &mut [(NodeRef, f32)],
+    ) {
+        self.trace::<true>(ray, start, tmax, prim, stack)
+    }
+
+    #[inline(never)]
+    fn trace_portable(
+        &self,
+        ray: &Ray1,
+        start: NodeRef,
+        tmax: &mut f32,
+        prim: &mut u32,
+        stack: &mut [(NodeRef, f32)],
+    ) {
+        self.trace::<false>(ray, start, tmax, prim, stack)
+    }
+
     /// Closest hit of one ray in the subtree `start`, improving on `(tmax, prim)`. `stack`
     /// must hold `3 * depth + 1` entries.
     #[inline(always)]
-    fn trace(
+    fn trace<const AVX: bool>(
         &self,
         ray: &Ray1,
         start: NodeRef,
@@ -530,7 +493,15 @@ impl PacketBvh {
         loop {
             if cur & LEAF == 0 {
                 let node = &self.nodes[cur as usize];
-                let (tn, hits) = slab4(node, ray, *tmax);
+                #[cfg(target_arch = "x86_64")]
+                let (tn, hits) = if AVX {
+                    // SAFETY: `AVX` is only set in code running with AVX detected.
+                    unsafe { slab_avx(node, ray, *tmax) }
+                } else {
+                    slab(node, ray, *tmax)
+                };
+                #[cfg(not(target_arch = "x86_64"))]
+                let (tn, hits) = slab(node, ray, *tmax);
                 if hits != 0 {
                     let first = hits.trailing_zeros() as usize;
                     let rest = hits & (hits - 1);
@@ -539,7 +510,7 @@ impl PacketBvh {
                         continue;
                     }
                     // Nearest child next; the others on the stack, farthest deepest.
-                    let mut k = [first, 0, 0, 0];
+                    let mut k = [first; W];
                     let mut n = 1;
                     let mut r = rest;
                     while r != 0 {
@@ -589,11 +560,11 @@ impl PacketBvh {
     }
 }
 
-const GROUPS: usize = MAX_PACKET / 4;
-/// Rays traced at once by [`PacketBvh::cast_interleaved`].
-const LANES_K: usize = 4;
+/// Rays per group in the packet tests.
+const GL: usize = 8;
+const GROUPS: usize = MAX_PACKET / GL;
 
-/// A bundle's rays in Morton order (see [`morton_order`]), per ray and in groups of four.
+/// A bundle's rays in Morton order (see [`morton_order`]), per ray and in groups of `GL`.
 struct Bundle {
     n: usize,
     full: u128,
@@ -603,11 +574,15 @@ struct Bundle {
     o: [f32; 3],
     /// Mean direction, to order children front to back.
     axis: [f32; 3],
-    inv: [[[f32; 4]; GROUPS]; 3],
-    tmax: [[f32; 4]; GROUPS],
+    /// Per axis, whether every ray has a non-negative direction (`Some(true)`), every ray a
+    /// negative one (`Some(false)`), or both occur: with one sign, each group test knows its
+    /// entry and exit planes in advance.
+    signs: Option<[bool; 3]>,
+    inv: [[[f32; GL]; GROUPS]; 3],
+    tmax: [[f32; GL]; GROUPS],
     prim: [u32; MAX_PACKET],
     /// Scratch for [`morton_order`].
-    keys: [(u32, u8); MAX_PACKET],
+    cells: [u8; MAX_PACKET],
 }
 
 type Scratch = Option<(Box<Bundle>, Vec<(NodeRef, u128)>, Vec<(NodeRef, f32)>)>;
@@ -627,10 +602,11 @@ impl Bundle {
             rays: [idle; MAX_PACKET],
             o: [0.0; 3],
             axis: [0.0; 3],
-            inv: [[[1.0; 4]; GROUPS]; 3],
-            tmax: [[-1.0; 4]; GROUPS],
+            signs: None,
+            inv: [[[1.0; GL]; GROUPS]; 3],
+            tmax: [[-1.0; GL]; GROUPS],
             prim: [u32::MAX; MAX_PACKET],
-            keys: [(0, 0); MAX_PACKET],
+            cells: [0; MAX_PACKET],
         }
     }
 
@@ -645,83 +621,182 @@ impl Bundle {
             (1u128 << n) - 1
         };
         self.o = o;
-        let axis = morton_order(dirs, &mut self.keys[..n]);
+        let axis = morton_order(dirs, &mut self.src[..n], &mut self.cells[..n]);
         self.axis = axis.as_vec3().to_array();
+        let (mut pos, mut neg) = ([true; 3], [true; 3]);
         for k in 0..n {
-            let src = self.keys[k].1;
-            self.src[k] = src;
-            let ray = Ray1::new(o, dirs[src as usize].as_vec3().to_array());
-            let (g, l) = (k / 4, k % 4);
+            let ray = Ray1::new(o, dirs[self.src[k] as usize].as_vec3().to_array());
+            let (g, l) = (k / GL, k % GL);
             for a in 0..3 {
                 self.inv[a][g][l] = ray.inv[a];
+                pos[a] &= ray.near[a] == a;
+                neg[a] &= ray.near[a] != a;
             }
             self.tmax[g][l] = f32::INFINITY;
             self.prim[k] = u32::MAX;
             self.rays[k] = ray;
         }
+        self.signs = (0..3)
+            .all(|a| pos[a] || neg[a])
+            .then_some([pos[0], pos[1], pos[2]]);
         // Lanes past the end of the last group can never hit.
-        for k in n..n.div_ceil(4) * 4 {
-            self.tmax[k / 4][k % 4] = -1.0;
+        for k in n..n.div_ceil(GL) * GL {
+            self.tmax[k / GL][k % GL] = -1.0;
         }
     }
 
     fn write_back(&self, out: &mut [(u32, f32)]) {
         for k in 0..self.n {
-            out[self.src[k] as usize] = (self.prim[k], self.tmax[k / 4][k % 4]);
+            out[self.src[k] as usize] = (self.prim[k], self.tmax[k / GL][k % GL]);
         }
     }
 
     /// For each child of `node`, the rays of `mask` that enter its box before their closest
     /// hit so far.
     #[inline(always)]
-    fn node_masks(&self, node: &Node4, mask: u128) -> [u128; 4] {
-        let mut out = [0u128; 4];
+    fn node_masks<const AVX: bool>(&self, node: &Node, mask: u128) -> [u128; W] {
+        let mut out = [0u128; W];
         let p = &node.planes;
-        let zero = F4::splat(0.0);
+        let bits = mask.to_le_bytes();
+        // Groups with an active ray.
+        let mut active = 0u32;
+        for (g, &b) in bits.iter().enumerate() {
+            active |= u32::from(b != 0) << g;
+        }
         for (c, out) in out.iter_mut().enumerate() {
             if node.child[c] == EMPTY {
                 continue;
             }
             let lo = [
-                F4::splat(p[0][c] - self.o[0]),
-                F4::splat(p[1][c] - self.o[1]),
-                F4::splat(p[2][c] - self.o[2]),
+                p[0][c] - self.o[0],
+                p[1][c] - self.o[1],
+                p[2][c] - self.o[2],
             ];
             let hi = [
-                F4::splat(p[3][c] - self.o[0]),
-                F4::splat(p[4][c] - self.o[1]),
-                F4::splat(p[5][c] - self.o[2]),
+                p[3][c] - self.o[0],
+                p[4][c] - self.o[1],
+                p[5][c] - self.o[2],
             ];
-            let mut m = 0u128;
-            let mut gm = mask;
-            while gm != 0 {
-                let g = (gm.trailing_zeros() / 4) as usize;
-                gm &= !(0xfu128 << (4 * g));
-                let (ix, iy, iz) = (
-                    F4::load(&self.inv[0][g]),
-                    F4::load(&self.inv[1][g]),
-                    F4::load(&self.inv[2][g]),
-                );
-                let (x0, x1) = (lo[0] * ix, hi[0] * ix);
-                let (y0, y1) = (lo[1] * iy, hi[1] * iy);
-                let (z0, z1) = (lo[2] * iz, hi[2] * iz);
-                let tn = x0.min(x1).max(y0.min(y1)).max(z0.min(z1).max(zero));
-                let tf = x0
-                    .max(x1)
-                    .min(y0.max(y1))
-                    .min(z0.max(z1).min(F4::load(&self.tmax[g])));
-                m |= u128::from(tn.le(tf).bits()) << (4 * g);
+            let mut m = [0u8; MAX_PACKET / GL];
+            let mut rest = active;
+            match self.signs {
+                Some(pos) => {
+                    // Entry and exit planes per axis, the same for every ray.
+                    let mut near = [0.0; 3];
+                    let mut far = [0.0; 3];
+                    for a in 0..3 {
+                        (near[a], far[a]) = if pos[a] {
+                            (lo[a], hi[a])
+                        } else {
+                            (hi[a], lo[a])
+                        };
+                    }
+                    while rest != 0 {
+                        let g = rest.trailing_zeros() as usize;
+                        rest &= rest - 1;
+                        m[g] = self.group_test::<AVX, true>(g, near, far) as u8 & bits[g];
+                    }
+                }
+                None => {
+                    while rest != 0 {
+                        let g = rest.trailing_zeros() as usize;
+                        rest &= rest - 1;
+                        m[g] = self.group_test::<AVX, false>(g, lo, hi) as u8 & bits[g];
+                    }
+                }
             }
-            *out = m & mask;
+            *out = u128::from_le_bytes(m);
         }
         out
     }
+
+    /// Slab test of a box against the rays of group `g`: with `ORDERED`, `a` and `b` are the
+    /// entry and exit planes, else the box's min and max corners, relative to the origin.
+    #[inline(always)]
+    fn group_test<const AVX: bool, const ORDERED: bool>(
+        &self,
+        g: usize,
+        a: [f32; 3],
+        b: [f32; 3],
+    ) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        if AVX {
+            // SAFETY: `AVX` is only set in code running with AVX detected.
+            return unsafe { self.group_avx::<ORDERED>(g, a, b) };
+        }
+        let zero = F4::splat(0.0);
+        let mut m = 0;
+        for h in 0..GL / 4 {
+            let ld = |v: &[f32; GL]| F4::load_slice(&v[4 * h..]);
+            let (ix, iy, iz) = (
+                ld(&self.inv[0][g]),
+                ld(&self.inv[1][g]),
+                ld(&self.inv[2][g]),
+            );
+            let (x0, x1) = (F4::splat(a[0]) * ix, F4::splat(b[0]) * ix);
+            let (y0, y1) = (F4::splat(a[1]) * iy, F4::splat(b[1]) * iy);
+            let (z0, z1) = (F4::splat(a[2]) * iz, F4::splat(b[2]) * iz);
+            let tmax = ld(&self.tmax[g]);
+            let (tn, tf) = if ORDERED {
+                (x0.max(y0).max(z0.max(zero)), x1.min(y1).min(z1.min(tmax)))
+            } else {
+                (
+                    x0.min(x1).max(y0.min(y1)).max(z0.min(z1).max(zero)),
+                    x0.max(x1).min(y0.max(y1)).min(z0.max(z1).min(tmax)),
+                )
+            };
+            m |= tn.le(tf).bits() << (4 * h);
+        }
+        m
+    }
+
+    /// [`Bundle::group_test`] with eight-lane AVX arithmetic.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn group_avx<const ORDERED: bool>(&self, g: usize, a: [f32; 3], b: [f32; 3]) -> u32 {
+        use std::arch::x86_64::*;
+        const { assert!(GL == 8) };
+        // SAFETY: AVX is enabled for this function; each load reads one whole `[f32; 8]`.
+        unsafe {
+            let ld = |v: &[f32; GL]| _mm256_loadu_ps(v.as_ptr());
+            let (ix, iy, iz) = (
+                ld(&self.inv[0][g]),
+                ld(&self.inv[1][g]),
+                ld(&self.inv[2][g]),
+            );
+            let s = _mm256_set1_ps;
+            let (x0, x1) = (_mm256_mul_ps(s(a[0]), ix), _mm256_mul_ps(s(b[0]), ix));
+            let (y0, y1) = (_mm256_mul_ps(s(a[1]), iy), _mm256_mul_ps(s(b[1]), iy));
+            let (z0, z1) = (_mm256_mul_ps(s(a[2]), iz), _mm256_mul_ps(s(b[2]), iz));
+            let tmax = ld(&self.tmax[g]);
+            let zero = _mm256_setzero_ps();
+            let (tn, tf) = if ORDERED {
+                (
+                    _mm256_max_ps(_mm256_max_ps(x0, y0), _mm256_max_ps(z0, zero)),
+                    _mm256_min_ps(_mm256_min_ps(x1, y1), _mm256_min_ps(z1, tmax)),
+                )
+            } else {
+                (
+                    _mm256_max_ps(
+                        _mm256_max_ps(_mm256_min_ps(x0, x1), _mm256_min_ps(y0, y1)),
+                        _mm256_max_ps(_mm256_min_ps(z0, z1), zero),
+                    ),
+                    _mm256_min_ps(
+                        _mm256_min_ps(_mm256_max_ps(x0, x1), _mm256_max_ps(y0, y1)),
+                        _mm256_min_ps(_mm256_max_ps(z0, z1), tmax),
+                    ),
+                )
+            };
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32
+        }
+    }
 }
 
-/// Slab test of one ray against the four child boxes of `node`: entry distances and the mask
-/// of children entered before `tmax`.
+/// Slab test of one ray against the child boxes of `node`: entry distances and the mask of
+/// children entered before `tmax`.
 #[inline(always)]
-fn slab4(node: &Node4, ray: &Ray1, tmax: f32) -> ([f32; 4], u32) {
+fn slab(node: &Node, ray: &Ray1, tmax: f32) -> ([f32; W], u32) {
     let p = &node.planes;
     let o = [
         F4::splat(ray.o[0]),
@@ -733,16 +808,61 @@ fn slab4(node: &Node4, ray: &Ray1, tmax: f32) -> ([f32; 4], u32) {
         F4::splat(ray.inv[1]),
         F4::splat(ray.inv[2]),
     ];
-    let plane = |k: usize, a: usize| (F4::load(&p[k]) - o[a]) * inv[a];
-    let tnx = plane(ray.near[0], 0);
-    let tny = plane(ray.near[1], 1);
-    let tnz = plane(ray.near[2], 2);
-    let tfx = plane(ray.far[0], 0);
-    let tfy = plane(ray.far[1], 1);
-    let tfz = plane(ray.far[2], 2);
-    let t0 = tnx.max(tny).max(tnz.max(F4::splat(0.0)));
-    let t1 = tfx.min(tfy).min(tfz.min(F4::splat(tmax)));
-    (t0.to_array(), t0.le(t1).bits())
+    let zero = F4::splat(0.0);
+    let tm = F4::splat(tmax);
+    let mut tn = [0.0f32; W];
+    let mut mask = 0;
+    for q in 0..W / 4 {
+        let plane = |k: usize, a: usize| (F4::load_slice(&p[k][4 * q..]) - o[a]) * inv[a];
+        let tnx = plane(ray.near[0], 0);
+        let tny = plane(ray.near[1], 1);
+        let tnz = plane(ray.near[2], 2);
+        let tfx = plane(ray.far[0], 0);
+        let tfy = plane(ray.far[1], 1);
+        let tfz = plane(ray.far[2], 2);
+        let t0 = tnx.max(tny).max(tnz.max(zero));
+        let t1 = tfx.min(tfy).min(tfz.min(tm));
+        tn[4 * q..4 * q + 4].copy_from_slice(&t0.to_array());
+        mask |= t0.le(t1).bits() << (4 * q);
+    }
+    (tn, mask)
+}
+
+/// [`slab`] with eight-lane AVX arithmetic.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn slab_avx(node: &Node, ray: &Ray1, tmax: f32) -> ([f32; W], u32) {
+    use std::arch::x86_64::*;
+    const { assert!(W == 8) };
+    let p = &node.planes;
+    // SAFETY: AVX is enabled for this function; each load reads one whole `[f32; 8]`.
+    unsafe {
+        let plane = |k: usize, a: usize| {
+            _mm256_mul_ps(
+                _mm256_sub_ps(_mm256_loadu_ps(p[k].as_ptr()), _mm256_set1_ps(ray.o[a])),
+                _mm256_set1_ps(ray.inv[a]),
+            )
+        };
+        let tnx = plane(ray.near[0], 0);
+        let tny = plane(ray.near[1], 1);
+        let tnz = plane(ray.near[2], 2);
+        let tfx = plane(ray.far[0], 0);
+        let tfy = plane(ray.far[1], 1);
+        let tfz = plane(ray.far[2], 2);
+        let t0 = _mm256_max_ps(
+            _mm256_max_ps(tnx, tny),
+            _mm256_max_ps(tnz, _mm256_setzero_ps()),
+        );
+        let t1 = _mm256_min_ps(
+            _mm256_min_ps(tfx, tfy),
+            _mm256_min_ps(tfz, _mm256_set1_ps(tmax)),
+        );
+        let mut tn = [0.0f32; W];
+        _mm256_storeu_ps(tn.as_mut_ptr(), t0);
+        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32;
+        (tn, mask)
+    }
 }
 
 /// obvhs' Möller-Trumbore test (`Triangle::intersect`) of one ray against the four triangles
@@ -750,13 +870,12 @@ fn slab4(node: &Node4, ray: &Ray1, tmax: f32) -> ([f32; 4], u32) {
 #[inline(always)]
 fn tri4(b: &Tri4, ray: &Ray1, block: u32, tmax: &mut f32, prim: &mut u32) {
     let ld = |a: &[[f32; 4]; 3]| [F4::load(&a[0]), F4::load(&a[1]), F4::load(&a[2])];
-    let (v0, e1, e2) = (ld(&b.v0), ld(&b.e1), ld(&b.e2));
+    let (v0, e1, e2, n) = (ld(&b.v0), ld(&b.e1), ld(&b.e2), ld(&b.n));
     let d = [
         F4::splat(ray.d[0]),
         F4::splat(ray.d[1]),
         F4::splat(ray.d[2]),
     ];
-    let n = cross4(e1, e2);
     let c = [
         v0[0] - F4::splat(ray.o[0]),
         v0[1] - F4::splat(ray.o[1]),
@@ -804,32 +923,37 @@ fn dot4(a: [F4; 3], b: [F4; 3]) -> F4 {
     (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]
 }
 
-/// Sorts the indices of `dirs` along a Morton curve in the plane across their mean direction,
-/// into `keys[i].1`, so that consecutive rays take similar paths through the tree. Returns the
-/// mean direction.
-fn morton_order(dirs: &[DVec3], keys: &mut [(u32, u8)]) -> DVec3 {
+/// Orders the indices of `dirs` (into `order`) by cell of a 16 x 16 grid, in Morton order, over
+/// the plane across their mean direction, so that consecutive rays take similar paths through
+/// the tree. `cells` is scratch. Returns the mean direction.
+fn morton_order(dirs: &[DVec3], order: &mut [u8], cells: &mut [u8]) -> DVec3 {
     let n = dirs.len();
-    debug_assert!(n <= MAX_PACKET && keys.len() == n);
+    debug_assert!(n <= MAX_PACKET && order.len() == n && cells.len() == n);
     let axis = dirs.iter().copied().sum::<DVec3>().normalize_or(dirs[0]);
     let (bx, by) = axis.any_orthonormal_pair();
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    let (bx, by) = (bx.as_vec3(), by.as_vec3());
+    let mut r2 = 0.0f32;
     for d in dirs {
-        let z = d.dot(axis).max(1e-9);
-        let (x, y) = (d.dot(bx) / z, d.dot(by) / z);
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
+        let d = d.as_vec3();
+        let (x, y) = (d.dot(bx), d.dot(by));
+        r2 = r2.max(x * x + y * y);
     }
-    let scale = 65535.0 / (x1 - x0).max(y1 - y0).max(1e-300);
-    for (i, (k, d)) in keys.iter_mut().zip(dirs).enumerate() {
-        let z = d.dot(axis).max(1e-9);
-        let (x, y) = (d.dot(bx) / z, d.dot(by) / z);
-        let qx = ((x - x0) * scale) as u32;
-        let qy = ((y - y0) * scale) as u32;
-        *k = (morton2(qx, qy), i as u8);
+    // Cells over the square that holds every ray's projection.
+    let scale = 8.0 / r2.sqrt().max(f32::MIN_POSITIVE);
+    let mut count = [0u8; 257];
+    for (cell, d) in cells.iter_mut().zip(dirs) {
+        let d = d.as_vec3();
+        let q = |v: f32| ((v * scale + 8.0) as u32).min(15);
+        *cell = morton2(q(d.dot(bx)), q(d.dot(by))) as u8;
+        count[*cell as usize + 1] += 1;
     }
-    keys.sort_unstable();
+    for c in 1..257 {
+        count[c] += count[c - 1];
+    }
+    for (i, &cell) in cells.iter().enumerate() {
+        order[count[cell as usize] as usize] = i as u8;
+        count[cell as usize] += 1;
+    }
     axis
 }
 
@@ -844,4 +968,238 @@ fn morton2(x: u32, y: u32) -> u32 {
         v
     }
     spread(x) | (spread(y) << 1)
+}
+
+#[cfg(target_arch = "x86_64")]
+fn detect_avx() -> bool {
+    std::is_x86_feature_detected!("avx")
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn detect_avx() -> bool {
+    false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{DQuat, Vec3A};
+    use meshgaze_mesh::{procedural, Mesh};
+    use obvhs::{bvh2::builder::build_bvh2_from_tris, ray::Ray, BvhBuildParams};
+    use proptest::prelude::*;
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64Mcg;
+
+    fn triangles(mesh: &Mesh) -> Vec<Triangle> {
+        (0..mesh.faces.len())
+            .map(|f| {
+                let [a, b, c] = mesh.triangle(f);
+                Triangle {
+                    v0: a.into(),
+                    v1: b.into(),
+                    v2: c.into(),
+                }
+            })
+            .collect()
+    }
+
+    fn build(tris: &[Triangle], params: BvhBuildParams) -> PacketBvh {
+        let bvh2 = build_bvh2_from_tris(tris, params, &mut std::time::Duration::default());
+        PacketBvh::from_bvh2(&bvh2, tris)
+    }
+
+    /// Every triangle tested with obvhs' own `Triangle::intersect`: the closest `(index, t)`,
+    /// first index on ties.
+    fn brute_force(tris: &[Triangle], o: DVec3, d: DVec3) -> Option<(u32, f32)> {
+        let ray = Ray::new(
+            Vec3A::from(o.as_vec3()),
+            Vec3A::from(d.as_vec3()),
+            0.0,
+            f32::INFINITY,
+        );
+        let mut best: Option<(u32, f32)> = None;
+        for (i, t) in tris.iter().enumerate() {
+            let h = t.intersect(&ray);
+            if h < best.map_or(f32::INFINITY, |b| b.1) {
+                best = Some((i as u32, h));
+            }
+        }
+        best
+    }
+
+    /// The packet result for each ray matches brute force: the same distance, bit for bit,
+    /// and the same triangle unless another triangle is hit at exactly that distance (a ray
+    /// through a shared edge or vertex).
+    fn check_bundle(bvh: &PacketBvh, tris: &[Triangle], o: DVec3, dirs: &[DVec3]) {
+        let mut got = vec![(0, 0.0); dirs.len()];
+        let mut each = vec![(0, 0.0); dirs.len()];
+        bvh.cast_packet(o, dirs, &mut got);
+        bvh.cast_each(o, dirs, &mut each);
+        for (i, &d) in dirs.iter().enumerate() {
+            let want = brute_force(tris, o, d);
+            let (slot, t) = got[i];
+            assert_eq!(
+                got[i].1.to_bits(),
+                each[i].1.to_bits(),
+                "packet vs single, ray {i}"
+            );
+            match want {
+                None => assert_eq!(slot, u32::MAX, "ray {i} {o} {d} should miss"),
+                Some((face, wt)) => {
+                    assert_ne!(slot, u32::MAX, "ray {i} {o} {d} should hit {face}");
+                    assert_eq!(t.to_bits(), wt.to_bits(), "ray {i} {o} {d}: t");
+                    let f = bvh.input_index(slot);
+                    if f != face {
+                        let ray = Ray::new_inf(Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()));
+                        assert_eq!(
+                            tris[f as usize].intersect(&ray).to_bits(),
+                            wt.to_bits(),
+                            "ray {i}: face {f} instead of {face} is not a tie"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// `n` directions within `half_angle` of `axis`.
+    fn cone(rng: &mut Pcg64Mcg, axis: DVec3, half_angle: f64, n: usize) -> Vec<DVec3> {
+        let align = DQuat::from_rotation_arc(DVec3::Z, axis.normalize());
+        (0..n)
+            .map(|_| {
+                let e = rng.random::<f64>() * half_angle;
+                let r = rng.random::<f64>() * std::f64::consts::TAU;
+                align * DVec3::new(e.sin() * r.cos(), e.sin() * r.sin(), e.cos())
+            })
+            .collect()
+    }
+
+    fn random_unit(rng: &mut Pcg64Mcg) -> DVec3 {
+        loop {
+            let v = DVec3::new(
+                rng.random::<f64>() * 2.0 - 1.0,
+                rng.random::<f64>() * 2.0 - 1.0,
+                rng.random::<f64>() * 2.0 - 1.0,
+            );
+            if (0.01..1.0).contains(&v.length_squared()) {
+                return v.normalize();
+            }
+        }
+    }
+
+    #[test]
+    fn bundles_match_brute_force_on_procedural_meshes() {
+        let mut rng = Pcg64Mcg::seed_from_u64(11);
+        let meshes = [
+            procedural::icosphere(1.0, 3),
+            procedural::demo_scene(),
+            procedural::parallel_plates(1.0, 8, 0.01),
+            procedural::grid_plane(1.0, 12),
+        ];
+        for mesh in &meshes {
+            let tris = triangles(mesh);
+            let bvh = build(&tris, BvhBuildParams::fast_build());
+            for k in 0..60 {
+                // Origins outside (looking at the mesh, across its silhouette, or away) and
+                // inside it.
+                let o = if k % 4 == 3 {
+                    random_unit(&mut rng) * 0.2
+                } else {
+                    random_unit(&mut rng) * 1.5
+                };
+                let axis = match k % 3 {
+                    0 => -o,
+                    1 => -o + random_unit(&mut rng) * 0.8,
+                    _ => random_unit(&mut rng),
+                };
+                let half = [0.5f64, 2.5, 10.0][k % 3].to_radians();
+                let dirs = cone(&mut rng, axis, half, 100);
+                check_bundle(&bvh, &tris, o, &dirs);
+            }
+        }
+    }
+
+    #[test]
+    fn grid_rays_through_shared_edges_and_vertices_never_slip_through() {
+        // Rays aimed exactly at grid vertices and edge midpoints of a plane: a hit must be
+        // found (on either neighbouring face) every time.
+        let mesh = procedural::grid_plane(1.0, 10);
+        let tris = triangles(&mesh);
+        let bvh = build(&tris, BvhBuildParams::fast_build());
+        let o = DVec3::new(0.013, -0.021, 1.3);
+        let dirs: Vec<DVec3> = (0..=20)
+            .flat_map(|i| (0..=20).map(move |j| (i, j)))
+            .map(|(i, j)| DVec3::new(i as f64 / 20.0 - 0.5, j as f64 / 20.0 - 0.5, 0.0))
+            .filter(|p| p.x.abs() < 0.5 && p.y.abs() < 0.5)
+            .map(|p| (p - o).normalize())
+            .collect();
+        for chunk in dirs.chunks(MAX_PACKET) {
+            check_bundle(&bvh, &tris, o, chunk);
+        }
+    }
+
+    #[test]
+    fn single_leaf_meshes_and_misses() {
+        let mesh = procedural::grid_plane(1.0, 1);
+        let tris = triangles(&mesh);
+        let bvh = build(&tris, BvhBuildParams::fast_build());
+        let o = DVec3::new(0.1, 0.2, 1.0);
+        let dirs = [
+            DVec3::new(0.0, 0.0, -1.0),
+            DVec3::new(0.0, 0.0, 1.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(0.6, 0.0, -0.8),
+        ];
+        check_bundle(&bvh, &tris, o, &dirs);
+        let empty = PacketBvh::from_bvh2(&obvhs::bvh2::Bvh2::default(), &[]);
+        let mut out = [(0, 0.0); 4];
+        empty.cast_packet(o, &dirs, &mut out);
+        assert!(out
+            .iter()
+            .all(|&(p, t)| p == u32::MAX && t == f32::INFINITY));
+    }
+
+    #[test]
+    fn avx_and_portable_node_tests_agree() {
+        let mesh = procedural::demo_scene();
+        let tris = triangles(&mesh);
+        let mut bvh = build(&tris, BvhBuildParams::fast_build());
+        let mut rng = Pcg64Mcg::seed_from_u64(5);
+        for _ in 0..200 {
+            let o = random_unit(&mut rng) * 1.2;
+            let dirs = cone(&mut rng, -o, 2.5f64.to_radians(), 100);
+            let mut a = vec![(0, 0.0); 100];
+            let mut b = vec![(0, 0.0); 100];
+            bvh.set_avx(true);
+            bvh.cast_packet(o, &dirs, &mut a);
+            bvh.set_avx(false);
+            bvh.cast_packet(o, &dirs, &mut b);
+            assert_eq!(a, b);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        #[test]
+        fn random_bundles_match_brute_force(
+            seed in any::<u64>(),
+            n in 1usize..=MAX_PACKET,
+            half_deg in 0.0f64..15.0,
+            dist in 0.3f64..3.0,
+            aim in 0.0f64..1.0,
+            packet_min in 1u32..40,
+        ) {
+            let mesh = procedural::icosphere(1.0, 2);
+            let tris = triangles(&mesh);
+            let mut bvh = build(&tris, BvhBuildParams::very_fast_build());
+            bvh.set_packet_min(packet_min);
+            let mut rng = Pcg64Mcg::seed_from_u64(seed);
+            let o = random_unit(&mut rng) * dist;
+            // From aimed at the centre (aim = 0) to tangent to the sphere and beyond.
+            let axis = (-o.normalize() + random_unit(&mut rng) * aim * 1.5).normalize();
+            let dirs = cone(&mut rng, axis, half_deg.to_radians(), n);
+            check_bundle(&bvh, &tris, o, &dirs);
+        }
+    }
 }

@@ -25,6 +25,12 @@ mod imp {
         pub fn load(a: &[f32; 4]) -> F4 {
             F4(unsafe { _mm_loadu_ps(a.as_ptr()) })
         }
+        /// The first four values of `a` (which must hold at least four).
+        #[inline(always)]
+        pub fn load_slice(a: &[f32]) -> F4 {
+            assert!(a.len() >= 4);
+            F4(unsafe { _mm_loadu_ps(a.as_ptr()) })
+        }
         #[inline(always)]
         pub fn to_array(self) -> [f32; 4] {
             let mut out = [0.0f32; 4];
@@ -121,6 +127,11 @@ mod imp {
         #[inline(always)]
         pub fn load(a: &[f32; 4]) -> F4 {
             F4(*a)
+        }
+        /// The first four values of `a` (which must hold at least four).
+        #[inline(always)]
+        pub fn load_slice(a: &[f32]) -> F4 {
+            F4([a[0], a[1], a[2], a[3]])
         }
         #[inline(always)]
         pub fn to_array(self) -> [f32; 4] {
@@ -251,8 +262,8 @@ mod tests {
             assert_eq!(s[i].to_bits(), (a[i] * b[i] + a[i] - b[i]).to_bits());
             assert_eq!(d[i].to_bits(), (a[i] / b[i]).to_bits());
         }
-        assert_eq!(x.lt(y).bits(), 0b0000);
-        assert_eq!(x.le(y).bits(), 0b1100);
+        assert_eq!(x.lt(y).bits(), 0b0010);
+        assert_eq!(x.le(y).bits(), 0b1110);
         assert_eq!(x.ge(y).bits(), 0b1101);
         assert_eq!(x.ne(y).bits(), 0b0011);
         assert_eq!(x.ge(y).and(x.ne(y)).bits(), 0b0001);
