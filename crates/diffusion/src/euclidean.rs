@@ -12,7 +12,7 @@ use glam::DVec3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use meshgaze_mesh::Mesh;
 
-use crate::kernel::Sources;
+use crate::kernel::{add_parts, Sources};
 use rayon::prelude::*;
 
 /// `S_diff(f) = sum_c S_raw(c) exp(-|x_c - x_f|^2 / (2 sigma^2))` over `|x_c - x_f| <= cutoff`.
@@ -68,11 +68,7 @@ pub fn euclidean_diffuse(mesh: &Mesh, values: &[f64], sigma: f64, cutoff: f64) -
                 part
             })
             .collect();
-        for part in parts {
-            for (f, v) in part {
-                out[f as usize] += v;
-            }
-        }
+        add_parts(&mut out, parts);
     }
     out
 }

@@ -18,7 +18,7 @@ use glam::DVec3;
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
-use crate::kernel::Sources;
+use crate::kernel::{add_parts, Sources};
 
 /// Per-face geometry the searches need, computed once per mesh.
 pub struct FaceGraph<'a> {
@@ -273,11 +273,7 @@ pub fn geodesic_diffuse(
                 },
             )
             .collect();
-        for part in parts {
-            for (f, v) in part {
-                out[f as usize] += v;
-            }
-        }
+        add_parts(&mut out, parts);
     }
     out
 }

@@ -1,5 +1,15 @@
 //! The Gaussian kernel of Eq. 9 summed over the sources of one cluster.
 
+/// Adds sparse per-cluster results `(face, value)` into `out` in the given order, so a sum
+/// computed in parallel is the same for any number of threads.
+pub fn add_parts(out: &mut [f64], parts: Vec<Vec<(u32, f64)>>) {
+    for part in parts {
+        for (f, v) in part {
+            out[f as usize] += v;
+        }
+    }
+}
+
 /// Sources of one cluster: positions (or tangent offsets) and masses.
 #[derive(Debug, Clone, Default)]
 pub struct Sources {
