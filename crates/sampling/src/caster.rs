@@ -1,10 +1,9 @@
-//! Closest-hit ray casting against a mesh: packet traversal of a binary BVH for ray bundles,
-//! and the former single-ray obvhs CWBVH caster as a reference.
+//! Closest-hit ray casting against a mesh: [`Caster`] traces bundles of rays from one origin
+//! together through a wide BVH built for that; [`CwbvhCaster`], the previous one-ray-at-a-time
+//! obvhs caster, stays as the reference it must agree with.
 
 use glam::{DVec3, Vec3A};
 use meshgaze_mesh::Mesh;
-
-use crate::packet::{PacketBvh, MAX_PACKET};
 use obvhs::{
     bvh2::builder::build_bvh2_from_tris,
     cwbvh::{builder::build_cwbvh_from_tris, CwBvh},
@@ -12,6 +11,9 @@ use obvhs::{
     triangle::Triangle,
     BvhBuildParams,
 };
+use rayon::prelude::*;
+
+use crate::packet::{PacketBvh, MAX_PACKET};
 
 /// The closest intersection of a ray with the mesh.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,7 +36,7 @@ fn hittable_triangles(mesh: &Mesh) -> (Vec<Triangle>, Vec<u32>) {
         .filter(|&f| !skip[f as usize])
         .collect();
     let tris = kept
-        .iter()
+        .par_iter()
         .map(|&f| {
             let [a, b, c] = mesh.triangle(f as usize);
             Triangle {
@@ -47,13 +49,13 @@ fn hittable_triangles(mesh: &Mesh) -> (Vec<Triangle>, Vec<u32>) {
     (tris, kept)
 }
 
-#[doc(hidden)]
-pub static MODE: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
-
 /// A mesh prepared for ray casting. Built once, shared by all threads.
 ///
-/// Bundles of rays from one origin ([`Caster::cast_bundle`]) are traced together as packets
-/// through a binary BVH ([`crate::packet`]); single rays use the same structure.
+/// An obvhs binary BVH (PLOC, fast preset) is flattened into 8-wide nodes with leaf
+/// triangles in blocks of four; bundles of rays from one origin ([`Caster::cast_bundle`])
+/// descend it as packets and single rays ([`Caster::closest_hit`]) one by one. Every ray gets
+/// the same closest hit as [`CwbvhCaster`] (the triangle test is the same arithmetic), up to
+/// the choice between faces hit at exactly the same distance.
 pub struct Caster {
     bvh: PacketBvh,
     /// Mesh face index of each BVH primitive slot.
@@ -79,6 +81,7 @@ impl Caster {
         let bvh2 = build_bvh2_from_tris(&tris, build, &mut std::time::Duration::default());
         let bvh = PacketBvh::from_bvh2(&bvh2, &tris);
         let faces = (0..bvh.slots() as u32)
+            .into_par_iter()
             .map(|p| match bvh.input_index(p) {
                 u32::MAX => u32::MAX,
                 i => kept[i as usize],
@@ -87,30 +90,27 @@ impl Caster {
         Caster { bvh, faces }
     }
 
-    /// Rays per node below which bundles split into single rays (tuning).
-    #[doc(hidden)]
-    pub fn set_packet_min(&mut self, n: u32) {
-        self.bvh.set_packet_min(n);
-    }
-
-    /// Turns the run-time selected AVX node test off (tuning and tests).
-    #[doc(hidden)]
-    pub fn set_avx(&mut self, on: bool) {
-        self.bvh.set_avx(on);
-    }
-
     /// The closest hit of the ray `origin + t * direction`, `t > 0`, if any. `direction` need
     /// not be normalized; `t` is returned in units of its length.
     #[inline]
     pub fn closest_hit(&self, origin: DVec3, direction: DVec3) -> Option<Hit> {
-        let mut out = [None];
-        self.cast_bundle(origin, &[direction], &mut out);
-        out[0]
+        let mut raw = [(u32::MAX, f32::INFINITY)];
+        self.bvh.cast_each(origin, &[direction], &mut raw);
+        self.hit(raw[0])
+    }
+
+    #[inline]
+    fn hit(&self, (prim, t): (u32, f32)) -> Option<Hit> {
+        (prim != u32::MAX).then(|| Hit {
+            face: self.faces[prim as usize],
+            t,
+        })
     }
 
     /// The closest hit of each ray `origin + t * directions[i]` into `hits[i]`, as
-    /// [`Caster::closest_hit`] would give it, but traced as packets: far faster for bundles
-    /// of nearby directions. `hits` must be at least as long as `directions`.
+    /// [`Caster::closest_hit`] would give it, but traced as packets of up to 128 rays: several
+    /// times faster for bundles of nearby directions such as a view cone. `hits` must be at
+    /// least as long as `directions`. Each ray's hit depends on that ray alone.
     pub fn cast_bundle(&self, origin: DVec3, directions: &[DVec3], hits: &mut [Option<Hit>]) {
         assert!(
             hits.len() >= directions.len(),
@@ -121,16 +121,9 @@ impl Caster {
             .chunks(MAX_PACKET)
             .zip(hits.chunks_mut(MAX_PACKET))
         {
-            match MODE.load(std::sync::atomic::Ordering::Relaxed) {
-                0 => self.bvh.cast_packet(origin, dirs, &mut raw[..dirs.len()]),
-                1 => self.bvh.cast_each(origin, dirs, &mut raw[..dirs.len()]),
-                _ => self.bvh.cast_each(origin, dirs, &mut raw[..dirs.len()]),
-            }
-            for (h, &(prim, t)) in out.iter_mut().zip(&raw[..dirs.len()]) {
-                *h = (prim != u32::MAX).then(|| Hit {
-                    face: self.faces[prim as usize],
-                    t,
-                });
+            self.bvh.cast_packet(origin, dirs, &mut raw[..dirs.len()]);
+            for (h, &r) in out.iter_mut().zip(&raw[..dirs.len()]) {
+                *h = self.hit(r);
             }
         }
     }
@@ -257,5 +250,70 @@ mod tests {
             .closest_hit(DVec3::new(0.1, 0.13, -1.0), DVec3::new(0.0, 0.0, 1.0))
             .unwrap();
         assert!(h.face >= n / 2 && h.face < n, "lower plate from below");
+    }
+
+    /// `n` directions within `half_angle` of `axis`, from a small deterministic generator.
+    fn cone(seed: u64, axis: DVec3, half_angle: f64, n: usize) -> Vec<DVec3> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        let align = glam::DQuat::from_rotation_arc(DVec3::Z, axis.normalize());
+        (0..n)
+            .map(|_| {
+                let e = rng.random::<f64>() * half_angle;
+                let r = rng.random::<f64>() * std::f64::consts::TAU;
+                align * DVec3::new(e.sin() * r.cos(), e.sin() * r.sin(), e.cos())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn bundles_single_rays_and_the_previous_caster_agree() {
+        let mut mesh = procedural::demo_scene();
+        // A degenerate face, which neither caster may return.
+        mesh.faces.push([0, 0, 1]);
+        let new = Caster::new(&mesh);
+        let old = CwbvhCaster::new(&mesh);
+        let mut ties = 0;
+        for k in 0..80u64 {
+            let a = k as f64 * 0.61;
+            let o = DVec3::new(1.4 * a.cos(), 1.4 * a.sin(), 0.2 + 0.5 * (k % 3) as f64);
+            let target = DVec3::new(0.3 * (a * 1.7).sin(), 0.3 * (a * 2.3).cos(), 0.3);
+            // 300 rays: more than one packet.
+            let dirs = cone(
+                k,
+                target - o,
+                [1.0f64, 2.5, 8.0][k as usize % 3].to_radians(),
+                300,
+            );
+            let mut hits = vec![None; dirs.len()];
+            new.cast_bundle(o, &dirs, &mut hits);
+            for (&d, &h) in dirs.iter().zip(&hits) {
+                assert_eq!(h, new.closest_hit(o, d), "bundle vs single ray");
+                let prev = old.closest_hit(o, d);
+                assert_eq!(h.map(|h| h.t), prev.map(|h| h.t), "distance, {o} {d}");
+                if h.map(|h| h.face) != prev.map(|h| h.face) {
+                    ties += 1;
+                }
+                assert!(h.is_none_or(|h| (h.face as usize) < mesh.faces.len() - 1));
+            }
+        }
+        // Only rays through shared edges or vertices may pick the other face.
+        assert!(ties <= 5, "{ties} ties");
+    }
+
+    #[test]
+    fn a_mesh_of_degenerate_faces_is_never_hit() {
+        let mut mesh = procedural::grid_plane(1.0, 1);
+        for f in &mut mesh.faces {
+            f[2] = f[1];
+        }
+        let c = Caster::new(&mesh);
+        let dirs = cone(1, DVec3::new(0.0, 0.0, -1.0), 0.1, 50);
+        let mut hits = vec![Some(Hit { face: 0, t: 0.0 }); 50];
+        c.cast_bundle(DVec3::new(0.0, 0.0, 1.0), &dirs, &mut hits);
+        assert!(hits.iter().all(Option::is_none));
+        assert!(c
+            .closest_hit(DVec3::new(0.0, 0.0, 1.0), DVec3::new(0.0, 0.0, -1.0))
+            .is_none());
     }
 }

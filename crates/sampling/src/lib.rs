@@ -6,7 +6,7 @@
 pub mod caster;
 pub mod grazing;
 pub mod hits;
-pub mod packet;
+mod packet;
 pub mod params;
 pub mod rng;
 mod simd;

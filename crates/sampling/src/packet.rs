@@ -1,32 +1,61 @@
-//! Bundle traversal of a 4-wide BVH for rays that share an origin.
+//! Closest-hit traversal of a wide BVH for bundles of rays that share an origin.
 //!
-//! View Cone Sampling casts, per gaze sample, up to a hundred rays from one eye position within a
-//! few degrees of each other. The BVH here is laid out for that: 4-wide nodes with their
-//! children's boxes side by side and leaves of up to four triangles stored side by side, so one
-//! ray tests four boxes or four triangles per step with 4-lane arithmetic written as plain
-//! loops over `[f32; 4]` that the compiler vectorizes. Rays of a bundle are traced in a
-//! space-filling-curve order so that consecutive rays reuse the nodes already in cache.
+//! View Cone Sampling casts, per gaze sample, a hundred rays from one eye position within a few
+//! degrees of each other. The BVH here is laid out for that:
+//!
+//! - 8-wide nodes with the children's boxes side by side, so one ray tests all children at once
+//!   (one AVX step where the CPU has AVX, detected at run time, else two SSE2 / portable 4-lane
+//!   steps), and leaf triangles in blocks of four side by side (three cache lines), each
+//!   block tested in one 4-lane step;
+//! - a bundle descends the upper tree as a packet: each node visited carries the mask of rays
+//!   still in it, and child boxes are tested against eight rays at a time; once fewer than
+//!   `packet_min` rays share a node, each of them finishes alone with a conventional
+//!   front-to-back stack traversal;
+//! - rays of a bundle are put in a space-filling-curve order first, so that rays sharing a
+//!   node share lane groups and consecutive single-ray traversals reuse cached nodes.
 //!
 //! The ray/triangle test is the Möller-Trumbore variant of obvhs' `Triangle::intersect`,
-//! evaluated with the same floating-point operations in the same order, so each ray gets
-//! bit-identical triangle distances to the single-ray obvhs caster it replaces; only the
-//! traversal order differs, which matters only for exact ties (a ray through a shared edge or
-//! vertex).
+//! evaluated with the same floating-point operations in the same order (no fused multiply-add),
+//! so each ray gets bit-identical triangle distances to the single-ray obvhs caster it
+//! replaces; only the traversal order differs, which matters only for exact ties (a ray through
+//! a shared edge or vertex, where either face is a correct answer). Node boxes are padded so
+//! that rounding in the box tests never culls a triangle hit.
 
 use glam::{DVec3, Vec3};
 use obvhs::{bvh2::Bvh2, triangle::Triangle};
 
+use rayon::prelude::*;
+
 use crate::simd::F4;
 
-/// Most rays one bundle call orders together; longer bundles are cast in several calls.
+/// Most rays one packet holds; longer bundles are cast as several packets.
 pub(crate) const MAX_PACKET: usize = 128;
 
-/// A node reference: an inner node index, or, with the `LEAF` bit, the first [`Tri4`] block of
-/// a leaf (the leaf's last block has `LAST` in its `valid` bits).
+/// A node reference: an inner node index, or, with the `LEAF` bit, a leaf: its number of
+/// [`Tri4`] blocks less one in bits 25..31 and its first block in bits 0..25 (see [`leaf_ref`]).
 type NodeRef = u32;
 const LEAF: u32 = 1 << 31;
 const EMPTY: u32 = u32::MAX;
-const LAST: u32 = 1 << 4;
+const BLOCK_BITS: u32 = 25;
+
+/// The reference of a leaf of `count` blocks from `first` (obvhs caps leaves at 255
+/// triangles, 64 blocks).
+fn leaf_ref(first: usize, count: u32) -> NodeRef {
+    assert!(
+        first < 1 << BLOCK_BITS,
+        "mesh too large for the BVH layout (over 134 million triangles)"
+    );
+    debug_assert!((1..=64).contains(&count));
+    LEAF | ((count - 1) << BLOCK_BITS) | first as u32
+}
+
+/// The blocks of leaf `r`.
+#[inline(always)]
+fn leaf_blocks(r: NodeRef) -> std::ops::Range<usize> {
+    let first = (r & ((1 << BLOCK_BITS) - 1)) as usize;
+    let count = (((r & !LEAF) >> BLOCK_BITS) + 1) as usize;
+    first..first + count
+}
 
 /// Children per node.
 const W: usize = 8;
@@ -56,18 +85,50 @@ impl Default for Node {
     }
 }
 
-/// Four triangles side by side: vertex `v0` and the Möller-Trumbore edges `e1 = v0 - v1`,
-/// `e2 = v2 - v0`, per axis. Unused lanes repeat a used one and are masked by `valid`.
+/// Four triangles side by side, three cache lines: vertex `v0`, the Möller-Trumbore edges
+/// `e1 = v0 - v1`, `e2 = v2 - v0` and `n = e1 x e2`, per axis. Unused lanes have zero edges,
+/// so that their distance is NaN and never accepted.
 #[derive(Clone, Copy, Debug, Default)]
-#[repr(C, align(16))]
+#[repr(C, align(64))]
 struct Tri4 {
     v0: [[f32; 4]; 3],
     e1: [[f32; 4]; 3],
     e2: [[f32; 4]; 3],
-    /// `e1 x e2`.
     n: [[f32; 4]; 3],
-    /// Bit `i`: lane `i` holds a triangle; bit 4 (`LAST`): the leaf's last block.
-    valid: u32,
+}
+
+/// The input triangle indices of bvh2 leaf `n2`.
+fn leaf_prims(bvh: &Bvh2, n2: u32) -> &[u32] {
+    let leaf = &bvh.nodes[n2 as usize];
+    &bvh.primitive_indices[leaf.first_index as usize..(leaf.first_index + leaf.prim_count) as usize]
+}
+
+impl Tri4 {
+    /// Block `k` (triangles `4k..4k+4`) of bvh2 leaf `n2`.
+    fn new(bvh: &Bvh2, tris: &[Triangle], n2: u32, k: u32) -> Tri4 {
+        let prims = leaf_prims(bvh, n2);
+        let chunk = &prims[4 * k as usize..prims.len().min(4 * k as usize + 4)];
+        let mut b = Tri4::default();
+        for (lane, &i) in chunk.iter().enumerate() {
+            let t = &tris[i as usize];
+            let (v0, v1, v2) = (t.v0.to_array(), t.v1.to_array(), t.v2.to_array());
+            let e1 = [v0[0] - v1[0], v0[1] - v1[1], v0[2] - v1[2]];
+            let e2 = [v2[0] - v0[0], v2[1] - v0[1], v2[2] - v0[2]];
+            // As obvhs computes it (glam's `cross`, no fused multiply-add).
+            let n = [
+                e1[1] * e2[2] - e1[2] * e2[1],
+                e1[2] * e2[0] - e1[0] * e2[2],
+                e1[0] * e2[1] - e1[1] * e2[0],
+            ];
+            for a in 0..3 {
+                b.v0[a][lane] = v0[a];
+                b.e1[a][lane] = e1[a];
+                b.e2[a][lane] = e2[a];
+                b.n[a][lane] = n[a];
+            }
+        }
+        b
+    }
 }
 
 /// `1 / x`, kept finite for (near-)zero `x` so that slab distances never become NaN. The clamp
@@ -100,17 +161,18 @@ fn padded(min: Vec3, max: Vec3, abs_pad: f32) -> ([f32; 3], [f32; 3]) {
     (lo, hi)
 }
 
-/// A BVH laid out for bundle traversal.
+/// A BVH laid out for bundle traversal. Built once; casts take `&self` and may run on many
+/// threads at once.
 #[derive(Debug)]
-pub struct PacketBvh {
+pub(crate) struct PacketBvh {
     nodes: Vec<Node>,
     /// The root: node 0, or a leaf when the whole mesh fits in one.
     root: NodeRef,
     blocks: Vec<Tri4>,
     /// Input triangle index of each primitive slot (`4 * block + lane`), `u32::MAX` if unused.
     order: Vec<u32>,
-    /// Deepest root-to-leaf path in nodes, to size traversal stacks.
-    depth: usize,
+    /// Entries a single-ray traversal stack needs: `W - 1` per level of the deepest path.
+    stack_len: usize,
     /// A node shared by fewer rays than this is finished ray by ray.
     packet_min: u32,
     /// Run-time detected AVX support, for eight-lane node tests.
@@ -155,7 +217,7 @@ impl Default for PacketBvh {
             root: 0,
             blocks: Vec::new(),
             order: Vec::new(),
-            depth: 0,
+            stack_len: 1,
             packet_min: 16,
             avx: detect_avx(),
         }
@@ -164,8 +226,8 @@ impl Default for PacketBvh {
 
 impl PacketBvh {
     /// Flattens an obvhs [`Bvh2`] built over `tris` (leaf primitive ranges index
-    /// `bvh.primitive_indices`) into a 4-wide BVH, merging each node with its largest
-    /// descendants.
+    /// `bvh.primitive_indices`) into a `W`-wide BVH, merging each node with its largest
+    /// descendants. Nodes and leaves are laid out depth first.
     pub fn from_bvh2(bvh: &Bvh2, tris: &[Triangle]) -> PacketBvh {
         let mut out = PacketBvh::default();
         if tris.is_empty() || bvh.nodes.is_empty() {
@@ -173,106 +235,87 @@ impl PacketBvh {
         }
         let root = &bvh.nodes[0];
         let abs_pad = (root.aabb.max - root.aabb.min).length() * 1e-6;
+        // Leaf blocks as (bvh2 leaf, block within it), filled in parallel at the end.
+        let mut blocks: Vec<(u32, u32)> = Vec::with_capacity(tris.len() / 2 + 1);
+        let mut leaf = |n2: u32| -> NodeRef {
+            let first = blocks.len();
+            let count = bvh.nodes[n2 as usize].prim_count.div_ceil(4);
+            blocks.extend((0..count).map(|k| (n2, k)));
+            leaf_ref(first, count)
+        };
+        let mut depth = 0;
         if root.is_leaf() {
-            out.root = out.push_leaf(bvh, tris, 0);
-            out.depth = 1;
-            return out;
-        }
-        out.root = 0;
-        out.nodes.push(Node::default());
-        // (bvh2 node, node4 slot to fill, depth)
-        let mut todo: Vec<(u32, u32, usize)> = vec![(0, 0, 1)];
-        while let Some((n2, slot, depth)) = todo.pop() {
-            out.depth = out.depth.max(depth);
-            // Open the largest inner child until there are four children.
-            let mut kids: Vec<u32> = vec![bvh.nodes[n2 as usize].first_index];
-            kids.push(kids[0] + 1);
-            while kids.len() < W {
-                let best = kids
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, &k)| !bvh.nodes[k as usize].is_leaf())
-                    .max_by(|a, b| {
-                        let (ha, hb) = (
-                            bvh.nodes[*a.1 as usize].aabb.half_area(),
-                            bvh.nodes[*b.1 as usize].aabb.half_area(),
-                        );
-                        ha.total_cmp(&hb)
-                    })
-                    .map(|(i, _)| i);
-                let Some(i) = best else { break };
-                let k = kids.swap_remove(i);
-                let first = bvh.nodes[k as usize].first_index;
-                kids.push(first);
-                kids.push(first + 1);
-            }
-            let mut node = Node::default();
-            let mut inner = Vec::new();
-            for (i, &k) in kids.iter().enumerate() {
-                let b = &bvh.nodes[k as usize];
-                let (lo, hi) = padded(b.aabb.min.into(), b.aabb.max.into(), abs_pad);
-                for a in 0..3 {
-                    node.planes[a][i] = lo[a];
-                    node.planes[a + 3][i] = hi[a];
+            out.root = leaf(0);
+        } else {
+            out.root = 0;
+            out.nodes.push(Node::default());
+            // (bvh2 node, node slot to fill, depth)
+            let mut todo: Vec<(u32, u32, usize)> = vec![(0, 0, 1)];
+            while let Some((n2, slot, level)) = todo.pop() {
+                depth = depth.max(level);
+                // Open the largest inner child until there are `W` children.
+                let first = bvh.nodes[n2 as usize].first_index;
+                let mut kids = [first; W];
+                kids[1] = first + 1;
+                let mut nk = 2;
+                while nk < W {
+                    let mut best: Option<(usize, f32)> = None;
+                    for (i, &k) in kids[..nk].iter().enumerate() {
+                        let node = &bvh.nodes[k as usize];
+                        let area = node.aabb.half_area();
+                        if !node.is_leaf() && best.is_none_or(|(_, a)| area > a) {
+                            best = Some((i, area));
+                        }
+                    }
+                    let Some((i, _)) = best else { break };
+                    let first = bvh.nodes[kids[i] as usize].first_index;
+                    kids[i] = first;
+                    kids[nk] = first + 1;
+                    nk += 1;
                 }
-                node.child[i] = if b.is_leaf() {
-                    out.push_leaf(bvh, tris, k)
-                } else {
-                    let s = out.nodes.len() as u32;
-                    out.nodes.push(Node::default());
-                    inner.push((k, s, depth + 1));
-                    s
-                };
+                let mut node = Node::default();
+                let mut inner = [(0u32, 0u32); W];
+                let mut ni = 0;
+                for (i, &k) in kids[..nk].iter().enumerate() {
+                    let b = &bvh.nodes[k as usize];
+                    let (lo, hi) = padded(b.aabb.min.into(), b.aabb.max.into(), abs_pad);
+                    for a in 0..3 {
+                        node.planes[a][i] = lo[a];
+                        node.planes[a + 3][i] = hi[a];
+                    }
+                    node.child[i] = if b.is_leaf() {
+                        leaf(k)
+                    } else {
+                        let s = out.nodes.len() as u32;
+                        out.nodes.push(Node::default());
+                        inner[ni] = (k, s);
+                        ni += 1;
+                        s
+                    };
+                }
+                out.nodes[slot as usize] = node;
+                // Depth-first layout: the first child's subtree follows its parent.
+                todo.extend(inner[..ni].iter().rev().map(|&(k, s)| (k, s, level + 1)));
             }
-            out.nodes[slot as usize] = node;
-            // Depth-first layout: the first child's subtree follows its parent.
-            todo.extend(inner.into_iter().rev());
         }
+        out.stack_len = (W - 1) * depth + 1;
+        out.blocks = blocks
+            .par_iter()
+            .map(|&(n2, k)| Tri4::new(bvh, tris, n2, k))
+            .collect();
+        out.order = blocks
+            .par_iter()
+            .flat_map_iter(|&(n2, k)| {
+                let prims = leaf_prims(bvh, n2);
+                (0..4).map(move |lane| {
+                    prims
+                        .get(4 * k as usize + lane)
+                        .copied()
+                        .unwrap_or(u32::MAX)
+                })
+            })
+            .collect();
         out
-    }
-
-    /// Stores the triangles of bvh2 leaf `n2` as [`Tri4`] blocks.
-    fn push_leaf(&mut self, bvh: &Bvh2, tris: &[Triangle], n2: u32) -> NodeRef {
-        let leaf = &bvh.nodes[n2 as usize];
-        let prims = &bvh.primitive_indices
-            [leaf.first_index as usize..(leaf.first_index + leaf.prim_count) as usize];
-        let first = self.blocks.len() as u32;
-        for chunk in prims.chunks(4) {
-            let mut b = Tri4::default();
-            for lane in 0..4 {
-                let (i, used) = match chunk.get(lane) {
-                    Some(&i) => (i, true),
-                    None => (chunk[0], false),
-                };
-                let t = &tris[i as usize];
-                let (v0, v1, v2) = (t.v0.to_array(), t.v1.to_array(), t.v2.to_array());
-                for a in 0..3 {
-                    b.v0[a][lane] = v0[a];
-                    b.e1[a][lane] = v0[a] - v1[a];
-                    b.e2[a][lane] = v2[a] - v0[a];
-                }
-                let e = |v: &[[f32; 4]; 3]| [v[0][lane], v[1][lane], v[2][lane]];
-                let (e1, e2) = (e(&b.e1), e(&b.e2));
-                let n = [
-                    e1[1] * e2[2] - e1[2] * e2[1],
-                    e1[2] * e2[0] - e1[0] * e2[2],
-                    e1[0] * e2[1] - e1[1] * e2[0],
-                ];
-                for (row, &v) in b.n.iter_mut().zip(&n) {
-                    row[lane] = v;
-                }
-                if used {
-                    b.valid |= 1 << lane;
-                }
-                self.order.push(if used { i } else { u32::MAX });
-            }
-            self.blocks.push(b);
-        }
-        if let Some(b) = self.blocks.last_mut() {
-            b.valid |= LAST;
-        }
-        assert!(first < LEAF, "too many triangles for the BVH layout");
-        LEAF | first
     }
 
     /// Input triangle index of primitive slot `prim` (as returned by the casts).
@@ -286,11 +329,6 @@ impl PacketBvh {
         self.order.len()
     }
 
-    /// Whether there is nothing to hit.
-    pub fn is_empty(&self) -> bool {
-        self.blocks.is_empty()
-    }
-
     /// Closest hits of the rays `origin + t * dirs[i]`, `t >= 0`, written to `out[i]` as
     /// `(primitive slot, t)` (`(u32::MAX, inf)` for a miss). `dirs.len() <= MAX_PACKET`; the
     /// result of each ray does not depend on the others.
@@ -299,17 +337,16 @@ impl PacketBvh {
     /// that, each ray finishes on its own.
     pub fn cast_packet(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
         assert!(dirs.len() <= MAX_PACKET && out.len() >= dirs.len());
-        if dirs.is_empty() {
-            return;
-        }
         if self.blocks.is_empty() {
             out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
             return;
         }
+        if dirs.len() < self.packet_min as usize {
+            return self.cast_each(origin, dirs, out);
+        }
         SCRATCH.with_borrow_mut(|scratch| {
-            let (b, pstack, rstack) =
-                scratch.get_or_insert_with(|| (Box::new(Bundle::empty()), Vec::new(), Vec::new()));
-            rstack.resize(3 * self.depth + 1, (0, 0.0));
+            let Scratch(b, pstack, rstack) = scratch.get_or_insert_with(Scratch::new);
+            rstack.resize(self.stack_len, (0, 0.0));
             pstack.clear();
             b.reset(origin, dirs);
             #[cfg(target_arch = "x86_64")]
@@ -383,56 +420,48 @@ impl PacketBvh {
         }
     }
 
-    /// As [`PacketBvh::cast_packet`], tracing every ray on its own from the root (the reference
-    /// for tests and benchmarks of the packet descent).
+    /// As [`PacketBvh::cast_packet`], tracing every ray on its own from the root: for single
+    /// rays and small bundles, and the reference for the packet descent in tests.
     pub fn cast_each(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
         assert!(out.len() >= dirs.len());
         if self.blocks.is_empty() {
             out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
             return;
         }
-        #[cfg(target_arch = "x86_64")]
-        if self.avx {
-            // SAFETY: AVX support was detected at run time.
-            unsafe { self.each_avx(origin, dirs, out) };
-            return;
-        }
-        self.each::<false>(origin, dirs, out);
+        SCRATCH.with_borrow_mut(|scratch| {
+            let stack = &mut scratch.get_or_insert_with(Scratch::new).2;
+            stack.resize(self.stack_len, (0, 0.0));
+            let o = origin.as_vec3().to_array();
+            for (d, out) in dirs.iter().zip(out.iter_mut()) {
+                let ray = Ray1::new(o, d.as_vec3().to_array());
+                let (mut prim, mut tmax) = (u32::MAX, f32::INFINITY);
+                #[cfg(target_arch = "x86_64")]
+                if self.avx {
+                    // SAFETY: AVX support was detected at run time.
+                    unsafe { self.trace_avx(&ray, self.root, &mut tmax, &mut prim, stack) };
+                    *out = (prim, tmax);
+                    continue;
+                }
+                self.trace_portable(&ray, self.root, &mut tmax, &mut prim, stack);
+                *out = (prim, tmax);
+            }
+        });
     }
 
-    /// [`PacketBvh::each`] compiled for AVX.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn each_avx(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
-        self.each::<true>(origin, dirs, out)
-    }
-
-    #[inline(always)]
-    fn each<const AVX: bool>(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
-        let o = origin.as_vec3().to_array();
-        let mut stack = vec![(0, 0.0); 3 * self.depth + 1];
-        for (d, out) in dirs.iter().zip(out.iter_mut()) {
-            let ray = Ray1::new(o, d.as_vec3().to_array());
-            let (mut prim, mut tmax) = (u32::MAX, f32::INFINITY);
-            self.trace_one::<AVX>(&ray, self.root, &mut tmax, &mut prim, &mut stack);
-            *out = (prim, tmax);
-        }
-    }
-
-    /// Rays per node below which the packet splits into single rays (tuning).
-    #[doc(hidden)]
-    pub fn set_packet_min(&mut self, n: u32) {
+    /// Rays per node below which the packet splits into single rays.
+    #[cfg(test)]
+    fn set_packet_min(&mut self, n: u32) {
         self.packet_min = n;
     }
 
-    /// Turns the AVX node test off (tuning and tests of the portable path).
-    #[doc(hidden)]
-    pub fn set_avx(&mut self, on: bool) {
+    /// Turns the AVX code path off (to test the portable one) or back on where available.
+    #[cfg(test)]
+    fn set_avx(&mut self, on: bool) {
         self.avx = on && detect_avx();
     }
 
     /// [`PacketBvh::trace`] as its own function (compiled for AVX when `AVX`), called once per
-    /// ray and subtree.
+    /// ray and subtree: one copy of the loop, however many callers.
     #[inline(always)]
     fn trace_one<const AVX: bool>(
         &self,
@@ -451,6 +480,7 @@ impl PacketBvh {
         self.trace_portable(ray, start, tmax, prim, stack);
     }
 
+    /// [`PacketBvh::trace`] compiled for AVX.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     #[inline(never)]
@@ -465,6 +495,7 @@ impl PacketBvh {
         self.trace::<true>(ray, start, tmax, prim, stack)
     }
 
+    /// [`PacketBvh::trace`] with portable node tests.
     #[inline(never)]
     fn trace_portable(
         &self,
@@ -477,8 +508,9 @@ impl PacketBvh {
         self.trace::<false>(ray, start, tmax, prim, stack)
     }
 
-    /// Closest hit of one ray in the subtree `start`, improving on `(tmax, prim)`. `stack`
-    /// must hold `3 * depth + 1` entries.
+    /// Closest hit of one ray in the subtree `start`, improving on `(tmax, prim)`: front to
+    /// back, nearest child first, skipping pending subtrees entered beyond the closest hit.
+    /// `stack` must hold `stack_len` entries.
     #[inline(always)]
     fn trace<const AVX: bool>(
         &self,
@@ -534,14 +566,8 @@ impl PacketBvh {
                     continue;
                 }
             } else {
-                let mut b = (cur & !LEAF) as usize;
-                loop {
-                    let block = &self.blocks[b];
-                    tri4(block, ray, b as u32, tmax, prim);
-                    if block.valid & LAST != 0 {
-                        break;
-                    }
-                    b += 1;
+                for b in leaf_blocks(cur) {
+                    tri4(&self.blocks[b], ray, b as u32, tmax, prim);
                 }
             }
             // Next pending subtree still in front of the closest hit.
@@ -560,7 +586,7 @@ impl PacketBvh {
     }
 }
 
-/// Rays per group in the packet tests.
+/// Rays per lane group in the packet's box tests.
 const GL: usize = 8;
 const GROUPS: usize = MAX_PACKET / GL;
 
@@ -585,11 +611,18 @@ struct Bundle {
     cells: [u8; MAX_PACKET],
 }
 
-type Scratch = Option<(Box<Bundle>, Vec<(NodeRef, u128)>, Vec<(NodeRef, f32)>)>;
+/// Per-thread buffers reused from cast to cast: the bundle, the packet stack, the single-ray
+/// stack.
+struct Scratch(Box<Bundle>, Vec<(NodeRef, u128)>, Vec<(NodeRef, f32)>);
+
+impl Scratch {
+    fn new() -> Scratch {
+        Scratch(Box::new(Bundle::empty()), Vec::new(), Vec::new())
+    }
+}
 
 thread_local! {
-    /// Per-thread bundle buffers, reused from cast to cast.
-    static SCRATCH: std::cell::RefCell<Scratch> = const { std::cell::RefCell::new(None) };
+    static SCRATCH: std::cell::RefCell<Option<Scratch>> = const { std::cell::RefCell::new(None) };
 }
 
 impl Bundle {
@@ -892,7 +925,7 @@ fn tri4(b: &Tri4, ray: &Ray1, block: u32, tmax: &mut f32, prim: &mut u32) {
         .and(t.ge(F4::splat(0.0)))
         .and(t.lt(F4::splat(*tmax)))
         .bits();
-    let mut m = ok & !F4::any_sign(u, v, w) & b.valid & 0xf;
+    let mut m = ok & !F4::any_sign(u, v, w);
     if m == 0 {
         return;
     }

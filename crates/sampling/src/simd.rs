@@ -260,7 +260,9 @@ mod tests {
         let d = (x / y).to_array();
         for i in 0..4 {
             assert_eq!(s[i].to_bits(), (a[i] * b[i] + a[i] - b[i]).to_bits());
-            assert_eq!(d[i].to_bits(), (a[i] / b[i]).to_bits());
+            // 0 / -0 is a NaN whose bits depend on who computes it (hardware or compiler).
+            let q = a[i] / b[i];
+            assert!(d[i].to_bits() == q.to_bits() || (d[i].is_nan() && q.is_nan()));
         }
         assert_eq!(x.lt(y).bits(), 0b0010);
         assert_eq!(x.le(y).bits(), 0b1110);

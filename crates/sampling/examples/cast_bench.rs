@@ -1,0 +1,181 @@
+//! Ray casting throughput on a real mesh and recording: BVH build time, and rays per second of
+//! the sampling stage (`sample_recording`, View Cone Sampling with default parameters).
+//!
+//! ```text
+//! cargo run --release -p meshgaze-sampling --example cast_bench -- \
+//!     MESH RECORDING.csv SCENE.toml [--reps N] [--compare]
+//! ```
+//!
+//! The thread count is rayon's (`RAYON_NUM_THREADS`). `--compare` also times the previous
+//! caster (one ray at a time through an obvhs CWBVH, samples in recording order, as the
+//! sampling stage used to run) and checks that both give every ray the same face.
+
+use std::error::Error;
+use std::time::Instant;
+
+use meshgaze_gaze::{Recording, Scene};
+use meshgaze_mesh::PreparedMesh;
+use meshgaze_sampling::{
+    grazing::keep_hit, rng::sample_rng, sample_recording, view_cone::bundle, Caster, CwbvhCaster,
+    SampleRay, SamplingParams,
+};
+use rayon::prelude::*;
+
+struct Args {
+    mesh: String,
+    recording: String,
+    scene: String,
+    reps: usize,
+    compare: bool,
+}
+
+fn parse_args() -> Result<Args, Box<dyn Error>> {
+    let usage = "usage: cast_bench MESH RECORDING.csv SCENE.toml [--reps N] [--compare]";
+    let mut positional = Vec::new();
+    let (mut reps, mut compare) = (5, false);
+    let mut it = std::env::args().skip(1);
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--reps" => {
+                reps = it
+                    .next()
+                    .ok_or(usage)?
+                    .parse()
+                    .map_err(|e| format!("--reps: {e}"))?;
+            }
+            "--compare" => compare = true,
+            _ => positional.push(a),
+        }
+    }
+    let [mesh, recording, scene]: [String; 3] = positional.try_into().map_err(|_| usage)?;
+    Ok(Args {
+        mesh,
+        recording,
+        scene,
+        reps: reps.max(1),
+        compare,
+    })
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The previous sampling loop: samples in recording order, one ray at a time. Returns the
+/// kept hits, to check that the counts agree.
+fn old_sampling(
+    prepared: &PreparedMesh,
+    old: &CwbvhCaster,
+    rays: &[SampleRay],
+    params: &SamplingParams,
+) -> u64 {
+    let normals = prepared.mesh.face_normals();
+    rays.par_chunks(512)
+        .map(|chunk| {
+            let mut kept = 0u64;
+            let mut dirs = Vec::new();
+            for s in chunk {
+                let mut rng = sample_rng(params.seed, s.subject, s.index);
+                dirs.clear();
+                bundle(s.ray.direction, params, &mut rng, &mut dirs);
+                for &d in &dirs {
+                    if let Some(h) = old.closest_hit(s.ray.origin, d) {
+                        let n = normals[h.face as usize].as_dvec3();
+                        kept +=
+                            u64::from(keep_hit(n, d, params.grazing_threshold, params.two_sided));
+                    }
+                }
+            }
+            kept
+        })
+        .sum()
+}
+
+fn main() -> Result<(), Box<dyn Error>> {
+    let args = parse_args()?;
+    let prepared = PreparedMesh::open(args.mesh.as_ref(), &Default::default())?;
+    let recording = Recording::load(args.recording.as_ref())?;
+    let scene = Scene::load(args.scene.as_ref())?;
+    let rays = recording.mesh_rays(&scene, prepared.mesh.aabb_diagonal() as f64);
+    let params = SamplingParams::default();
+    let subjects = recording.subjects.len();
+    println!(
+        "{}: {} faces; {} samples, {} rays per sample; {} threads",
+        args.mesh,
+        prepared.mesh.faces.len(),
+        rays.len(),
+        params.rays(),
+        rayon::current_num_threads()
+    );
+
+    let t = Instant::now();
+    let caster = Caster::new(&prepared.mesh);
+    println!("BVH build: {:.3} s", t.elapsed().as_secs_f64());
+    let mut rates = Vec::new();
+    let mut kept = 0;
+    for _ in 0..args.reps {
+        let t = Instant::now();
+        let (hits, counts) =
+            sample_recording(&prepared.mesh, &caster, subjects, &rays, &params, &|_| {});
+        let s = t.elapsed().as_secs_f64();
+        rates.push(counts.rays_cast as f64 / s);
+        kept = hits.face_hits.iter().map(|&h| u64::from(h)).sum::<u64>();
+    }
+    let new_rate = median(rates.clone());
+    println!(
+        "sample_recording: median {:.2} M rays/s over {} runs (min {:.2}, max {:.2}); {kept} hits kept",
+        new_rate / 1e6,
+        args.reps,
+        rates.iter().copied().fold(f64::INFINITY, f64::min) / 1e6,
+        rates.iter().copied().fold(0.0, f64::max) / 1e6,
+    );
+
+    if args.compare {
+        let t = Instant::now();
+        let old = CwbvhCaster::new(&prepared.mesh);
+        println!(
+            "previous caster, CWBVH build: {:.3} s",
+            t.elapsed().as_secs_f64()
+        );
+        let total = rays.len() as f64 * params.rays() as f64;
+        let mut rates = Vec::new();
+        let mut old_kept = 0;
+        for _ in 0..args.reps {
+            let t = Instant::now();
+            old_kept = old_sampling(&prepared, &old, &rays, &params);
+            rates.push(total / t.elapsed().as_secs_f64());
+        }
+        let old_rate = median(rates);
+        println!(
+            "previous caster: median {:.2} M rays/s; {old_kept} hits kept; new / previous = {:.2}",
+            old_rate / 1e6,
+            new_rate / old_rate
+        );
+        // Every ray, both casters.
+        let (differ, ties) = rays
+            .par_iter()
+            .map(|s| {
+                let mut rng = sample_rng(params.seed, s.subject, s.index);
+                let mut dirs = Vec::new();
+                bundle(s.ray.direction, &params, &mut rng, &mut dirs);
+                let mut hits = vec![None; dirs.len()];
+                caster.cast_bundle(s.ray.origin, &dirs, &mut hits);
+                let (mut differ, mut ties) = (0u64, 0u64);
+                for (&d, h) in dirs.iter().zip(&hits) {
+                    let o = old.closest_hit(s.ray.origin, d);
+                    if o.map(|h| h.face) != h.map(|h| h.face) {
+                        differ += 1;
+                        ties += u64::from(o.map(|h| h.t) == h.map(|h| h.t));
+                    }
+                }
+                (differ, ties)
+            })
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        println!(
+            "faces differing from the previous caster: {differ} of {total} rays ({ties} of them \
+             at the same distance)"
+        );
+    }
+    Ok(())
+}
