@@ -25,6 +25,9 @@ enum Command {
     Sample(commands::sample::Args),
     /// Per-face hits to the saliency ground truth: HCD, Euclidean or Direct (Eqs. 9-11).
     Diffuse(commands::diffuse::Args),
+    /// Score a predicted map against the ground truth: CC, KL, SIM, SE, NSS, AUC-Judd,
+    /// AUC-Borji and shuffled AUC, into one JSON file.
+    Eval(commands::eval::Args),
     /// Recording to finished ground truth in one go; `--compare` builds all six pipelines.
     Run(commands::run::Args),
     /// Simulate realistic observers looking at a mesh: a recording with known truth.
@@ -33,6 +36,11 @@ enum Command {
     Demo(commands::demo::Args),
     /// Load a mesh and report its size, topology and oddities.
     Info(commands::info::Args),
+    /// Render maps as a PNG figure: shaded views around the mesh with a colour bar.
+    Render(commands::render::Args),
+    /// Reproducible studies: the ablation on real attention fields (Table 1) and coverage by
+    /// resolution (Table 2).
+    Study(commands::study::Args),
 }
 
 fn main() -> ExitCode {
@@ -50,9 +58,12 @@ fn main() -> ExitCode {
         Command::Sample(a) => commands::sample::run(a),
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Diffuse(a) => commands::diffuse::run(a),
+        Command::Eval(a) => commands::eval::run(a),
         Command::Run(a) => commands::run::run(a),
         Command::Demo(a) => commands::demo::run(a),
         Command::Info(a) => commands::info::run(a),
+        Command::Render(a) => commands::render::run(a),
+        Command::Study(a) => commands::study::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

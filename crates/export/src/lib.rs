@@ -6,7 +6,7 @@ pub mod npy;
 pub mod output;
 pub mod ply;
 
-pub use npy::{read_npy_f32, read_npy_u32, read_npz_u32, write_npy, write_npz};
+pub use npy::{read_npy_f32, read_npy_u32, read_npz_u32, read_values, write_npy, write_npz};
 pub use output::{write_atomic, OutputDir};
 pub use ply::{write_ply, PlyMesh};
 

@@ -132,6 +132,48 @@ pub fn read_npz_u32(path: &Path) -> Result<Vec<(String, Vec<u32>)>, ExportError>
     Ok(out)
 }
 
+/// Reads a 1-D float array from `.npy`, or from a text file (`.csv`, `.txt`) with one value per
+/// line (blank lines and `#` comments skipped; a single header line that is not a number is
+/// allowed). Errors name the file and, for text, the line.
+pub fn read_values(path: &Path) -> Result<Vec<f32>, ExportError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_lowercase);
+    if ext.as_deref() == Some("npy") {
+        return read_npy_f32(path);
+    }
+    let bytes = read_all(path)?;
+    let text = std::str::from_utf8(&bytes).map_err(|_| ExportError::Format {
+        path: path.to_path_buf(),
+        message: "not a .npy file and not UTF-8 text".into(),
+    })?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let field = line.split('#').next().unwrap_or("").trim();
+        if field.is_empty() {
+            continue;
+        }
+        match field.parse::<f32>() {
+            Ok(v) => out.push(v),
+            Err(_) if out.is_empty() && i == 0 => {} // a header
+            Err(_) => {
+                return Err(ExportError::Format {
+                    path: path.to_path_buf(),
+                    message: format!("line {}: {field:?} is not a number", i + 1),
+                })
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(ExportError::Format {
+            path: path.to_path_buf(),
+            message: "no values".into(),
+        });
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -172,5 +214,21 @@ mod tests {
         .unwrap();
         let back = read_npz_u32(&p).unwrap();
         assert_eq!(back, vec![("P01".to_string(), a), ("P02".to_string(), b)]);
+    }
+
+    #[test]
+    fn values_from_npy_or_text() {
+        let dir = tempfile::tempdir().unwrap();
+        let npy = dir.path().join("v.npy");
+        write_npy(&npy, &[1.5f32, 2.0]).unwrap();
+        assert_eq!(read_values(&npy).unwrap(), vec![1.5, 2.0]);
+        let csv = dir.path().join("v.csv");
+        std::fs::write(&csv, "saliency\n0.25\n\n# note\n1e-3\n").unwrap();
+        assert_eq!(read_values(&csv).unwrap(), vec![0.25, 0.001]);
+        std::fs::write(&csv, "0.25\nx\n").unwrap();
+        let e = read_values(&csv).unwrap_err().to_string();
+        assert!(e.contains("v.csv") && e.contains("line 2"), "{e}");
+        std::fs::write(&csv, "\n").unwrap();
+        assert!(read_values(&csv).is_err());
     }
 }

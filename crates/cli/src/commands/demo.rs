@@ -4,7 +4,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
-use meshgaze_export::{write_ply, PlyMesh};
+use meshgaze_export::{read_npy_f32, write_ply, PlyMesh};
+use meshgaze_render::{figure, save_png, RenderParams};
 use meshgaze_mesh::{procedural, LoadReport, PreparedMesh};
 use meshgaze_sampling::Strategy;
 use serde_json::json;
@@ -71,6 +72,7 @@ pub fn run(args: Args) -> Result<()> {
     let t_sim = Instant::now();
     let sim = run_simulation(mesh, None, &sim_params)?;
     let sim_s = secs(t_sim);
+    let sim_truth = sim.truth.clone();
     write_simulation(out.path(), &sim, &sim_params, provenance())?;
 
     let inputs = Inputs {
@@ -102,6 +104,10 @@ pub fn run(args: Args) -> Result<()> {
         seed,
     )?;
     let gt_s = secs(t_gt);
+    let t_fig = Instant::now();
+    let figure = out.file("figure.png");
+    demo_figure(&inputs.prepared.mesh, &sim_truth, out.path(), &args.gt, &figure)?;
+    let fig_s = secs(t_fig);
     let dir = out.commit()?;
 
     println!(
@@ -135,6 +141,37 @@ pub fn run(args: Args) -> Result<()> {
         "\nground truths: {0}/vcs_hcd/saliency.ply (VCS + HCD), {0}/srs_euclidean/saliency.ply (SRS + Euclidean)",
         dir.display()
     );
+    println!(
+        "figure: {}/figure.png (truth, SRS + Euclidean, VCS + HCD; rendered in {fig_s:.1} s)",
+        dir.display()
+    );
     println!("\nwrote {} in {:.1} s", dir.display(), secs(start));
+    Ok(())
+}
+
+/// The paper-style figure of the demo: the simulator's truth, SRS + Euclidean and VCS + HCD,
+/// one row each, four views around the scene's z axis.
+fn demo_figure(
+    mesh: &meshgaze_mesh::Mesh,
+    truth: &[f32],
+    dir: &std::path::Path,
+    gt: &GtArgs,
+    png: &std::path::Path,
+) -> Result<()> {
+    let truth = meshgaze_map::normalize_min_max(&truth.iter().map(|&v| v as f64).collect::<Vec<_>>());
+    let srs = read_npy_f32(&dir.join("srs_euclidean").join("vertex_saliency.npy"))?;
+    let vcs = read_npy_f32(&dir.join("vcs_hcd").join("vertex_saliency.npy"))?;
+    let params = RenderParams {
+        size: 320,
+        up: meshgaze_gaze::UpAxis::Z,
+        ..Default::default()
+    }
+    .with_map(&gt.map()?);
+    let image = figure(
+        mesh,
+        &[("truth", &truth), ("SRS + Euclidean", &srs), ("VCS + HCD", &vcs)],
+        &params,
+    )?;
+    save_png(png, &image)?;
     Ok(())
 }

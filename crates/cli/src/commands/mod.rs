@@ -3,8 +3,11 @@
 pub mod common;
 pub mod demo;
 pub mod diffuse;
+pub mod eval;
 pub mod gt;
 pub mod info;
+pub mod render;
 pub mod run;
 pub mod sample;
 pub mod simulate;
+pub mod study;

@@ -5,9 +5,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use meshgaze_export::{read_npy_f32, write_atomic, write_json, write_npy};
+use meshgaze_export::{read_values, write_atomic, write_json, write_npy};
+use meshgaze_map::face_to_vertex;
 use meshgaze_gaze::UpAxis;
-use meshgaze_mesh::Mesh;
+use meshgaze_mesh::{Mesh, PreparedMesh};
 use meshgaze_simulate::{simulate, Simulation, SimulatorParams};
 use serde_json::json;
 
@@ -100,7 +101,8 @@ fn toml_params(text: &str) -> Result<SimulatorParams> {
 pub struct Args {
     #[command(flatten)]
     mesh: MeshArgs,
-    /// Per-vertex truth field (.npy, float); default: built-in procedural hotspots.
+    /// Truth field: .npy or text, one value per vertex or per face (faces are mapped to
+    /// vertices by Eq. 10); default: built-in procedural hotspots.
     #[arg(long)]
     truth: Option<PathBuf>,
     #[command(flatten)]
@@ -177,24 +179,36 @@ pub fn write_simulation(
     Ok(())
 }
 
+/// Reads a truth field (`.npy`, or text with one value per line) for `prepared`: one value per
+/// vertex, or one per face, which is brought to the vertices by the face-to-vertex mean of
+/// Eq. 10 (e.g. a published per-face ground truth).
+pub fn truth_per_vertex(prepared: &PreparedMesh, path: &Path, mesh_path: &Path) -> Result<Vec<f32>> {
+    let t = read_values(path)?;
+    let (nv, nf) = (prepared.mesh.positions.len(), prepared.mesh.faces.len());
+    if t.len() == nv {
+        return Ok(t);
+    }
+    if t.len() == nf {
+        let faces: Vec<f64> = t.iter().map(|&v| v as f64).collect();
+        return Ok(face_to_vertex(&prepared.topology, &faces)
+            .into_iter()
+            .map(|v| v as f32)
+            .collect());
+    }
+    bail!(
+        "{}: truth has {} values but {} has {nv} vertices and {nf} faces",
+        path.display(),
+        t.len(),
+        mesh_path.display()
+    )
+}
+
 pub fn run(args: Args) -> Result<()> {
     let start = Instant::now();
     let params = args.sim.params(args.seed)?;
     let prepared = args.mesh.open()?;
     let truth = match &args.truth {
-        Some(p) => {
-            let t = read_npy_f32(p)?;
-            if t.len() != prepared.mesh.positions.len() {
-                bail!(
-                    "{}: truth has {} values but {} has {} vertices",
-                    p.display(),
-                    t.len(),
-                    args.mesh.mesh.display(),
-                    prepared.mesh.positions.len()
-                );
-            }
-            Some(t)
-        }
+        Some(p) => Some(truth_per_vertex(&prepared, p, &args.mesh.mesh)?),
         None => None,
     };
     let out = output_dir(&args.out)?;

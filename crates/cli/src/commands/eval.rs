@@ -1,0 +1,630 @@
+//! `meshgaze eval`: a predicted saliency map against the ground truth on the same mesh, with
+//! every metric of the field (CC, KL, SIM, SE, NSS, AUC-Judd, AUC-Borji, shuffled AUC), into
+//! one JSON file that also records every parameter, input and rule used.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use meshgaze_export::write_json;
+use meshgaze_metrics::{
+    derive_fixations, evaluate, shuffled_negatives, FixationRule, MetricsParams, SaucVariant,
+};
+use serde_json::{json, Value};
+
+use super::common::{provenance, MeshArgs};
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    mesh: MeshArgs,
+    /// Predicted map: a 1-D .npy, one value per vertex (per face with --per-face).
+    #[arg(long)]
+    pred: PathBuf,
+    /// Ground-truth map: a 1-D .npy of the same layout (e.g. vertex_saliency.npy).
+    #[arg(long)]
+    truth: PathBuf,
+    /// Fixated locations: an integer .npy of vertex (face) indices, or a bool or float map of
+    /// the map's length where true / > 0 means fixated. Default: derived from --truth (its
+    /// non-zero entries if fewer than half are non-zero, else its top 10%), recorded in the
+    /// output.
+    #[arg(long)]
+    fixations: Option<PathBuf>,
+    /// Shuffled-AUC negatives: an integer .npy of vertex (face) indices, or an (n, 3) float
+    /// array of other meshes' fixated points in their normalized frames (unit AABB diagonal,
+    /// centred), snapped to this mesh's nearest vertex (face centroid). Without it, sauc is
+    /// AUC-Borji (uniform negatives), and the output says so.
+    #[arg(long)]
+    negatives: Option<PathBuf>,
+    /// Evaluate only where this map (bool, or numeric non-zero) is true, e.g. the locations
+    /// some ray could reach.
+    #[arg(long)]
+    mask: Option<PathBuf>,
+    /// The maps are per face, not per vertex.
+    #[arg(long)]
+    per_face: bool,
+    /// Seed of the random draws (AUC-Judd jitter, AUC-Borji and shuffled-AUC splits).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Random splits averaged by AUC-Borji and the shuffled AUC.
+    #[arg(long, default_value_t = 100)]
+    splits: usize,
+    /// Threshold step of AUC-Borji and the shuffled AUC, on the min-max normalized prediction.
+    #[arg(long, default_value_t = 0.1)]
+    step: f64,
+    /// Rank tied values as they are in AUC-Judd instead of jittering them (the MIT code
+    /// jitters by 1e-7).
+    #[arg(long)]
+    no_judd_jitter: bool,
+    /// Output file: metrics.json (written atomically).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let params = MetricsParams {
+        splits: args.splits,
+        step: args.step,
+        seed: args.seed,
+        judd_jitter: !args.no_judd_jitter,
+        ..MetricsParams::default()
+    };
+    params.check()?;
+    let prepared = args.mesh.open()?;
+    let mesh = &prepared.mesh;
+    let (n, domain, unit) = if args.per_face {
+        (mesh.face_count(), "face", "faces")
+    } else {
+        (mesh.vertex_count(), "vertex", "vertices")
+    };
+    let hint = if args.per_face {
+        "per-vertex maps need no --per-face"
+    } else {
+        "per-face maps need --per-face"
+    };
+    let check_len = |path: &Path, what: &str, len: usize| -> Result<()> {
+        if len != n {
+            bail!(
+                "{}: {what} has {len} values, but the mesh has {n} {unit} ({hint})",
+                path.display()
+            );
+        }
+        Ok(())
+    };
+
+    let pred = read_map(&args.pred, "pred")?;
+    check_len(&args.pred, "pred", pred.len())?;
+    let truth = read_map(&args.truth, "truth")?;
+    check_len(&args.truth, "truth", truth.len())?;
+    let mask = match &args.mask {
+        Some(path) => {
+            let m = read_mask(path)?;
+            check_len(path, "mask", m.len())?;
+            Some(m)
+        }
+        None => None,
+    };
+    check_finite(&args.pred, "pred", &pred, mask.as_deref())?;
+    check_finite(&args.truth, "truth", &truth, mask.as_deref())?;
+
+    let (fixations, fixations_info) = match &args.fixations {
+        Some(path) => read_fixations(path, n, unit)?,
+        None => {
+            let d = derive_fixations(&truth, mask.as_deref()).with_context(|| {
+                format!(
+                    "{}: cannot derive fixations from the truth (give --fixations)",
+                    args.truth.display()
+                )
+            })?;
+            let described = match d.rule {
+                FixationRule::NonZero => {
+                    "the non-zero locations of the truth (fewer than half are non-zero)".to_string()
+                }
+                FixationRule::TopFraction { fraction } => format!(
+                    "the top {}% of the truth by value (at least half are non-zero, or none)",
+                    fraction * 100.0
+                ),
+            };
+            let mut info = json!({
+                "source": "derived from truth",
+                "described": described,
+                "count": d.indices.len(),
+            });
+            if let (Value::Object(m), Value::Object(rule)) =
+                (&mut info, serde_json::to_value(d.rule)?)
+            {
+                m.extend(rule);
+            }
+            (d.indices, info)
+        }
+    };
+
+    let negatives = match &args.negatives {
+        Some(path) => Some(read_negatives(path, &prepared, args.per_face, n, unit)?),
+        None => None,
+    };
+
+    let scores = evaluate(
+        &pred,
+        &truth,
+        &fixations,
+        negatives.as_ref().map(|(v, _)| v.as_slice()),
+        mask.as_deref(),
+        &params,
+    )
+    .with_context(|| {
+        format!(
+            "cannot evaluate {} against {}",
+            args.pred.display(),
+            args.truth.display()
+        )
+    })?;
+
+    let how_negatives = match scores.sauc_variant {
+        SaucVariant::Shuffled => format!(
+            "shuffled: per split, min(fixations, negatives) = {} of the {} distinct negative {} \
+             (other meshes' fixations) drawn without replacement, {} splits, threshold step {}",
+            scores.fixations.min(scores.negatives),
+            scores.negatives,
+            unit,
+            params.splits,
+            params.step
+        ),
+        SaucVariant::Borji => format!(
+            "borji: no negatives given, so sauc is AUC-Borji: per split, {} {} drawn uniformly \
+             with replacement from all evaluated {}, {} splits, threshold step {}",
+            scores.fixations, unit, unit, params.splits, params.step
+        ),
+    };
+    let mut summary = provenance();
+    if let Value::Object(m) = &mut summary {
+        m.insert(
+            "mesh".into(),
+            json!({
+                "path": args.mesh.mesh,
+                "vertices": mesh.vertex_count(),
+                "faces": mesh.face_count(),
+                "hash": prepared.report.hash,
+            }),
+        );
+        m.insert("domain".into(), json!(domain));
+        m.insert("length".into(), json!(n));
+        m.insert(
+            "pred".into(),
+            json!({ "path": args.pred, "length": pred.len() }),
+        );
+        m.insert(
+            "truth".into(),
+            json!({ "path": args.truth, "length": truth.len() }),
+        );
+        m.insert(
+            "mask".into(),
+            match (&args.mask, &mask) {
+                (Some(path), Some(k)) => json!({
+                    "path": path,
+                    "length": k.len(),
+                    "selected": k.iter().filter(|&&b| b).count(),
+                }),
+                _ => Value::Null,
+            },
+        );
+        m.insert("fixations".into(), fixations_info);
+        m.insert(
+            "negatives".into(),
+            negatives.map_or(Value::Null, |(_, info)| info),
+        );
+        m.insert("sauc_negatives".into(), json!(how_negatives));
+        m.insert("params".into(), serde_json::to_value(&params)?);
+        m.insert("metrics".into(), serde_json::to_value(&scores)?);
+    }
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the folder of {}", args.out.display()))?;
+    }
+    write_json(&args.out, &summary)?;
+    println!(
+        "CC {:.4}  KL {:.4}  SIM {:.4}  SE {:.4}  NSS {:.4}  AUC-Judd {:.4}  AUC-Borji {:.4}  \
+         sAUC {:.4} ({:?})",
+        scores.cc,
+        scores.kl,
+        scores.sim,
+        scores.se,
+        scores.nss,
+        scores.auc_judd,
+        scores.auc_borji,
+        scores.sauc,
+        scores.sauc_variant
+    );
+    println!(
+        "{} {} evaluated, {} fixated; wrote {}",
+        scores.evaluated,
+        unit,
+        scores.fixations,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// A 1-D numeric map as `f64` (checked for finiteness by [`check_finite`] once the mask is
+/// known).
+fn read_map(path: &Path, what: &str) -> Result<Vec<f64>> {
+    let a = npy::read(path)?;
+    a.one_d(path, what)?;
+    Ok(match a.values {
+        npy::Values::Float(v) => v,
+        npy::Values::Int(v) => v.into_iter().map(|x| x as f64).collect(),
+        npy::Values::Bool(v) => v.into_iter().map(|b| b as u8 as f64).collect(),
+    })
+}
+
+/// Errors on a NaN or infinity where the map is evaluated (inside the mask, if any): values
+/// outside it, e.g. a prediction left undefined where no ray reaches, are never read.
+fn check_finite(path: &Path, what: &str, v: &[f64], mask: Option<&[bool]>) -> Result<()> {
+    let bad = (0..v.len()).find(|&i| !v[i].is_finite() && mask.is_none_or(|m| m[i]));
+    if let Some(i) = bad {
+        bail!(
+            "{}: {what} has a non-finite value ({}) at index {i}{}",
+            path.display(),
+            v[i],
+            if mask.is_some() {
+                ", inside the mask"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(())
+}
+
+/// A 1-D mask: bool, or numeric with non-zero meaning inside.
+fn read_mask(path: &Path) -> Result<Vec<bool>> {
+    let a = npy::read(path)?;
+    a.one_d(path, "mask")?;
+    Ok(match a.values {
+        npy::Values::Bool(v) => v,
+        npy::Values::Int(v) => v.into_iter().map(|x| x != 0).collect(),
+        npy::Values::Float(v) => {
+            if let Some(i) = v.iter().position(|x| x.is_nan()) {
+                bail!("{}: mask has a NaN at index {i}", path.display());
+            }
+            v.into_iter().map(|x| x != 0.0).collect()
+        }
+    })
+}
+
+/// Checks integer indices against `n` locations.
+fn indices(path: &Path, what: &str, v: &[i64], n: usize, unit: &str) -> Result<Vec<u32>> {
+    v.iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            if x < 0 || x as u64 >= n as u64 {
+                bail!(
+                    "{}: {what} index {x} (entry {i}) is out of range for a mesh of {n} {unit}",
+                    path.display()
+                );
+            }
+            Ok(x as u32)
+        })
+        .collect()
+}
+
+/// Fixations from a file: integer indices, or a bool / float map of length `n`.
+fn read_fixations(path: &Path, n: usize, unit: &str) -> Result<(Vec<u32>, Value)> {
+    let a = npy::read(path)?;
+    let len = a.one_d(path, "fixations")?;
+    let (fix, format) = match &a.values {
+        npy::Values::Int(v) => (indices(path, "fixation", v, n, unit)?, "indices"),
+        npy::Values::Bool(_) | npy::Values::Float(_) if len != n => {
+            bail!(
+                "{}: a bool or float fixation array is read as a map and needs one value per \
+                 location ({n} {unit}), but it has {len}; give indices as an integer array",
+                path.display()
+            )
+        }
+        npy::Values::Bool(v) => (
+            (0..n as u32).filter(|&i| v[i as usize]).collect(),
+            "bool map",
+        ),
+        npy::Values::Float(v) => {
+            if let Some(i) = v.iter().position(|x| x.is_nan()) {
+                bail!("{}: fixation map has a NaN at index {i}", path.display());
+            }
+            (
+                (0..n as u32).filter(|&i| v[i as usize] > 0.0).collect(),
+                "map (> 0)",
+            )
+        }
+    };
+    if fix.is_empty() {
+        bail!("{}: no fixated location", path.display());
+    }
+    let mut unique = fix.clone();
+    unique.sort_unstable();
+    unique.dedup();
+    let info = json!({
+        "source": "file",
+        "path": path,
+        "format": format,
+        "length": len,
+        "count": unique.len(),
+    });
+    Ok((fix, info))
+}
+
+/// Negatives from a file: integer indices, or (k, 3) points snapped to this mesh.
+fn read_negatives(
+    path: &Path,
+    prepared: &meshgaze_mesh::PreparedMesh,
+    per_face: bool,
+    n: usize,
+    unit: &str,
+) -> Result<(Vec<u32>, Value)> {
+    let a = npy::read(path)?;
+    match (&a.values, a.shape.as_slice()) {
+        (npy::Values::Int(v), [len]) => {
+            let ix = indices(path, "negative", v, n, unit)?;
+            if ix.is_empty() {
+                bail!("{}: no negatives", path.display());
+            }
+            let mut unique = ix.clone();
+            unique.sort_unstable();
+            unique.dedup();
+            let info = json!({
+                "path": path,
+                "format": "indices",
+                "given": len,
+                "unique": unique.len(),
+            });
+            Ok((ix, info))
+        }
+        (npy::Values::Float(v), [k, 3]) => {
+            let points: Vec<[f32; 3]> = v
+                .chunks_exact(3)
+                .map(|c| [c[0] as f32, c[1] as f32, c[2] as f32])
+                .collect();
+            let norm = &prepared.normalization;
+            let sites: Vec<[f32; 3]> = if per_face {
+                prepared
+                    .mesh
+                    .face_centroids()
+                    .into_iter()
+                    .map(|c| norm.apply(c).to_array())
+                    .collect()
+            } else {
+                prepared
+                    .mesh
+                    .positions
+                    .iter()
+                    .map(|&p| norm.apply(p).to_array())
+                    .collect()
+            };
+            let snapped = shuffled_negatives(&sites, &points)
+                .with_context(|| format!("{}: cannot snap the negatives", path.display()))?;
+            let info = json!({
+                "path": path,
+                "format": "points in the normalized frame, snapped",
+                "given": k,
+                "unique": snapped.indices.len(),
+                "snapped_to": if per_face { "nearest face centroid" } else { "nearest vertex" },
+                "snap_distance_max": snapped.max_distance,
+                "snap_distance_mean": snapped.mean_distance,
+            });
+            Ok((snapped.indices, info))
+        }
+        (npy::Values::Float(_), shape) => bail!(
+            "{}: float negatives must be an (n, 3) array of points, got shape {shape:?}; give \
+             indices as an integer array",
+            path.display()
+        ),
+        (_, shape) => bail!(
+            "{}: negatives must be a 1-D integer array of indices or an (n, 3) float array of \
+             points, got {} with shape {shape:?}",
+            path.display(),
+            a.descr
+        ),
+    }
+}
+
+/// A small reader for the `.npy` arrays `eval` accepts: bool, integer and float dtypes,
+/// little-endian, 1-D or 2-D, C or Fortran order (returned in C order).
+mod npy {
+    use std::path::Path;
+
+    use anyhow::{bail, Context, Result};
+
+    pub enum Values {
+        Bool(Vec<bool>),
+        Int(Vec<i64>),
+        Float(Vec<f64>),
+    }
+
+    pub struct Array {
+        pub shape: Vec<usize>,
+        pub descr: String,
+        pub values: Values,
+    }
+
+    impl Array {
+        /// The length of a 1-D array, or an error naming the file.
+        pub fn one_d(&self, path: &Path, what: &str) -> Result<usize> {
+            match self.shape.as_slice() {
+                [n] => Ok(*n),
+                s => bail!(
+                    "{}: {what} must be a 1-D array, got shape {s:?}",
+                    path.display()
+                ),
+            }
+        }
+    }
+
+    /// The quoted value after `'key':` in a header dict.
+    fn field<'a>(header: &'a str, key: &str) -> Option<&'a str> {
+        let at = header.find(&format!("'{key}'"))? + key.len() + 2;
+        let rest = header[at..].trim_start().strip_prefix(':')?.trim_start();
+        Some(rest)
+    }
+
+    pub fn read(path: &Path) -> Result<Array> {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        parse(&bytes).with_context(|| format!("{}: not a readable .npy array", path.display()))
+    }
+
+    fn parse(bytes: &[u8]) -> Result<Array> {
+        if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+            bail!("no .npy magic number");
+        }
+        let (header_len, start) = match bytes[6] {
+            1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10usize),
+            2 | 3 if bytes.len() >= 12 => (
+                u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+                12,
+            ),
+            v => bail!("unsupported .npy version {v}"),
+        };
+        let end = start
+            .checked_add(header_len)
+            .filter(|&e| e <= bytes.len())
+            .context("truncated header")?;
+        let header = std::str::from_utf8(&bytes[start..end]).context("header is not text")?;
+        let descr = field(header, "descr")
+            .and_then(|r| {
+                let q = r.chars().next()?;
+                let r = &r[1..];
+                Some(&r[..r.find(q)?])
+            })
+            .context("no 'descr' in the header")?
+            .to_string();
+        let fortran = field(header, "fortran_order")
+            .context("no 'fortran_order' in the header")?
+            .starts_with("True");
+        let shape_text = field(header, "shape")
+            .and_then(|r| Some(&r[r.find('(')? + 1..r.find(')')?]))
+            .context("no 'shape' in the header")?;
+        let shape = shape_text
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(|s| s.parse::<usize>().context("bad shape"))
+            .collect::<Result<Vec<usize>>>()?;
+        let count = shape
+            .iter()
+            .try_fold(1usize, |a, &d| a.checked_mul(d))
+            .context("shape too large")?;
+        let mut chars = descr.chars();
+        let (order, kind) = (chars.next(), chars.next());
+        let size: usize = chars.as_str().parse().context("bad dtype size")?;
+        if order == Some('>') && size > 1 {
+            bail!("big-endian dtype {descr} is not supported");
+        }
+        let data = &bytes[end..];
+        if Some(data.len()) != count.checked_mul(size) {
+            bail!(
+                "{} data bytes for shape {shape:?} of {descr} (expected {})",
+                data.len(),
+                count.saturating_mul(size)
+            );
+        }
+        let words = data.chunks_exact(size.max(1));
+        let le = |w: &[u8]| {
+            let mut b = [0u8; 8];
+            b[..w.len()].copy_from_slice(w);
+            u64::from_le_bytes(b)
+        };
+        let values = match (kind, size) {
+            (Some('b'), 1) => Values::Bool(data.iter().map(|&b| b != 0).collect()),
+            (Some('u'), 1 | 2 | 4 | 8) => {
+                Values::Int(words.map(|w| le(w).min(i64::MAX as u64) as i64).collect())
+            }
+            (Some('i'), 1 | 2 | 4 | 8) => Values::Int(
+                words
+                    .map(|w| {
+                        let shift = 64 - 8 * w.len() as u32;
+                        ((le(w) << shift) as i64) >> shift
+                    })
+                    .collect(),
+            ),
+            (Some('f'), 4) => Values::Float(
+                words
+                    .map(|w| f32::from_le_bytes([w[0], w[1], w[2], w[3]]) as f64)
+                    .collect(),
+            ),
+            (Some('f'), 8) => Values::Float(words.map(|w| f64::from_bits(le(w))).collect()),
+            _ => bail!("unsupported dtype {descr} (bool, integer, float32 or float64 only)"),
+        };
+        let values = match (fortran, shape.as_slice()) {
+            (true, [rows, cols]) => {
+                let (r, c) = (*rows, *cols);
+                let reorder = |i: usize| (i % c) * r + i / c;
+                match values {
+                    Values::Bool(v) => Values::Bool((0..count).map(|i| v[reorder(i)]).collect()),
+                    Values::Int(v) => Values::Int((0..count).map(|i| v[reorder(i)]).collect()),
+                    Values::Float(v) => Values::Float((0..count).map(|i| v[reorder(i)]).collect()),
+                }
+            }
+            (true, s) if s.len() > 2 => bail!("Fortran-order arrays above 2-D are not supported"),
+            _ => values,
+        };
+        Ok(Array {
+            shape,
+            descr,
+            values,
+        })
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        fn npy(descr: &str, shape: &str, fortran: bool, data: &[u8]) -> Vec<u8> {
+            let mut h = format!(
+                "{{'descr': '{descr}', 'fortran_order': {}, 'shape': {shape}, }}",
+                if fortran { "True" } else { "False" }
+            );
+            while (10 + h.len() + 1) % 64 != 0 {
+                h.push(' ');
+            }
+            h.push('\n');
+            let mut b = b"\x93NUMPY\x01\x00".to_vec();
+            b.extend_from_slice(&(h.len() as u16).to_le_bytes());
+            b.extend_from_slice(h.as_bytes());
+            b.extend_from_slice(data);
+            b
+        }
+
+        #[test]
+        fn dtypes_shapes_and_orders() {
+            let a = parse(&npy(
+                "<i8",
+                "(2,)",
+                false,
+                &[
+                    5, 0, 0, 0, 0, 0, 0, 0, 255, 255, 255, 255, 255, 255, 255, 255,
+                ],
+            ))
+            .unwrap();
+            assert!(matches!(a.values, Values::Int(ref v) if v == &[5, -1]));
+            let a = parse(&npy("|b1", "(3,)", false, &[1, 0, 1])).unwrap();
+            assert!(matches!(a.values, Values::Bool(ref v) if v == &[true, false, true]));
+            let a = parse(&npy("<i2", "(1,)", false, &[0xfe, 0xff])).unwrap();
+            assert!(matches!(a.values, Values::Int(ref v) if v == &[-2]));
+            let f: Vec<u8> = [1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0]
+                .iter()
+                .flat_map(|x| x.to_le_bytes())
+                .collect();
+            let c = parse(&npy("<f4", "(2, 3)", false, &f)).unwrap();
+            assert_eq!(c.shape, vec![2, 3]);
+            assert!(
+                matches!(c.values, Values::Float(ref v) if v == &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+            );
+            // Fortran order: memory holds columns; returned in C order.
+            let fo = parse(&npy("<f4", "(2, 3)", true, &f)).unwrap();
+            assert!(
+                matches!(fo.values, Values::Float(ref v) if v == &[1.0, 3.0, 5.0, 2.0, 4.0, 6.0])
+            );
+            assert!(parse(&npy("<f4", "(4,)", false, &f[..12])).is_err());
+            assert!(parse(&npy("<c16", "(1,)", false, &[0; 16])).is_err());
+            assert!(parse(&npy(">f8", "(1,)", false, &[0; 8])).is_err());
+            assert!(parse(b"not an array").is_err());
+        }
+    }
+}

@@ -1,0 +1,201 @@
+//! `meshgaze study`: the reproducible studies of docs/results.md. `ablation` regenerates the
+//! paper's Table 1 on real attention fields through the simulator; `coverage` its Table 2.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use indicatif::ProgressBar;
+use meshgaze_diffusion::Method;
+use meshgaze_sampling::Strategy;
+use meshgaze_study::coverage::CoverageMesh;
+use meshgaze_study::{AblationParams, CoverageParams, Progress};
+
+use super::common::{secs, SamplingArgs};
+use super::gt::GtArgs;
+use super::simulate::SimulatorArgs;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    study: Study,
+}
+
+#[derive(clap::Subcommand)]
+enum Study {
+    /// Table 1: six pipelines (SRS/VCS x Direct/Euclidean/HCD) against real attention fields.
+    Ablation(Box<AblationArgs>),
+    /// Table 2: VCS and SRS coverage by face-count bucket.
+    Coverage(Box<CoverageArgs>),
+}
+
+#[derive(clap::Args)]
+struct AblationArgs {
+    /// Folders with a mesh and its `<truth-field>.npy`, or folders of such folders.
+    #[arg(long, num_args = 1.., required = true)]
+    meshes: Vec<PathBuf>,
+    /// Name of the per-vertex truth field file, without `.npy`.
+    #[arg(long, default_value = "fixation_time")]
+    truth_field: String,
+    /// Truth definitions: 0 = the raw field, w > 0 = smoothed along the surface with
+    /// sigma = w of the diagonal [default: 0,0.01,0.02].
+    #[arg(long, value_delimiter = ',')]
+    truth_widths: Option<Vec<f64>>,
+    /// Random participant halves for the split-half IC [default: 10].
+    #[arg(long)]
+    splits: Option<usize>,
+    /// Bootstrap replicates over participants [default: 200].
+    #[arg(long)]
+    bootstrap: Option<usize>,
+    /// Participant counts of the sample-efficiency curve [default: 1,2,4,8,16,22].
+    #[arg(long, value_delimiter = ',')]
+    efficiency_sizes: Option<Vec<usize>>,
+    /// Random subsets per point of the efficiency curve [default: 10].
+    #[arg(long)]
+    efficiency_draws: Option<usize>,
+    /// Skip the per-mesh figures.
+    #[arg(long)]
+    no_figures: bool,
+    #[command(flatten)]
+    sim: SimulatorArgs,
+    #[command(flatten)]
+    sampling: SamplingArgs,
+    #[command(flatten)]
+    gt: GtArgs,
+    /// Output folder; rerunning into it reuses the meshes already finished.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(clap::Args)]
+struct CoverageArgs {
+    /// Mesh files or folders searched recursively.
+    #[arg(long, num_args = 1.., required = true)]
+    meshes: Vec<PathBuf>,
+    /// Icosphere subdivision levels to add as procedural meshes [default: 4,5,6,7,8].
+    #[arg(long, value_delimiter = ',')]
+    subdivisions: Option<Vec<u32>>,
+    #[command(flatten)]
+    sim: SimulatorArgs,
+    #[command(flatten)]
+    sampling: SamplingArgs,
+    /// Output folder; rerunning into it reuses the meshes already finished.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// A progress bar over the study's steps; notes go above it, or to stdout without a terminal.
+struct Bar(ProgressBar);
+
+impl Progress for Bar {
+    fn begin(&self, steps: u64) {
+        self.0.set_length(steps);
+    }
+    fn advance(&self, message: &str) {
+        self.0.set_message(message.to_string());
+        self.0.inc(1);
+    }
+    fn note(&self, message: &str) {
+        if self.0.is_hidden() {
+            println!("{message}");
+        } else {
+            self.0.println(message);
+        }
+    }
+}
+
+pub fn run(args: Args) -> Result<()> {
+    match args.study {
+        Study::Ablation(a) => ablation(*a),
+        Study::Coverage(a) => coverage(*a),
+    }
+}
+
+fn ablation(a: AblationArgs) -> Result<()> {
+    let start = Instant::now();
+    let d = AblationParams::default();
+    let seed = a.sampling.seed.unwrap_or(d.seed);
+    let params = AblationParams {
+        truth_widths: a.truth_widths.unwrap_or(d.truth_widths),
+        splits: a.splits.unwrap_or(d.splits),
+        bootstrap: a.bootstrap.unwrap_or(d.bootstrap),
+        efficiency_sizes: a.efficiency_sizes.unwrap_or(d.efficiency_sizes),
+        efficiency_draws: a.efficiency_draws.unwrap_or(d.efficiency_draws),
+        seed,
+        simulator: a.sim.params(Some(seed))?,
+        sampling: a.sampling.params(Strategy::Vcs)?,
+        diffusion: a.gt.diffusion(Method::Hcd)?,
+        map: a.gt.map()?,
+        ..d
+    };
+    let meshes = meshgaze_study::discover(&a.meshes, &a.truth_field)?;
+    println!(
+        "ablation on {} meshes ({}), truths {:?}, {} observers each",
+        meshes.len(),
+        meshes
+            .iter()
+            .map(|m| m.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        params.truth_widths,
+        params.simulator.observers
+    );
+    let bar = Bar(crate::progress::bar(0, "ablation"));
+    let render = meshgaze_render::RenderParams {
+        views: 4,
+        size: 320,
+        up: params.simulator.up_axis,
+        ..Default::default()
+    }
+    .with_map(&params.map);
+    let figure = |m: &meshgaze_study::ablation::LoadedMesh,
+                  maps: &meshgaze_study::ablation::MeshMaps,
+                  png: &std::path::Path| {
+        meshgaze_study::figure::qualitative(m, maps, &render, png)
+    };
+    let results = meshgaze_study::run_ablation(
+        &meshes,
+        &a.out,
+        &params,
+        (!a.no_figures).then_some(&figure as meshgaze_study::runner::FigureFn),
+        &bar,
+    )
+    .with_context(|| format!("study into {}", a.out.display()))?;
+    bar.0.finish_and_clear();
+    let table = std::fs::read_to_string(a.out.join("table1.md")).unwrap_or_default();
+    println!("\n{table}");
+    println!(
+        "wrote {} ({} meshes) in {:.1} s",
+        a.out.display(),
+        results.len(),
+        secs(start)
+    );
+    Ok(())
+}
+
+fn coverage(a: CoverageArgs) -> Result<()> {
+    let start = Instant::now();
+    let d = CoverageParams::default();
+    let seed = a.sampling.seed.unwrap_or(d.seed);
+    let params = CoverageParams {
+        procedural_subdivisions: a.subdivisions.unwrap_or(d.procedural_subdivisions),
+        seed,
+        simulator: a.sim.params(Some(seed))?,
+        sampling: a.sampling.params(Strategy::Vcs)?,
+    };
+    let mut meshes = meshgaze_study::coverage::discover(&a.meshes)?;
+    meshes.extend(
+        params
+            .procedural_subdivisions
+            .iter()
+            .map(|&subdivisions| CoverageMesh::Icosphere { subdivisions }),
+    );
+    println!("coverage on {} meshes", meshes.len());
+    let bar = Bar(crate::progress::bar(0, "coverage"));
+    let rows = meshgaze_study::run_coverage(&meshes, &a.out, &params, &bar)
+        .with_context(|| format!("study into {}", a.out.display()))?;
+    bar.0.finish_and_clear();
+    println!("\n{}", meshgaze_study::report::table2_markdown(&rows));
+    println!("wrote {} in {:.1} s", a.out.display(), secs(start));
+    Ok(())
+}

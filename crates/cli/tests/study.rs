@@ -1,0 +1,188 @@
+//! `meshgaze study` end to end on a tiny procedural set, and the real published-GT check on
+//! the textured apple (skipped when ../shared is absent).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use meshgaze_export::{write_npy, write_ply, PlyMesh};
+use meshgaze_mesh::procedural;
+
+fn meshgaze(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_meshgaze"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A study folder: `mesh.ply` and a sparse `fixation_time.npy`.
+fn study_mesh(dir: &Path, mesh: &meshgaze_mesh::Mesh, seed: u64) {
+    std::fs::create_dir_all(dir).unwrap();
+    let pos: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.to_array()).collect();
+    write_ply(
+        &dir.join("mesh.ply"),
+        &PlyMesh {
+            positions: &pos,
+            faces: &mesh.faces,
+            colors: None,
+            quality: None,
+            comments: &[],
+        },
+    )
+    .unwrap();
+    let truth: Vec<f32> = meshgaze_simulate::procedural_truth(mesh, seed)
+        .into_iter()
+        .map(|v| if v > 0.5 { v } else { 0.0 })
+        .collect();
+    write_npy(&dir.join("fixation_time.npy"), &truth).unwrap();
+}
+
+const TINY: [&str; 10] = [
+    "--observers",
+    "4",
+    "--duration",
+    "2",
+    "--bootstrap",
+    "8",
+    "--splits",
+    "2",
+    "--efficiency-sizes",
+    "1,2,4",
+];
+
+#[test]
+fn study_ablation_and_coverage_on_a_tiny_set() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    study_mesh(&data.join("ball"), &procedural::icosphere(1.0, 3), 1);
+    study_mesh(&data.join("can"), &procedural::cylinder(0.5, 1.5, 40, 20), 2);
+    let out = tmp.path().join("ablation");
+    let mut args = vec![
+        "study",
+        "ablation",
+        "--meshes",
+        s(&data),
+        "--truth-widths",
+        "0,0.05",
+        "--out",
+        s(&out),
+    ];
+    args.extend(TINY);
+    let stdout = ok(&meshgaze(&args));
+    assert!(stdout.contains("# Ablation (Table 1)") && stdout.contains("VCS + HCD"));
+    for f in ["table1.md", "table1.json", "params.json", "meshes/ball.json"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    // The qualitative figure of each mesh and truth: a real PNG.
+    let png = std::fs::read(out.join("figures/can_smooth_0.05.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    assert!(!std::fs::read_to_string(out.join("table1.md"))
+        .unwrap()
+        .contains("n/a"));
+    // Resume: the second run reuses both meshes.
+    let again = ok(&meshgaze(&args));
+    assert_eq!(again.matches("finished earlier, reused").count(), 2, "{again}");
+
+    let cov = tmp.path().join("coverage");
+    let stdout = ok(&meshgaze(&[
+        "study",
+        "coverage",
+        "--meshes",
+        s(&data.join("ball/mesh.ply")),
+        "--subdivisions",
+        "2,4",
+        "--observers",
+        "4",
+        "--duration",
+        "2",
+        "--out",
+        s(&cov),
+    ]));
+    assert!(stdout.contains("# Coverage by resolution (Table 2)"), "{stdout}");
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cov.join("table2.json")).unwrap()).unwrap();
+    assert_eq!(t["meshes"].as_array().unwrap().len(), 3);
+    assert_eq!(t["buckets"][0]["bucket"], "<100k");
+}
+
+#[test]
+fn study_errors_name_the_problem() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = meshgaze(&[
+        "study",
+        "ablation",
+        "--meshes",
+        s(tmp.path()),
+        "--out",
+        s(&tmp.path().join("o")),
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("fixation_time.npy"), "{e}");
+}
+
+fn apple() -> Option<PathBuf> {
+    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/realdata/textured-gt/apple");
+    d.join("saliency_per_face.csv").is_file().then_some(d)
+}
+
+/// The published per-face GT of the textured apple drives the simulated observers; the map
+/// VCS + HCD builds from their gaze must agree with that GT, face by face.
+#[test]
+fn apple_published_gt_is_recovered_per_face() {
+    let Some(apple) = apple() else {
+        eprintln!("skipped: ../shared/realdata/textured-gt/apple is absent");
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let mesh = apple.join("Apple_v01_l3.obj");
+    let gt = apple.join("saliency_per_face.csv");
+    let sim = tmp.path().join("sim");
+    ok(&meshgaze(&[
+        "simulate", "--mesh", s(&mesh), "--truth", s(&gt), "--seed", "1", "--out", s(&sim),
+    ]));
+    let run = tmp.path().join("run");
+    ok(&meshgaze(&[
+        "run",
+        "--mesh",
+        s(&mesh),
+        "--gaze",
+        s(&sim.join("recording.csv")),
+        "--scene",
+        s(&sim.join("scene.toml")),
+        "--out",
+        s(&run),
+    ]));
+    let metrics = tmp.path().join("metrics.json");
+    ok(&meshgaze(&[
+        "eval",
+        "--mesh",
+        s(&mesh),
+        "--pred",
+        s(&run.join("face_saliency.npy")),
+        "--truth",
+        s(&gt),
+        "--per-face",
+        "--out",
+        s(&metrics),
+    ]));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&metrics).unwrap()).unwrap();
+    let scores = &m["scores"];
+    let cc = scores["cc"].as_f64().unwrap();
+    assert!(cc > 0.6, "CC with the published GT: {m}");
+    assert!(scores["sauc"].as_f64().unwrap() > 0.6, "{m}");
+}

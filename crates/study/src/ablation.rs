@@ -1,0 +1,527 @@
+//! The ablation study (the paper's Table 1) on real attention fields: for each mesh and truth
+//! definition, simulate observers who follow the truth, acquire with SRS and VCS from the same
+//! recording, build Direct / Euclidean / HCD maps, and score each of the six pipelines against
+//! the truth, with internal consistency (odd/even, Eq. 12, and split-half by participant),
+//! bootstrap confidence intervals over participants, and a sample-efficiency curve.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::Vec3;
+use meshgaze_diffusion::{DiffusionParams, Method};
+use meshgaze_export::{read_npy_f32, write_json, write_npy};
+use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
+use meshgaze_metrics::Scores;
+use meshgaze_sampling::{Caster, SamplingParams, Strategy};
+use meshgaze_simulate::simulate;
+use serde::{Deserialize, Serialize};
+
+use crate::acquire::acquire_parts;
+use crate::fields::{Parity, SubjectFields};
+use crate::resample::{bootstrap, bootstrap_interval, mean, random_halves, stream, subset};
+use crate::score;
+use crate::{AblationParams, StudyError};
+
+/// One mesh of the study and its truth field.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StudyMesh {
+    pub name: String,
+    pub mesh: PathBuf,
+    pub truth: PathBuf,
+}
+
+/// The six pipelines, in the order of the tables.
+pub const PIPELINES: [(Strategy, Method); 6] = [
+    (Strategy::Srs, Method::Direct),
+    (Strategy::Srs, Method::Euclidean),
+    (Strategy::Srs, Method::Hcd),
+    (Strategy::Vcs, Method::Direct),
+    (Strategy::Vcs, Method::Euclidean),
+    (Strategy::Vcs, Method::Hcd),
+];
+
+/// A pipeline's short name, e.g. `vcs_hcd`.
+pub fn pipeline_name(strategy: Strategy, method: Method) -> String {
+    format!("{strategy:?}_{method:?}").to_lowercase()
+}
+
+/// A pipeline's display name, e.g. `VCS + HCD`.
+pub fn pipeline_label(strategy: Strategy, method: Method) -> String {
+    let m = match method {
+        Method::Hcd => "HCD",
+        Method::Euclidean => "Euclidean",
+        Method::Direct => "Direct",
+    };
+    format!("{} + {m}", format!("{strategy:?}").to_uppercase())
+}
+
+/// A point of the sample-efficiency curve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EfficiencyPoint {
+    pub participants: usize,
+    /// Mean CC between the map of `participants` random participants and the all-participant map.
+    pub cc_with_all: Option<f64>,
+    /// Mean CC between that map and the truth.
+    pub cc_with_truth: Option<f64>,
+}
+
+/// Per bootstrap replicate (same replicate index across pipelines and meshes), for intervals
+/// of means over meshes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Replicates {
+    pub cc: Vec<Option<f64>>,
+    pub kl: Vec<Option<f64>>,
+    pub ic_odd_even: Vec<Option<f64>>,
+    pub ic_split_half: Vec<Option<f64>>,
+}
+
+/// One pipeline on one mesh and truth definition.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PipelineResult {
+    pub pipeline: String,
+    pub strategy: Strategy,
+    pub method: Method,
+    pub coverage: f64,
+    pub rays_kept: u64,
+    /// Eq. 12: CC of the maps of the odd and the even samples.
+    pub ic_odd_even: Option<f64>,
+    pub ic_odd_even_ci: Option<[f64; 2]>,
+    /// Mean CC of the maps of two random halves of the participants.
+    pub ic_split_half: Option<f64>,
+    pub ic_split_half_ci: Option<[f64; 2]>,
+    /// The all-participant map against the truth.
+    pub scores: Scores,
+    pub cc_ci: Option<[f64; 2]>,
+    pub kl_ci: Option<[f64; 2]>,
+    pub efficiency: Vec<EfficiencyPoint>,
+    pub replicates: Replicates,
+}
+
+/// All pipelines on one mesh for one truth definition.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthResult {
+    pub truth_width: f64,
+    pub samples: u64,
+    pub samples_valid: u64,
+    pub pipelines: Vec<PipelineResult>,
+}
+
+/// How the negatives of sAUC were drawn for a mesh.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Negatives {
+    /// `shuffled`: fixated vertices of the other meshes, in the normalized frame, snapped to
+    /// this mesh's nearest vertex; `borji`: uniform over this mesh's vertices (no other mesh).
+    pub kind: String,
+    pub count: usize,
+    pub from_meshes: Vec<String>,
+}
+
+/// The study's result for one mesh: what `meshes/<name>.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeshResult {
+    pub name: String,
+    pub mesh: PathBuf,
+    pub truth: PathBuf,
+    pub vertices: usize,
+    pub faces: usize,
+    pub mesh_hash: String,
+    /// Positives of NSS and the AUCs: the fixated vertices of the raw field.
+    pub fixated_vertices: usize,
+    pub fixations_rule: String,
+    pub negatives: Negatives,
+    pub truths: Vec<TruthResult>,
+    /// Identifies the inputs and parameters; a finished mesh is reused only if it matches.
+    pub fingerprint: String,
+    pub seconds: f64,
+}
+
+/// A loaded study mesh: prepared mesh, raw field, fixated vertices.
+pub struct LoadedMesh {
+    pub spec: StudyMesh,
+    pub prepared: PreparedMesh,
+    pub raw: Vec<f32>,
+    pub fixated: Vec<u32>,
+    pub fixations_rule: String,
+}
+
+impl LoadedMesh {
+    /// Loads the mesh and its truth field, checking the field against the mesh.
+    pub fn load(spec: &StudyMesh) -> Result<LoadedMesh, StudyError> {
+        let prepared = PreparedMesh::open(&spec.mesh, &LoadOptions::default())
+            .map_err(|e| StudyError::Input(e.to_string()))?;
+        let raw = read_npy_f32(&spec.truth)
+            .map_err(|e| StudyError::Input(format!("{}: {e}", spec.truth.display())))?;
+        crate::truth::check_field(
+            &raw,
+            prepared.mesh.positions.len(),
+            &spec.truth.display().to_string(),
+        )?;
+        let (fixated, fixations_rule) = score::fixated(&raw)
+            .map_err(|e| StudyError::Input(format!("{}: {e}", spec.truth.display())))?;
+        Ok(LoadedMesh {
+            spec: spec.clone(),
+            prepared,
+            raw,
+            fixated,
+            fixations_rule,
+        })
+    }
+
+    /// The fixated vertices in the normalized frame (unit AABB diagonal, centred).
+    pub fn fixated_points(&self) -> Vec<Vec3> {
+        self.fixated
+            .iter()
+            .map(|&v| {
+                self.prepared
+                    .normalization
+                    .apply(self.prepared.mesh.positions[v as usize])
+            })
+            .collect()
+    }
+}
+
+/// Finds the study meshes in `dirs`: a folder holding `<truth_field>.npy` and one mesh file
+/// (`mesh.*` preferred) is one mesh named after the folder; any other folder is searched one
+/// level down, in name order.
+pub fn discover(dirs: &[PathBuf], truth_field: &str) -> Result<Vec<StudyMesh>, StudyError> {
+    let mut out = Vec::new();
+    for dir in dirs {
+        if let Some(m) = study_mesh(dir, truth_field)? {
+            out.push(m);
+            continue;
+        }
+        let mut subs: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(|e| StudyError::Input(format!("cannot read {}: {e}", dir.display())))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_dir())
+            .collect();
+        subs.sort();
+        for sub in subs {
+            if let Some(m) = study_mesh(&sub, truth_field)? {
+                out.push(m);
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(StudyError::Input(format!(
+            "no mesh with a {truth_field}.npy in {}",
+            dirs.iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    let mut names: Vec<&str> = out.iter().map(|m| m.name.as_str()).collect();
+    names.sort();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(StudyError::Input(format!(
+            "two study meshes are named {}: rename one folder",
+            w[0]
+        )));
+    }
+    Ok(out)
+}
+
+/// Mesh file extensions the loader reads.
+pub const MESH_EXTENSIONS: [&str; 6] = ["ply", "obj", "off", "stl", "gltf", "glb"];
+
+fn study_mesh(dir: &Path, truth_field: &str) -> Result<Option<StudyMesh>, StudyError> {
+    let truth = dir.join(format!("{truth_field}.npy"));
+    if !truth.is_file() {
+        return Ok(None);
+    }
+    let mut meshes: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| StudyError::Input(format!("cannot read {}: {e}", dir.display())))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| MESH_EXTENSIONS.contains(&e.to_lowercase().as_str()))
+        })
+        .collect();
+    meshes.sort_by_key(|p| (p.file_stem().and_then(|s| s.to_str()) != Some("mesh"), p.clone()));
+    let Some(mesh) = meshes.into_iter().next() else {
+        return Err(StudyError::Input(format!(
+            "{} has {truth_field}.npy but no mesh file",
+            dir.display()
+        )));
+    };
+    let name = dir
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("mesh")
+        .to_string();
+    Ok(Some(StudyMesh { name, mesh, truth }))
+}
+
+/// A stable 64-bit hash of a string (FNV-1a), for per-mesh seeds and fingerprints.
+pub fn stable_hash(s: &str) -> u64 {
+    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// Maps written for one truth definition, for figures and reuse: the truth and each
+/// pipeline's all-participant map, per vertex in [0, 1].
+pub struct MeshMaps {
+    pub truth_width: f64,
+    pub truth: Vec<f32>,
+    pub pipelines: Vec<(String, Vec<f32>)>,
+}
+
+/// Runs the study on one loaded mesh. `negatives` are this mesh's sAUC negatives (vertex
+/// indices) or `None` for AUC-Borji. `step` is called after each (truth, strategy) stage.
+pub fn run_mesh(
+    mesh: &LoadedMesh,
+    negatives: Option<&[u32]>,
+    negatives_info: Negatives,
+    fingerprint: String,
+    params: &AblationParams,
+    step: &(dyn Fn(&str) + Sync),
+) -> Result<(MeshResult, Vec<MeshMaps>), StudyError> {
+    let start = Instant::now();
+    let prepared = &mesh.prepared;
+    let caster = Caster::new(&prepared.mesh);
+    let mesh_seed = params.seed ^ stable_hash(&mesh.spec.name);
+    let mut truths = Vec::new();
+    let mut all_maps = Vec::new();
+    for (wi, &width) in params.truth_widths.iter().enumerate() {
+        let truth = crate::truth::truth_field(prepared, &mesh.raw, width);
+        let mut sim_params = params.simulator.clone();
+        sim_params.seed = meshgaze_sampling::rng::mix64(mesh_seed ^ wi as u64);
+        let sim = simulate(&prepared.mesh, Some(&truth), &sim_params, &|_| {})
+            .map_err(|e| StudyError::Input(format!("{}: {e}", mesh.spec.name)))?;
+        let mut pipelines = Vec::new();
+        let mut maps = Vec::new();
+        for strategy in [Strategy::Srs, Strategy::Vcs] {
+            let sampling = SamplingParams {
+                strategy,
+                seed: sim_params.seed,
+                ..params.sampling.clone()
+            };
+            let hits = acquire_parts(
+                &prepared.mesh,
+                &caster,
+                &sim.recording,
+                &sim.scene,
+                &sampling,
+                &|_| {},
+            );
+            for method in [Method::Direct, Method::Euclidean, Method::Hcd] {
+                let diffusion = DiffusionParams {
+                    method,
+                    ..params.diffusion.clone()
+                };
+                let fields = SubjectFields::build(prepared, &hits.parts, &diffusion, &params.map);
+                let (result, map) = evaluate_pipeline(
+                    &fields,
+                    &truth,
+                    &mesh.fixated,
+                    negatives,
+                    params,
+                    mesh_seed ^ wi as u64,
+                )?;
+                maps.push((pipeline_name(strategy, method), map));
+                pipelines.push(PipelineResult {
+                    pipeline: pipeline_name(strategy, method),
+                    strategy,
+                    method,
+                    coverage: hits.coverage,
+                    rays_kept: hits.counts.rays_kept,
+                    ..result
+                });
+            }
+            step(&format!(
+                "{} width {width} {}",
+                mesh.spec.name,
+                format!("{strategy:?}").to_uppercase()
+            ));
+        }
+        truths.push(TruthResult {
+            truth_width: width,
+            samples: sim.recording.samples.len() as u64,
+            samples_valid: sim.recording.samples.iter().filter(|s| s.usable_ray().is_some()).count() as u64,
+            pipelines,
+        });
+        all_maps.push(MeshMaps {
+            truth_width: width,
+            truth,
+            pipelines: maps,
+        });
+    }
+    Ok((
+        MeshResult {
+            name: mesh.spec.name.clone(),
+            mesh: mesh.spec.mesh.clone(),
+            truth: mesh.spec.truth.clone(),
+            vertices: prepared.mesh.positions.len(),
+            faces: prepared.mesh.faces.len(),
+            mesh_hash: prepared.report.hash.clone(),
+            fixated_vertices: mesh.fixated.len(),
+            fixations_rule: mesh.fixations_rule.clone(),
+            negatives: negatives_info,
+            truths,
+            fingerprint,
+            seconds: start.elapsed().as_secs_f64(),
+        },
+        all_maps,
+    ))
+}
+
+/// Scores, consistency, intervals and the efficiency curve of one pipeline's fields.
+fn evaluate_pipeline(
+    fields: &SubjectFields,
+    truth: &[f32],
+    fixated: &[u32],
+    negatives: Option<&[u32]>,
+    params: &AblationParams,
+    seed: u64,
+) -> Result<(PipelineResult, Vec<f32>), StudyError> {
+    let n = fields.subjects();
+    let everyone: Vec<usize> = (0..n).collect();
+    let full = fields.map(&everyone, Parity::Both);
+    let scores = score::evaluate(&full, truth, fixated, negatives, &params.metrics)?;
+    let cc = |a: &[f32], b: &[f32]| meshgaze_metrics::cc(a, b);
+    let ic_odd_even = cc(
+        &fields.map(&everyone, Parity::Odd),
+        &fields.map(&everyone, Parity::Even),
+    );
+    // Split-half: the same random halves for every pipeline (stream 1).
+    let halves: Vec<Option<f64>> = (0..params.splits)
+        .map(|k| {
+            let (a, b) = random_halves(n, &mut stream(seed, 1, k as u64));
+            cc(&fields.map(&a, Parity::Both), &fields.map(&b, Parity::Both))
+        })
+        .collect();
+    let ic_split_half = mean(&halves.iter().flatten().copied().collect::<Vec<_>>());
+    // Bootstrap over participants (stream 2): participants drawn with replacement for CC, KL
+    // and the odd/even IC; for the split-half IC, a random split with each half resampled
+    // within itself, so that no participant is on both sides.
+    let mut rep = Replicates::default();
+    for b in 0..params.bootstrap {
+        let mut rng = stream(seed, 2, b as u64);
+        let sample = bootstrap(&everyone, n, &mut rng);
+        let map = fields.map(&sample, Parity::Both);
+        rep.cc.push(cc(&map, truth));
+        rep.kl.push(score::kl(truth, &map));
+        rep.ic_odd_even.push(cc(
+            &fields.map(&sample, Parity::Odd),
+            &fields.map(&sample, Parity::Even),
+        ));
+        let (a, c) = random_halves(n, &mut rng);
+        let a = bootstrap(&a, a.len(), &mut rng);
+        let c = bootstrap(&c, c.len(), &mut rng);
+        rep.ic_split_half
+            .push(cc(&fields.map(&a, Parity::Both), &fields.map(&c, Parity::Both)));
+    }
+    let ci = |v: &[Option<f64>], estimate: Option<f64>, max: f64| {
+        bootstrap_interval(
+            &v.iter().flatten().copied().collect::<Vec<_>>(),
+            estimate?,
+            params.confidence,
+            max,
+        )
+    };
+    // Sample efficiency (stream 3).
+    let mut sizes: Vec<usize> = params.efficiency_sizes.iter().map(|&k| k.min(n)).collect();
+    sizes.dedup();
+    let efficiency = sizes
+        .iter()
+        .map(|&k| {
+            let draws = if k == n { 1 } else { params.efficiency_draws.max(1) };
+            let (mut with_all, mut with_truth) = (Vec::new(), Vec::new());
+            for d in 0..draws {
+                let s = subset(n, k, &mut stream(seed, 3 + k as u64, d as u64));
+                let m = fields.map(&s, Parity::Both);
+                with_all.extend(cc(&m, &full));
+                with_truth.extend(cc(&m, truth));
+            }
+            EfficiencyPoint {
+                participants: k,
+                cc_with_all: mean(&with_all),
+                cc_with_truth: mean(&with_truth),
+            }
+        })
+        .collect();
+    Ok((
+        PipelineResult {
+            pipeline: String::new(),
+            strategy: Strategy::Vcs,
+            method: Method::Hcd,
+            coverage: 0.0,
+            rays_kept: 0,
+            ic_odd_even,
+            ic_odd_even_ci: ci(&rep.ic_odd_even, ic_odd_even, 1.0),
+            ic_split_half,
+            ic_split_half_ci: ci(&rep.ic_split_half, ic_split_half, 1.0),
+            cc_ci: ci(&rep.cc, Some(scores.cc), 1.0),
+            kl_ci: ci(&rep.kl, Some(scores.kl), f64::INFINITY),
+            scores,
+            efficiency,
+            replicates: rep,
+        },
+        full,
+    ))
+}
+
+/// The fingerprint of one mesh's run: inputs, the other meshes (they give the negatives) and
+/// every parameter.
+pub fn fingerprint(mesh: &LoadedMesh, others: &[String], params: &AblationParams) -> String {
+    let text = serde_json::json!({
+        "mesh_hash": mesh.prepared.report.hash,
+        "truth_len": mesh.raw.len(),
+        "truth_hash": format!("{:016x}", mesh.raw.iter().fold(0u64, |h, v| meshgaze_sampling::rng::mix64(h ^ v.to_bits() as u64))),
+        "others": others,
+        "params": params,
+        "version": env!("CARGO_PKG_VERSION"),
+    })
+    .to_string();
+    format!("{:016x}", stable_hash(&text))
+}
+
+/// Writes the maps of one mesh into `dir/<width>/`: `truth.npy` and `<pipeline>.npy`.
+pub fn write_maps(dir: &Path, maps: &[MeshMaps]) -> Result<(), StudyError> {
+    for m in maps {
+        let sub = dir.join(width_dir(m.truth_width));
+        std::fs::create_dir_all(&sub)
+            .map_err(|e| StudyError::Output(format!("{}: {e}", sub.display())))?;
+        write_npy(&sub.join("truth.npy"), &m.truth)?;
+        for (name, map) in &m.pipelines {
+            write_npy(&sub.join(format!("{name}.npy")), map)?;
+        }
+    }
+    Ok(())
+}
+
+/// Reads the maps [`write_maps`] wrote for one truth definition from `dir`.
+pub fn read_maps(dir: &Path, truth_width: f64) -> Result<MeshMaps, StudyError> {
+    let read = |name: &str| {
+        let p = dir.join(format!("{name}.npy"));
+        read_npy_f32(&p).map_err(|e| StudyError::Input(format!("{}: {e}", p.display())))
+    };
+    let mut pipelines = Vec::new();
+    for (strategy, method) in PIPELINES {
+        let name = pipeline_name(strategy, method);
+        let map = read(&name)?;
+        pipelines.push((name, map));
+    }
+    Ok(MeshMaps {
+        truth_width,
+        truth: read("truth")?,
+        pipelines,
+    })
+}
+
+/// The folder name of a truth definition, e.g. `raw` or `smooth_0.01`.
+pub fn width_dir(width: f64) -> String {
+    if width <= 0.0 {
+        "raw".to_string()
+    } else {
+        format!("smooth_{width}")
+    }
+}
+
+/// Writes a mesh result atomically.
+pub fn write_result(path: &Path, result: &MeshResult) -> Result<(), StudyError> {
+    Ok(write_json(path, result)?)
+}

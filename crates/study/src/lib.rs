@@ -1,0 +1,35 @@
+//! Studies: reproducible evaluations of the whole pipeline. The ablation (the paper's Table 1)
+//! simulates observers who follow a real attention field, acquires with SRS and VCS from the
+//! same recording, builds Direct, Euclidean and HCD maps, and scores each against the field; the
+//! coverage study (Table 2) compares the faces VCS and SRS reach, by mesh resolution. Both are
+//! seeded and resume after an interruption. See docs/results.md.
+
+pub mod ablation;
+pub mod acquire;
+pub mod coverage;
+pub mod fields;
+pub mod figure;
+pub mod params;
+pub mod report;
+pub mod resample;
+pub mod runner;
+pub mod score;
+pub mod truth;
+
+pub use ablation::{discover, StudyMesh};
+pub use params::{AblationParams, CoverageParams};
+pub use runner::{run_ablation, run_coverage, Progress, Silent};
+
+/// Why a study could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// A missing or malformed input; the message names the file.
+    #[error("{0}")]
+    Input(String),
+    #[error("{0}")]
+    Output(String),
+    #[error(transparent)]
+    Export(#[from] meshgaze_export::ExportError),
+    #[error(transparent)]
+    Metrics(#[from] meshgaze_metrics::MetricsError),
+}

@@ -1,0 +1,246 @@
+//! Running the studies over many meshes: per-mesh results are written as each mesh finishes,
+//! and a rerun with the same inputs and parameters reuses them, so an interrupted study resumes
+//! where it stopped. Tables are rebuilt from all per-mesh results at the end.
+
+use std::path::{Path, PathBuf};
+
+use meshgaze_export::{write_atomic, write_json};
+use serde_json::json;
+
+use crate::ablation::{
+    fingerprint, read_maps, run_mesh, width_dir, write_maps, write_result, LoadedMesh, MeshMaps,
+    MeshResult, Negatives, StudyMesh,
+};
+use crate::coverage::{measure, table2, CoverageMesh, CoverageRow};
+use crate::report::{table1, table1_markdown, table2_markdown};
+use crate::{score, AblationParams, CoverageParams, StudyError};
+
+/// What a study tells its caller while it runs (a progress bar, a log).
+pub trait Progress: Sync {
+    /// The number of steps to come.
+    fn begin(&self, _steps: u64) {}
+    /// One step done.
+    fn advance(&self, _message: &str) {}
+    /// A line worth printing (a mesh reused or finished).
+    fn note(&self, _message: &str) {}
+}
+
+/// No progress output.
+pub struct Silent;
+impl Progress for Silent {}
+
+/// Renders a figure of one mesh's maps (truth and the pipelines) into a PNG.
+pub type FigureFn<'a> = &'a (dyn Fn(&LoadedMesh, &MeshMaps, &Path) -> Result<(), StudyError> + Sync);
+
+/// Runs the ablation on `meshes` into `out`: `meshes/<name>.json`, `maps/<name>/<truth>/*.npy`,
+/// optional figures `figures/<name>_<truth>.png`, `table1.json`, `table1.md`, `params.json`.
+pub fn run_ablation(
+    meshes: &[StudyMesh],
+    out: &Path,
+    params: &AblationParams,
+    figure: Option<FigureFn>,
+    progress: &dyn Progress,
+) -> Result<Vec<MeshResult>, StudyError> {
+    params.check().map_err(StudyError::Input)?;
+    for sub in ["meshes", "maps", "figures"] {
+        mkdir(&out.join(sub))?;
+    }
+    write_json(&out.join("params.json"), params)?;
+    let loaded: Vec<LoadedMesh> = meshes
+        .iter()
+        .map(LoadedMesh::load)
+        .collect::<Result<_, _>>()?;
+    let points: Vec<Vec<glam::Vec3>> = loaded.iter().map(LoadedMesh::fixated_points).collect();
+    progress.begin((loaded.len() * params.truth_widths.len() * 2) as u64);
+    let mut results = Vec::new();
+    for (i, mesh) in loaded.iter().enumerate() {
+        let others: Vec<String> = loaded
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != i)
+            .map(|(_, m)| m.spec.name.clone())
+            .collect();
+        let fp = fingerprint(mesh, &others, params);
+        let path = out.join("meshes").join(format!("{}.json", mesh.spec.name));
+        if let Some(done) = previous(&path, &fp) {
+            progress.note(&format!("{}: finished earlier, reused", mesh.spec.name));
+            for _ in 0..params.truth_widths.len() * 2 {
+                progress.advance(&mesh.spec.name);
+            }
+            figures(figure, mesh, &params.truth_widths, out)?;
+            results.push(done);
+            continue;
+        }
+        let other_points: Vec<glam::Vec3> = points
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != i)
+            .flat_map(|(_, p)| p.iter().copied())
+            .collect();
+        let (negatives, info) = if other_points.is_empty() {
+            (
+                None,
+                Negatives {
+                    kind: "borji".into(),
+                    count: 0,
+                    from_meshes: Vec::new(),
+                },
+            )
+        } else {
+            let normalized: Vec<glam::Vec3> = mesh
+                .prepared
+                .mesh
+                .positions
+                .iter()
+                .map(|&p| mesh.prepared.normalization.apply(p))
+                .collect();
+            let n = score::snap(&normalized, &other_points)?;
+            let count = n.len();
+            (
+                Some(n),
+                Negatives {
+                    kind: "shuffled".into(),
+                    count,
+                    from_meshes: others.clone(),
+                },
+            )
+        };
+        let (result, maps) = run_mesh(mesh, negatives.as_deref(), info, fp, params, &|m| {
+            progress.advance(m)
+        })?;
+        let map_dir = out.join("maps").join(&mesh.spec.name);
+        write_maps(&map_dir, &maps)?;
+        write_result(&path, &result)?;
+        progress.note(&format!(
+            "{}: {} faces, done in {:.1} s",
+            result.name, result.faces, result.seconds
+        ));
+        drop(maps);
+        figures(figure, mesh, &params.truth_widths, out)?;
+        results.push(result);
+    }
+    let tables = table1(&results, params.confidence);
+    let negatives = negatives_description(&results);
+    write_json(
+        &out.join("table1.json"),
+        &json!({
+            "negatives": negatives,
+            "confidence": params.confidence,
+            "params": params,
+            "tables": tables,
+            "meshes": results.iter().map(|r| json!({
+                "name": r.name, "faces": r.faces, "vertices": r.vertices,
+                "fixated_vertices": r.fixated_vertices, "fixations_rule": r.fixations_rule,
+                "negatives": r.negatives, "seconds": r.seconds,
+            })).collect::<Vec<_>>(),
+        }),
+    )?;
+    write_atomic(
+        &out.join("table1.md"),
+        table1_markdown(&tables, &results, &negatives, params.confidence).as_bytes(),
+    )?;
+    Ok(results)
+}
+
+fn negatives_description(results: &[MeshResult]) -> String {
+    if results.iter().all(|r| r.negatives.kind == "shuffled") {
+        "fixated vertices of the other meshes, in the normalized frame (unit AABB diagonal, centred), snapped to this mesh's nearest vertex (shuffled AUC)".into()
+    } else if results.iter().all(|r| r.negatives.kind == "borji") {
+        "uniform over this mesh's vertices (AUC-Borji: no other mesh to shuffle from)".into()
+    } else {
+        "mixed: see each mesh's negatives in table1.json".into()
+    }
+}
+
+/// Runs the coverage study on `meshes` into `out`: `coverage/<name>.json`, `table2.json`,
+/// `table2.md`, `params.json`.
+pub fn run_coverage(
+    meshes: &[CoverageMesh],
+    out: &Path,
+    params: &CoverageParams,
+    progress: &dyn Progress,
+) -> Result<Vec<CoverageRow>, StudyError> {
+    params.check().map_err(StudyError::Input)?;
+    mkdir(&out.join("coverage"))?;
+    write_json(&out.join("params.json"), params)?;
+    progress.begin(meshes.len() as u64);
+    let mut rows = Vec::new();
+    for mesh in meshes {
+        let prepared = mesh.prepare()?;
+        let fp = format!(
+            "{:016x}",
+            crate::ablation::stable_hash(
+                &json!({ "mesh_hash": prepared.report.hash, "name": mesh.name(), "params": params, "version": env!("CARGO_PKG_VERSION") })
+                    .to_string()
+            )
+        );
+        let path = out.join("coverage").join(format!("{}.json", mesh.name()));
+        let reused = std::fs::read_to_string(&path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<CoverageRow>(&t).ok())
+            .filter(|r| r.fingerprint == fp);
+        let row = match reused {
+            Some(r) => {
+                progress.note(&format!("{}: finished earlier, reused", r.name));
+                r
+            }
+            None => {
+                let r = measure(mesh, &prepared, fp, params)?;
+                write_json(&path, &r)?;
+                progress.note(&format!(
+                    "{}: {} faces, VCS {:.2}%, SRS {:.2}% ({:.1} s)",
+                    r.name,
+                    r.faces,
+                    100.0 * r.vcs_coverage,
+                    100.0 * r.srs_coverage,
+                    r.seconds
+                ));
+                r
+            }
+        };
+        progress.advance(&row.name);
+        rows.push(row);
+    }
+    write_json(
+        &out.join("table2.json"),
+        &json!({ "params": params, "buckets": table2(&rows), "meshes": rows }),
+    )?;
+    write_atomic(&out.join("table2.md"), table2_markdown(&rows).as_bytes())?;
+    Ok(rows)
+}
+
+/// Renders each missing figure of `mesh` from its saved maps, so that a study first run
+/// without figures gets them on a rerun.
+fn figures(
+    figure: Option<FigureFn>,
+    mesh: &LoadedMesh,
+    widths: &[f64],
+    out: &Path,
+) -> Result<(), StudyError> {
+    let Some(figure) = figure else {
+        return Ok(());
+    };
+    for &w in widths {
+        let png = out
+            .join("figures")
+            .join(format!("{}_{}.png", mesh.spec.name, width_dir(w)));
+        if png.is_file() {
+            continue;
+        }
+        let dir = out.join("maps").join(&mesh.spec.name).join(width_dir(w));
+        let maps = read_maps(&dir, w)?;
+        figure(mesh, &maps, &png)?;
+    }
+    Ok(())
+}
+
+fn previous(path: &Path, fingerprint: &str) -> Option<MeshResult> {
+    let text = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str::<MeshResult>(&text)
+        .ok()
+        .filter(|r| r.fingerprint == fingerprint)
+}
+
+fn mkdir(p: &PathBuf) -> Result<(), StudyError> {
+    std::fs::create_dir_all(p).map_err(|e| StudyError::Output(format!("{}: {e}", p.display())))
+}
