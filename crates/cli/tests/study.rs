@@ -68,7 +68,11 @@ fn study_ablation_and_coverage_on_a_tiny_set() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     study_mesh(&data.join("ball"), &procedural::icosphere(1.0, 3), 1);
-    study_mesh(&data.join("can"), &procedural::cylinder(0.5, 1.5, 40, 20), 2);
+    study_mesh(
+        &data.join("can"),
+        &procedural::cylinder(0.5, 1.5, 40, 20),
+        2,
+    );
     let out = tmp.path().join("ablation");
     let mut args = vec![
         "study",
@@ -83,7 +87,12 @@ fn study_ablation_and_coverage_on_a_tiny_set() {
     args.extend(TINY);
     let stdout = ok(&meshgaze(&args));
     assert!(stdout.contains("# Ablation (Table 1)") && stdout.contains("VCS + HCD"));
-    for f in ["table1.md", "table1.json", "params.json", "meshes/ball.json"] {
+    for f in [
+        "table1.md",
+        "table1.json",
+        "params.json",
+        "meshes/ball.json",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
     // The qualitative figure of each mesh and truth: a real PNG.
@@ -94,7 +103,11 @@ fn study_ablation_and_coverage_on_a_tiny_set() {
         .contains("n/a"));
     // Resume: the second run reuses both meshes.
     let again = ok(&meshgaze(&args));
-    assert_eq!(again.matches("finished earlier, reused").count(), 2, "{again}");
+    assert_eq!(
+        again.matches("finished earlier, reused").count(),
+        2,
+        "{again}"
+    );
 
     let cov = tmp.path().join("coverage");
     let stdout = ok(&meshgaze(&[
@@ -111,7 +124,10 @@ fn study_ablation_and_coverage_on_a_tiny_set() {
         "--out",
         s(&cov),
     ]));
-    assert!(stdout.contains("# Coverage by resolution (Table 2)"), "{stdout}");
+    assert!(
+        stdout.contains("# Coverage by resolution (Table 2)"),
+        "{stdout}"
+    );
     let t: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(cov.join("table2.json")).unwrap()).unwrap();
     assert_eq!(t["meshes"].as_array().unwrap().len(), 3);
@@ -135,7 +151,8 @@ fn study_errors_name_the_problem() {
 }
 
 fn apple() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/realdata/textured-gt/apple");
+    let d =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/realdata/textured-gt/apple");
     d.join("saliency_per_face.csv").is_file().then_some(d)
 }
 
@@ -152,7 +169,15 @@ fn apple_published_gt_is_recovered_per_face() {
     let gt = apple.join("saliency_per_face.csv");
     let sim = tmp.path().join("sim");
     ok(&meshgaze(&[
-        "simulate", "--mesh", s(&mesh), "--truth", s(&gt), "--seed", "1", "--out", s(&sim),
+        "simulate",
+        "--mesh",
+        s(&mesh),
+        "--truth",
+        s(&gt),
+        "--seed",
+        "1",
+        "--out",
+        s(&sim),
     ]));
     let run = tmp.path().join("run");
     ok(&meshgaze(&[

@@ -239,7 +239,12 @@ fn study_mesh(dir: &Path, truth_field: &str) -> Result<Option<StudyMesh>, StudyE
                 .is_some_and(|e| MESH_EXTENSIONS.contains(&e.to_lowercase().as_str()))
         })
         .collect();
-    meshes.sort_by_key(|p| (p.file_stem().and_then(|s| s.to_str()) != Some("mesh"), p.clone()));
+    meshes.sort_by_key(|p| {
+        (
+            p.file_stem().and_then(|s| s.to_str()) != Some("mesh"),
+            p.clone(),
+        )
+    });
     let Some(mesh) = meshes.into_iter().next() else {
         return Err(StudyError::Input(format!(
             "{} has {truth_field}.npy but no mesh file",
@@ -340,7 +345,12 @@ pub fn run_mesh(
         truths.push(TruthResult {
             truth_width: width,
             samples: sim.recording.samples.len() as u64,
-            samples_valid: sim.recording.samples.iter().filter(|s| s.usable_ray().is_some()).count() as u64,
+            samples_valid: sim
+                .recording
+                .samples
+                .iter()
+                .filter(|s| s.usable_ray().is_some())
+                .count() as u64,
             pipelines,
         });
         all_maps.push(MeshMaps {
@@ -411,8 +421,10 @@ fn evaluate_pipeline(
         let (a, c) = random_halves(n, &mut rng);
         let a = bootstrap(&a, a.len(), &mut rng);
         let c = bootstrap(&c, c.len(), &mut rng);
-        rep.ic_split_half
-            .push(cc(&fields.map(&a, Parity::Both), &fields.map(&c, Parity::Both)));
+        rep.ic_split_half.push(cc(
+            &fields.map(&a, Parity::Both),
+            &fields.map(&c, Parity::Both),
+        ));
     }
     let ci = |v: &[Option<f64>], estimate: Option<f64>, max: f64| {
         bootstrap_interval(
@@ -428,7 +440,11 @@ fn evaluate_pipeline(
     let efficiency = sizes
         .iter()
         .map(|&k| {
-            let draws = if k == n { 1 } else { params.efficiency_draws.max(1) };
+            let draws = if k == n {
+                1
+            } else {
+                params.efficiency_draws.max(1)
+            };
             let (mut with_all, mut with_truth) = (Vec::new(), Vec::new());
             for d in 0..draws {
                 let s = subset(n, k, &mut stream(seed, 3 + k as u64, d as u64));

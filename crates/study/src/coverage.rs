@@ -74,10 +74,8 @@ impl CoverageMesh {
     /// Loads or builds the mesh.
     pub fn prepare(&self) -> Result<PreparedMesh, StudyError> {
         match self {
-            CoverageMesh::File { path, .. } => {
-                PreparedMesh::open(path, &Default::default())
-                    .map_err(|e| StudyError::Input(e.to_string()))
-            }
+            CoverageMesh::File { path, .. } => PreparedMesh::open(path, &Default::default())
+                .map_err(|e| StudyError::Input(e.to_string())),
             CoverageMesh::Icosphere { subdivisions } => {
                 let mesh = meshgaze_mesh::procedural::icosphere(1.0, *subdivisions);
                 let load = meshgaze_mesh::LoadReport {
@@ -171,7 +169,15 @@ pub fn measure(
             seed: sim_params.seed,
             ..params.sampling.clone()
         };
-        acquire(&prepared.mesh, &caster, &sim.recording, &sim.scene, &p, &|_| {}).1
+        acquire(
+            &prepared.mesh,
+            &caster,
+            &sim.recording,
+            &sim.scene,
+            &p,
+            &|_| {},
+        )
+        .1
     };
     let vcs = coverage(Strategy::Vcs);
     let srs = coverage(Strategy::Srs);
@@ -252,7 +258,11 @@ mod tests {
             fingerprint: String::new(),
             seconds: 0.0,
         };
-        let t = table2(&[row(10, 0.8, 0.2), row(20, 0.6, 0.2), row(950_000, 0.3, 0.01)]);
+        let t = table2(&[
+            row(10, 0.8, 0.2),
+            row(20, 0.6, 0.2),
+            row(950_000, 0.3, 0.01),
+        ]);
         assert_eq!(t.len(), 2);
         assert_eq!((t[0].bucket.as_str(), t[0].meshes), ("<100k", 2));
         assert!((t[0].ratio.unwrap() - 3.5).abs() < 1e-12);

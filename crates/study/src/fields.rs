@@ -178,22 +178,20 @@ mod tests {
             let tolerance = if method == Method::Hcd { 0.03 } else { 1e-4 };
             assert!(worst < tolerance, "{method:?}: {worst}");
             let odd = fields.map(&[1], Parity::Odd);
-            let expected = normalize_min_max(
-                &laplacian_smooth(
+            let expected = normalize_min_max(&laplacian_smooth(
+                &p.topology,
+                &face_to_vertex(
                     &p.topology,
-                    &face_to_vertex(
+                    &diffuse(
+                        &p.mesh,
                         &p.topology,
-                        &diffuse(
-                            &p.mesh,
-                            &p.topology,
-                            &parts[3].iter().map(|&h| h as f64).collect::<Vec<_>>(),
-                            &diffusion,
-                        ),
+                        &parts[3].iter().map(|&h| h as f64).collect::<Vec<_>>(),
+                        &diffusion,
                     ),
-                    map.smoothing_lambda,
-                    map.smoothing_iterations,
                 ),
-            );
+                map.smoothing_lambda,
+                map.smoothing_iterations,
+            ));
             // Fields are stored as f32: equal up to single-precision rounding.
             let worst = odd
                 .iter()

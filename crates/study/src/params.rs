@@ -70,7 +70,10 @@ impl AblationParams {
             return Err(format!("truth_widths: {w} is not in [0, 1)"));
         }
         if !(self.confidence > 0.0 && self.confidence < 1.0) {
-            return Err(format!("confidence must be in (0, 1), got {}", self.confidence));
+            return Err(format!(
+                "confidence must be in (0, 1), got {}",
+                self.confidence
+            ));
         }
         if self.efficiency_sizes.contains(&0) {
             return Err("efficiency_sizes: sizes must be >= 1".into());

@@ -65,23 +65,22 @@ pub fn table1(results: &[MeshResult], confidence: f64) -> Vec<Table1> {
                     let avg = |f: &dyn Fn(&crate::ablation::PipelineResult) -> Option<f64>| {
                         mean(&p.iter().filter_map(|x| f(x)).collect::<Vec<_>>())
                     };
-                    let replicate_ci = |f: &dyn Fn(
-                        &crate::ablation::Replicates,
-                    ) -> &Vec<Option<f64>>,
-                                        estimate: Option<f64>,
-                                        max: f64| {
-                        let n = p.iter().map(|x| f(&x.replicates).len()).min().unwrap_or(0);
-                        let means: Vec<f64> = (0..n)
-                            .filter_map(|b| {
-                                mean(
-                                    &p.iter()
-                                        .filter_map(|x| f(&x.replicates)[b])
-                                        .collect::<Vec<_>>(),
-                                )
-                            })
-                            .collect();
-                        bootstrap_interval(&means, estimate?, confidence, max)
-                    };
+                    let replicate_ci =
+                        |f: &dyn Fn(&crate::ablation::Replicates) -> &Vec<Option<f64>>,
+                         estimate: Option<f64>,
+                         max: f64| {
+                            let n = p.iter().map(|x| f(&x.replicates).len()).min().unwrap_or(0);
+                            let means: Vec<f64> = (0..n)
+                                .filter_map(|b| {
+                                    mean(
+                                        &p.iter()
+                                            .filter_map(|x| f(&x.replicates)[b])
+                                            .collect::<Vec<_>>(),
+                                    )
+                                })
+                                .collect();
+                            bootstrap_interval(&means, estimate?, confidence, max)
+                        };
                     let mut metrics = std::collections::BTreeMap::new();
                     for m in COLUMNS.iter().chain(&["se"]) {
                         metrics.insert(m.to_string(), avg(&|x| score::get(&x.scores, m)));

@@ -132,7 +132,10 @@ mod tests {
         let [lo, hi] = percentile_interval(&v, 0.95).unwrap();
         assert!((lo - 2.5).abs() < 1e-12 && (hi - 97.5).abs() < 1e-12);
         assert_eq!(percentile_interval(&[1.0], 0.95), None);
-        assert_eq!(percentile_interval(&[f64::NAN, 2.0, 4.0], 0.5), Some([2.5, 3.5]));
+        assert_eq!(
+            percentile_interval(&[f64::NAN, 2.0, 4.0], 0.5),
+            Some([2.5, 3.5])
+        );
         assert_eq!(mean(&[1.0, f64::NAN, 3.0]), Some(2.0));
         assert_eq!(mean(&[]), None);
     }

@@ -30,7 +30,8 @@ pub struct Silent;
 impl Progress for Silent {}
 
 /// Renders a figure of one mesh's maps (truth and the pipelines) into a PNG.
-pub type FigureFn<'a> = &'a (dyn Fn(&LoadedMesh, &MeshMaps, &Path) -> Result<(), StudyError> + Sync);
+pub type FigureFn<'a> =
+    &'a (dyn Fn(&LoadedMesh, &MeshMaps, &Path) -> Result<(), StudyError> + Sync);
 
 /// Runs the ablation on `meshes` into `out`: `meshes/<name>.json`, `maps/<name>/<truth>/*.npy`,
 /// optional figures `figures/<name>_<truth>.png`, `table1.json`, `table1.md`, `params.json`.
@@ -165,6 +166,7 @@ pub fn run_coverage(
     write_json(&out.join("params.json"), params)?;
     progress.begin(meshes.len() as u64);
     let mut rows = Vec::new();
+    let mut skipped = Vec::new();
     for mesh in meshes {
         let prepared = mesh.prepare()?;
         let fp = format!(
@@ -185,7 +187,17 @@ pub fn run_coverage(
                 r
             }
             None => {
-                let r = measure(mesh, &prepared, fp, params)?;
+                let r = match measure(mesh, &prepared, fp, params) {
+                    Ok(r) => r,
+                    Err(e) => {
+                        // One mesh the observers cannot look at (e.g. an open surface facing
+                        // away) must not stop the study: it is reported and left out.
+                        progress.note(&format!("{}: skipped: {e}", mesh.name()));
+                        skipped.push(json!({ "name": mesh.name(), "source": mesh.source(), "error": e.to_string() }));
+                        progress.advance(&mesh.name());
+                        continue;
+                    }
+                };
                 write_json(&path, &r)?;
                 progress.note(&format!(
                     "{}: {} faces, VCS {:.2}%, SRS {:.2}% ({:.1} s)",
@@ -203,9 +215,16 @@ pub fn run_coverage(
     }
     write_json(
         &out.join("table2.json"),
-        &json!({ "params": params, "buckets": table2(&rows), "meshes": rows }),
+        &json!({ "params": params, "buckets": table2(&rows), "meshes": rows, "skipped": skipped }),
     )?;
-    write_atomic(&out.join("table2.md"), table2_markdown(&rows).as_bytes())?;
+    let mut md = table2_markdown(&rows);
+    if !skipped.is_empty() {
+        md += "\nLeft out:\n\n";
+        for s in &skipped {
+            md += &format!("- {}\n", s["error"].as_str().unwrap_or(""));
+        }
+    }
+    write_atomic(&out.join("table2.md"), md.as_bytes())?;
     Ok(rows)
 }
 

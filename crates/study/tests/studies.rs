@@ -95,7 +95,10 @@ fn ablation_fills_every_cell_is_deterministic_and_resumes() {
             assert_eq!(t.pipelines.len(), 6);
             for p in &t.pipelines {
                 let what = format!("{} {} {}", r.name, t.truth_width, p.pipeline);
-                assert!(p.ic_odd_even.is_some() && p.ic_split_half.is_some(), "{what}");
+                assert!(
+                    p.ic_odd_even.is_some() && p.ic_split_half.is_some(),
+                    "{what}"
+                );
                 assert!(p.cc_ci.is_some() && p.kl_ci.is_some(), "{what}");
                 assert_eq!(p.replicates.cc.len(), 12, "{what}");
                 assert_eq!(p.efficiency.len(), 3, "{what}");
@@ -124,7 +127,9 @@ fn ablation_fills_every_cell_is_deterministic_and_resumes() {
         serde_json::from_str(&std::fs::read_to_string(out.join("table1.json")).unwrap()).unwrap();
     assert_eq!(json["tables"].as_array().unwrap().len(), 2);
     for name in ["truth", "srs_euclidean", "vcs_hcd"] {
-        assert!(out.join(format!("maps/ball/smooth_0.05/{name}.npy")).is_file());
+        assert!(out
+            .join(format!("maps/ball/smooth_0.05/{name}.npy"))
+            .is_file());
     }
 
     // Rerun into the same folder: both meshes are reused, nothing is recomputed.
@@ -210,8 +215,15 @@ fn bad_study_inputs_are_clear_errors() {
     )
     .unwrap_err()
     .to_string();
-    assert!(err.contains("fixation_time.npy") && err.contains("vertices"), "{err}");
-    write_npy(&dir.join("fixation_time.npy"), &vec![f32::NAN; mesh.positions.len()]).unwrap();
+    assert!(
+        err.contains("fixation_time.npy") && err.contains("vertices"),
+        "{err}"
+    );
+    write_npy(
+        &dir.join("fixation_time.npy"),
+        &vec![f32::NAN; mesh.positions.len()],
+    )
+    .unwrap();
     let err = run_ablation(
         &meshes,
         &tmp.path().join("out"),
@@ -224,7 +236,14 @@ fn bad_study_inputs_are_clear_errors() {
     assert!(err.contains("NaN"), "{err}");
     let mut bad = tiny_params();
     bad.truth_widths = vec![-1.0];
-    assert!(run_ablation(&meshes, &tmp.path().join("o"), &bad, None, &meshgaze_study::Silent).is_err());
+    assert!(run_ablation(
+        &meshes,
+        &tmp.path().join("o"),
+        &bad,
+        None,
+        &meshgaze_study::Silent
+    )
+    .is_err());
 }
 
 #[test]
@@ -253,5 +272,57 @@ fn coverage_study_by_bucket_resumes() {
     let log = Log::default();
     let again = run_coverage(&meshes, tmp.path(), &params, &log).unwrap();
     assert_eq!(rows, again);
-    assert_eq!(log.0.lock().unwrap().iter().filter(|n| n.contains("reused")).count(), 2);
+    assert_eq!(
+        log.0
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|n| n.contains("reused"))
+            .count(),
+        2
+    );
+}
+
+#[test]
+fn coverage_study_leaves_out_a_mesh_no_observer_can_see() {
+    let tmp = tempfile::tempdir().unwrap();
+    // A horizontal plane whose faces point down, below the observers' eyes: only its back is
+    // ever in view, so the simulator cannot place a fixation.
+    let plane = procedural::grid_plane(1.0, 20).transformed(
+        1.0,
+        glam::Quat::from_rotation_x(std::f32::consts::FRAC_PI_2),
+        glam::Vec3::ZERO,
+    );
+    let path = tmp.path().join("floor.ply");
+    let positions: Vec<[f32; 3]> = plane.positions.iter().map(|p| p.to_array()).collect();
+    write_ply(
+        &path,
+        &PlyMesh {
+            positions: &positions,
+            faces: &plane.faces,
+            colors: None,
+            quality: None,
+            comments: &[],
+        },
+    )
+    .unwrap();
+    let params = CoverageParams {
+        procedural_subdivisions: vec![2],
+        simulator: small_simulator(),
+        ..Default::default()
+    };
+    let mut meshes = meshgaze_study::coverage::discover(&[path]).unwrap();
+    meshes.push(CoverageMesh::Icosphere { subdivisions: 2 });
+    let log = Log::default();
+    let rows = run_coverage(&meshes, tmp.path(), &params, &log).unwrap();
+    assert_eq!(rows.len(), 1, "{rows:?}");
+    assert_eq!(rows[0].name, "icosphere_2");
+    let md = std::fs::read_to_string(tmp.path().join("table2.md")).unwrap();
+    assert!(md.contains("Left out") && md.contains("- floor:"), "{md}");
+    assert!(log
+        .0
+        .lock()
+        .unwrap()
+        .iter()
+        .any(|n| n.starts_with("floor: skipped")));
 }

@@ -5,8 +5,8 @@ use std::time::Instant;
 
 use anyhow::Result;
 use meshgaze_export::{read_npy_f32, write_ply, PlyMesh};
-use meshgaze_render::{figure, save_png, RenderParams};
 use meshgaze_mesh::{procedural, LoadReport, PreparedMesh};
+use meshgaze_render::{figure, save_png, RenderParams};
 use meshgaze_sampling::Strategy;
 use serde_json::json;
 
@@ -106,7 +106,13 @@ pub fn run(args: Args) -> Result<()> {
     let gt_s = secs(t_gt);
     let t_fig = Instant::now();
     let figure = out.file("figure.png");
-    demo_figure(&inputs.prepared.mesh, &sim_truth, out.path(), &args.gt, &figure)?;
+    demo_figure(
+        &inputs.prepared.mesh,
+        &sim_truth,
+        out.path(),
+        &args.gt,
+        &figure,
+    )?;
     let fig_s = secs(t_fig);
     let dir = out.commit()?;
 
@@ -158,7 +164,8 @@ fn demo_figure(
     gt: &GtArgs,
     png: &std::path::Path,
 ) -> Result<()> {
-    let truth = meshgaze_map::normalize_min_max(&truth.iter().map(|&v| v as f64).collect::<Vec<_>>());
+    let truth =
+        meshgaze_map::normalize_min_max(&truth.iter().map(|&v| v as f64).collect::<Vec<_>>());
     let srs = read_npy_f32(&dir.join("srs_euclidean").join("vertex_saliency.npy"))?;
     let vcs = read_npy_f32(&dir.join("vcs_hcd").join("vertex_saliency.npy"))?;
     let params = RenderParams {
@@ -169,7 +176,11 @@ fn demo_figure(
     .with_map(&gt.map()?);
     let image = figure(
         mesh,
-        &[("truth", &truth), ("SRS + Euclidean", &srs), ("VCS + HCD", &vcs)],
+        &[
+            ("truth", &truth),
+            ("SRS + Euclidean", &srs),
+            ("VCS + HCD", &vcs),
+        ],
         &params,
     )?;
     save_png(png, &image)?;

@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use meshgaze_export::{read_values, write_atomic, write_json, write_npy};
-use meshgaze_map::face_to_vertex;
 use meshgaze_gaze::UpAxis;
+use meshgaze_map::face_to_vertex;
 use meshgaze_mesh::{Mesh, PreparedMesh};
 use meshgaze_simulate::{simulate, Simulation, SimulatorParams};
 use serde_json::json;
@@ -182,7 +182,11 @@ pub fn write_simulation(
 /// Reads a truth field (`.npy`, or text with one value per line) for `prepared`: one value per
 /// vertex, or one per face, which is brought to the vertices by the face-to-vertex mean of
 /// Eq. 10 (e.g. a published per-face ground truth).
-pub fn truth_per_vertex(prepared: &PreparedMesh, path: &Path, mesh_path: &Path) -> Result<Vec<f32>> {
+pub fn truth_per_vertex(
+    prepared: &PreparedMesh,
+    path: &Path,
+    mesh_path: &Path,
+) -> Result<Vec<f32>> {
     let t = read_values(path)?;
     let (nv, nf) = (prepared.mesh.positions.len(), prepared.mesh.faces.len());
     if t.len() == nv {
