@@ -1,44 +1,11 @@
 //! End-to-end checks of the `meshgaze` binary: outputs, summaries and bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-use meshgaze_export::{read_npy_u32, read_npz_u32, write_ply, PlyMesh};
-use meshgaze_mesh::procedural;
+use meshgaze_export::{read_npy_u32, read_npz_u32};
 
-fn meshgaze(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_meshgaze"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A sphere of radius 0.5 written as binary PLY.
-fn sphere_ply(dir: &Path) -> PathBuf {
-    let m = procedural::icosphere(0.5, 4);
-    let pos: Vec<[f32; 3]> = m.positions.iter().map(|p| p.to_array()).collect();
-    let p = dir.join("sphere.ply");
-    write_ply(
-        &p,
-        &PlyMesh {
-            positions: &pos,
-            faces: &m.faces,
-            colors: None,
-            quality: None,
-            comments: &[],
-        },
-    )
-    .unwrap();
-    p
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{meshgaze, s, stderr};
 
 /// Everything in `dir` (names), to prove a failed command left nothing.
 fn listing(dir: &Path) -> Vec<String> {
@@ -53,7 +20,7 @@ fn listing(dir: &Path) -> Vec<String> {
 #[test]
 fn simulate_then_sample_writes_consistent_outputs() {
     let tmp = tempfile::tempdir().unwrap();
-    let mesh = sphere_ply(tmp.path());
+    let mesh = common::sphere_ply(tmp.path(), 4);
     let sim = tmp.path().join("sim");
     let o = meshgaze(&[
         "simulate",
@@ -201,7 +168,7 @@ const HEADER: &str = "subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z\n";
 #[test]
 fn bad_inputs_give_clear_errors_and_no_output() {
     let tmp = tempfile::tempdir().unwrap();
-    let mesh = sphere_ply(tmp.path());
+    let mesh = common::sphere_ply(tmp.path(), 4);
     let good = tmp.path().join("good.csv");
     std::fs::write(&good, format!("{HEADER}A,0,0,0,3,0,0,-1\n")).unwrap();
 
@@ -260,7 +227,7 @@ fn bad_inputs_give_clear_errors_and_no_output() {
 #[test]
 fn nan_and_invalid_samples_are_skipped_and_counted() {
     let tmp = tempfile::tempdir().unwrap();
-    let mesh = sphere_ply(tmp.path());
+    let mesh = common::sphere_ply(tmp.path(), 4);
     let gaze = tmp.path().join("g.csv");
     std::fs::write(
         &gaze,
@@ -303,7 +270,7 @@ fn every_command_has_help() {
 #[test]
 fn info_reports_topology() {
     let tmp = tempfile::tempdir().unwrap();
-    let mesh = sphere_ply(tmp.path());
+    let mesh = common::sphere_ply(tmp.path(), 4);
     let o = meshgaze(&["info", "--json", "--mesh", s(&mesh)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -361,7 +328,7 @@ fn demo_runs_and_prints_the_table() {
 fn diffuse_and_run_write_the_ground_truth() {
     use meshgaze_export::{read_npy_f32, write_npy};
     let tmp = tempfile::tempdir().unwrap();
-    let mesh = sphere_ply(tmp.path());
+    let mesh = common::sphere_ply(tmp.path(), 4);
     let faces = 5120;
     // A few hit faces.
     let mut hits = vec![0u32; faces];
@@ -450,7 +417,7 @@ fn diffuse_and_run_write_the_ground_truth() {
 #[test]
 fn run_compare_builds_six_pipelines() {
     let tmp = tempfile::tempdir().unwrap();
-    let mesh = sphere_ply(tmp.path());
+    let mesh = common::sphere_ply(tmp.path(), 4);
     let sim = tmp.path().join("sim");
     let o = meshgaze(&[
         "simulate",

@@ -3,27 +3,14 @@
 //! metrics.json left behind).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-use meshgaze_export::{write_npy, write_ply, PlyMesh};
+use meshgaze_export::{write_mesh_ply, write_npy};
 use meshgaze_mesh::{procedural, Mesh, Normalization};
 use meshgaze_metrics::{derive_fixations, evaluate, shuffled_negatives, MetricsParams};
 use serde_json::Value;
 
-fn meshgaze(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_meshgaze"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("a UTF-8 temporary path")
-}
+mod common;
+use common::{meshgaze, s, stderr};
 
 /// A sphere of radius 0.5 (642 vertices, 1280 faces), off-centre so that normalization
 /// matters, as binary PLY.
@@ -32,19 +19,8 @@ fn sphere(dir: &Path) -> (Mesh, PathBuf) {
     for p in &mut m.positions {
         *p = *p * 3.0 + glam::Vec3::new(10.0, -2.0, 5.0);
     }
-    let pos: Vec<[f32; 3]> = m.positions.iter().map(|p| p.to_array()).collect();
     let path = dir.join("sphere.ply");
-    write_ply(
-        &path,
-        &PlyMesh {
-            positions: &pos,
-            faces: &m.faces,
-            colors: None,
-            quality: None,
-            comments: &[],
-        },
-    )
-    .unwrap();
+    write_mesh_ply(&path, &m, None, None, &[]).unwrap();
     (m, path)
 }
 
@@ -374,6 +350,144 @@ fn eval_per_face_with_index_fixations_and_a_mask() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(read_json(&out3)["metrics"], j["metrics"]);
+}
+
+/// One value per line, as a published per-face ground truth (`saliency_per_face.csv`) comes:
+/// a header, a comment, and each value written so that it reads back as exactly `v`.
+fn write_text(path: &Path, header: &str, v: &[f32]) {
+    let mut text = format!("# written by the eval tests\n{header}\n");
+    for x in v {
+        text.push_str(&format!("{}\n", f64::from(*x)));
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn eval_reads_text_maps_per_face() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (mesh, mesh_path) = sphere(tmp.path());
+    let norm = Normalization::of(&mesh);
+    let centroids: Vec<glam::Vec3> = mesh
+        .face_centroids()
+        .into_iter()
+        .map(|c| norm.apply(c))
+        .collect();
+    let truth = bump(&centroids, glam::Vec3::new(0.3, 0.0, 0.1));
+    let pred = bump(&centroids, glam::Vec3::new(0.28, 0.05, 0.1));
+    let mask: Vec<f32> = centroids
+        .iter()
+        .map(|c| if c.y > -0.3 { 1.0 } else { 0.0 })
+        .collect();
+    let fixmap: Vec<f32> = truth
+        .iter()
+        .map(|&t| if t > 0.7 { 1.0 } else { 0.0 })
+        .collect();
+    let p = |n: &str| tmp.path().join(n);
+    write_npy(&p("pred.npy"), &pred).unwrap();
+    write_npy(&p("truth.npy"), &truth).unwrap();
+    write_npy(&p("mask.npy"), &mask).unwrap();
+    write_npy(&p("fix.npy"), &fixmap).unwrap();
+    write_text(&p("saliency_per_face.csv"), "saliency", &truth);
+    write_text(&p("pred.txt"), "pred", &pred);
+    write_text(&p("mask.txt"), "reachable", &mask);
+    write_text(&p("fix.csv"), "fixated", &fixmap);
+    // `meshgaze eval --per-face` on files of the temporary folder; `extra` are (flag, file).
+    let eval = |pred: &str, truth: &str, extra: &[(&str, &str)], out: &Path| {
+        let mut args: Vec<String> = [
+            "eval",
+            "--mesh",
+            s(&mesh_path),
+            "--per-face",
+            "--splits",
+            "20",
+            "--pred",
+            s(&p(pred)),
+            "--truth",
+            s(&p(truth)),
+            "--out",
+            s(out),
+        ]
+        .iter()
+        .map(|x| x.to_string())
+        .collect();
+        for (flag, file) in extra {
+            args.push(flag.to_string());
+            args.push(s(&p(file)).to_string());
+        }
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        meshgaze(&refs)
+    };
+
+    // A per-face truth as text reads exactly as the same truth as .npy.
+    let (npy_out, csv_out) = (p("npy.json"), p("csv.json"));
+    let o = eval("pred.npy", "truth.npy", &[], &npy_out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = eval("pred.npy", "saliency_per_face.csv", &[], &csv_out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (read_json(&npy_out), read_json(&csv_out));
+    assert_eq!(b["domain"], "face");
+    assert_eq!(b["truth"]["path"], s(&p("saliency_per_face.csv")));
+    assert_eq!(b["truth"]["length"], 1280);
+    assert_eq!(b["fixations"], a["fixations"]);
+    assert_eq!(b["metrics"], a["metrics"]);
+    let fix = derive_fixations(&truth, None).unwrap();
+    let want = evaluate(
+        &pred,
+        &truth,
+        &fix.indices,
+        None,
+        None,
+        &MetricsParams {
+            splits: 20,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let want = serde_json::to_value(&want).unwrap();
+    for k in METRICS {
+        assert_eq!(b["metrics"][k], want[k], "{k}");
+    }
+
+    // Every map can be text: prediction, truth, float fixation map and mask.
+    let (npy_all, text_all) = (p("npy_all.json"), p("text_all.json"));
+    let o = eval(
+        "pred.npy",
+        "truth.npy",
+        &[("--fixations", "fix.npy"), ("--mask", "mask.npy")],
+        &npy_all,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = eval(
+        "pred.txt",
+        "saliency_per_face.csv",
+        &[("--fixations", "fix.csv"), ("--mask", "mask.txt")],
+        &text_all,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (read_json(&npy_all), read_json(&text_all));
+    assert_eq!(b["metrics"], a["metrics"]);
+    assert_eq!(b["fixations"]["format"], "map (> 0)");
+    assert_eq!(b["fixations"]["count"], a["fixations"]["count"]);
+    assert_eq!(b["mask"]["selected"], a["mask"]["selected"]);
+    assert_eq!(b["mask"]["path"], s(&p("mask.txt")));
+
+    // Text errors name the file, and the line.
+    write_text(&p("short.csv"), "saliency", &truth[..1000]);
+    std::fs::write(p("broken.csv"), "saliency\n0.5\n0.25\nn/a\n").unwrap();
+    for (file, problem) in [
+        (
+            "short.csv",
+            "truth has 1000 values, but the mesh has 1280 faces",
+        ),
+        ("broken.csv", "line 4: \"n/a\" is not a number"),
+    ] {
+        let out = p("bad.json");
+        let o = eval("pred.npy", file, &[], &out);
+        let e = stderr(&o);
+        assert!(!o.status.success(), "{file} succeeded");
+        assert!(e.contains(file) && e.contains(problem), "{file}: {e}");
+        assert!(!out.exists());
+    }
 }
 
 #[test]

@@ -2,43 +2,16 @@
 //! input that names the file and writes nothing.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-use meshgaze_export::{write_npy, write_ply, PlyMesh};
+use meshgaze_export::write_npy;
 use meshgaze_mesh::procedural;
 
-fn meshgaze(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_meshgaze"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("temporary paths are UTF-8")
-}
+mod common;
+use common::{meshgaze, s, stderr};
 
 /// A sphere of radius 0.5 (642 vertices, 1280 faces) as binary PLY.
 fn sphere_ply(dir: &Path) -> PathBuf {
-    let m = procedural::icosphere(0.5, 3);
-    let pos: Vec<[f32; 3]> = m.positions.iter().map(|p| p.to_array()).collect();
-    let p = dir.join("sphere.ply");
-    write_ply(
-        &p,
-        &PlyMesh {
-            positions: &pos,
-            faces: &m.faces,
-            colors: None,
-            quality: None,
-            comments: &[],
-        },
-    )
-    .unwrap();
-    p
+    common::sphere_ply(dir, 3)
 }
 
 /// PNG width and height from its IHDR chunk.

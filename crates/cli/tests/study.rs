@@ -2,47 +2,17 @@
 //! the textured apple (skipped when ../shared is absent).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-use meshgaze_export::{write_npy, write_ply, PlyMesh};
+use meshgaze_export::{write_mesh_ply, write_npy};
 use meshgaze_mesh::procedural;
 
-fn meshgaze(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_meshgaze"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{meshgaze, ok, s};
 
 /// A study folder: `mesh.ply` and a sparse `fixation_time.npy`.
 fn study_mesh(dir: &Path, mesh: &meshgaze_mesh::Mesh, seed: u64) {
     std::fs::create_dir_all(dir).unwrap();
-    let pos: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.to_array()).collect();
-    write_ply(
-        &dir.join("mesh.ply"),
-        &PlyMesh {
-            positions: &pos,
-            faces: &mesh.faces,
-            colors: None,
-            quality: None,
-            comments: &[],
-        },
-    )
-    .unwrap();
+    write_mesh_ply(&dir.join("mesh.ply"), mesh, None, None, &[]).unwrap();
     let truth: Vec<f32> = meshgaze_simulate::procedural_truth(mesh, seed)
         .into_iter()
         .map(|v| if v > 0.5 { v } else { 0.0 })
@@ -206,7 +176,7 @@ fn apple_published_gt_is_recovered_per_face() {
     ]));
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&metrics).unwrap()).unwrap();
-    let scores = &m["scores"];
+    let scores = &m["metrics"];
     let cc = scores["cc"].as_f64().unwrap();
     assert!(cc > 0.6, "CC with the published GT: {m}");
     assert!(scores["sauc"].as_f64().unwrap() > 0.6, "{m}");

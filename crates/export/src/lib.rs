@@ -6,9 +6,12 @@ pub mod npy;
 pub mod output;
 pub mod ply;
 
-pub use npy::{read_npy_f32, read_npy_u32, read_npz_u32, read_values, write_npy, write_npz};
+pub use npy::{
+    read_array, read_npy_f32, read_npy_u32, read_npz_u32, read_values, write_npy, write_npz, Array,
+    Values,
+};
 pub use output::{write_atomic, OutputDir};
-pub use ply::{write_ply, PlyMesh};
+pub use ply::{write_mesh_ply, write_ply, PlyMesh};
 
 /// An export problem, naming the file.
 #[derive(Debug, thiserror::Error)]

@@ -18,6 +18,28 @@ pub struct PlyMesh<'a> {
     pub comments: &'a [String],
 }
 
+/// Writes `mesh` (in its own units) as a binary PLY, with optional per-vertex colours and
+/// quality: [`write_ply`] for the project's mesh type.
+pub fn write_mesh_ply(
+    path: &Path,
+    mesh: &meshgaze_mesh::Mesh,
+    colors: Option<&[[u8; 3]]>,
+    quality: Option<&[f32]>,
+    comments: &[String],
+) -> Result<(), ExportError> {
+    let positions: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.to_array()).collect();
+    write_ply(
+        path,
+        &PlyMesh {
+            positions: &positions,
+            faces: &mesh.faces,
+            colors,
+            quality,
+            comments,
+        },
+    )
+}
+
 /// Writes a binary little-endian PLY atomically.
 pub fn write_ply(path: &Path, mesh: &PlyMesh) -> Result<(), ExportError> {
     let nv = mesh.positions.len();

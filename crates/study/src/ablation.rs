@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use glam::Vec3;
 use meshgaze_diffusion::{DiffusionParams, Method};
-use meshgaze_export::{read_npy_f32, write_json, write_npy};
+use meshgaze_export::{read_npy_f32, read_values, write_json, write_npy};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_metrics::Scores;
 use meshgaze_sampling::{Caster, SamplingParams, Strategy};
@@ -149,7 +149,7 @@ impl LoadedMesh {
     pub fn load(spec: &StudyMesh) -> Result<LoadedMesh, StudyError> {
         let prepared = PreparedMesh::open(&spec.mesh, &LoadOptions::default())
             .map_err(|e| StudyError::Input(e.to_string()))?;
-        let raw = read_npy_f32(&spec.truth)
+        let raw = read_values(&spec.truth)
             .map_err(|e| StudyError::Input(format!("{}: {e}", spec.truth.display())))?;
         crate::truth::check_field(
             &raw,

@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::sync::Mutex;
 
-use meshgaze_export::{write_npy, write_ply, PlyMesh};
+use meshgaze_export::{write_mesh_ply, write_npy};
 use meshgaze_mesh::{procedural, Mesh};
 use meshgaze_simulate::SimulatorParams;
 use meshgaze_study::coverage::CoverageMesh;
@@ -12,18 +12,7 @@ use meshgaze_study::{run_ablation, run_coverage, AblationParams, CoverageParams,
 
 fn write_study_mesh(dir: &Path, mesh: &Mesh, seed: u64) {
     std::fs::create_dir_all(dir).unwrap();
-    let positions: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.to_array()).collect();
-    write_ply(
-        &dir.join("mesh.ply"),
-        &PlyMesh {
-            positions: &positions,
-            faces: &mesh.faces,
-            colors: None,
-            quality: None,
-            comments: &[],
-        },
-    )
-    .unwrap();
+    write_mesh_ply(&dir.join("mesh.ply"), mesh, None, None, &[]).unwrap();
     // A sparse field like a real fixation-time map: the procedural hotspots, zero below 0.5.
     let truth: Vec<f32> = meshgaze_simulate::procedural_truth(mesh, seed)
         .into_iter()
@@ -294,18 +283,7 @@ fn coverage_study_leaves_out_a_mesh_no_observer_can_see() {
         glam::Vec3::ZERO,
     );
     let path = tmp.path().join("floor.ply");
-    let positions: Vec<[f32; 3]> = plane.positions.iter().map(|p| p.to_array()).collect();
-    write_ply(
-        &path,
-        &PlyMesh {
-            positions: &positions,
-            faces: &plane.faces,
-            colors: None,
-            quality: None,
-            comments: &[],
-        },
-    )
-    .unwrap();
+    write_mesh_ply(&path, &plane, None, None, &[]).unwrap();
     let params = CoverageParams {
         procedural_subdivisions: vec![2],
         simulator: small_simulator(),

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
-use meshgaze_export::{read_npy_f32, write_ply, PlyMesh};
+use meshgaze_export::{read_npy_f32, write_mesh_ply};
 use meshgaze_mesh::{procedural, LoadReport, PreparedMesh};
 use meshgaze_render::{figure, save_png, RenderParams};
 use meshgaze_sampling::Strategy;
@@ -57,16 +57,12 @@ pub fn run(args: Args) -> Result<()> {
         t.components
     );
     let out = output_dir(&args.out)?;
-    let positions: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.to_array()).collect();
-    write_ply(
+    write_mesh_ply(
         &out.file("demo_scene.ply"),
-        &PlyMesh {
-            positions: &positions,
-            faces: &mesh.faces,
-            colors: None,
-            quality: None,
-            comments: &["meshgaze built-in demo scene (z up)".to_string()],
-        },
+        mesh,
+        None,
+        None,
+        &["meshgaze built-in demo scene (z up)".to_string()],
     )?;
 
     let t_sim = Instant::now();

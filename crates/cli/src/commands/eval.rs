@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use meshgaze_export::write_json;
+use meshgaze_export::{read_array, write_json, Array, ExportError, Values};
 use meshgaze_metrics::{
     derive_fixations, evaluate, shuffled_negatives, FixationRule, MetricsParams, SaucVariant,
 };
@@ -17,16 +17,18 @@ use super::common::{provenance, MeshArgs};
 pub struct Args {
     #[command(flatten)]
     mesh: MeshArgs,
-    /// Predicted map: a 1-D .npy, one value per vertex (per face with --per-face).
+    /// Predicted map, one value per vertex (per face with --per-face): a 1-D .npy, or a text
+    /// file (.csv, .txt) with one value per line.
     #[arg(long)]
     pred: PathBuf,
-    /// Ground-truth map: a 1-D .npy of the same layout (e.g. vertex_saliency.npy).
+    /// Ground-truth map of the same layout (e.g. vertex_saliency.npy, or a published
+    /// saliency_per_face.csv with --per-face): a 1-D .npy or a text file of one value per line.
     #[arg(long)]
     truth: PathBuf,
     /// Fixated locations: an integer .npy of vertex (face) indices, or a bool or float map of
-    /// the map's length where true / > 0 means fixated. Default: derived from --truth (its
-    /// non-zero entries if fewer than half are non-zero, else its top 10%), recorded in the
-    /// output.
+    /// the map's length (.npy, or a text file of one value per line) where true / > 0 means
+    /// fixated. Default: derived from --truth (its non-zero entries if fewer than half are
+    /// non-zero, else its top 10%), recorded in the output.
     #[arg(long)]
     fixations: Option<PathBuf>,
     /// Shuffled-AUC negatives: an integer .npy of vertex (face) indices, or an (n, 3) float
@@ -35,8 +37,8 @@ pub struct Args {
     /// AUC-Borji (uniform negatives), and the output says so.
     #[arg(long)]
     negatives: Option<PathBuf>,
-    /// Evaluate only where this map (bool, or numeric non-zero) is true, e.g. the locations
-    /// some ray could reach.
+    /// Evaluate only where this map (bool, or numeric non-zero; .npy or a text file of one
+    /// value per line) is true, e.g. the locations some ray could reach.
     #[arg(long)]
     mask: Option<PathBuf>,
     /// The maps are per face, not per vertex.
@@ -247,12 +249,19 @@ pub fn run(args: Args) -> Result<()> {
 /// A 1-D numeric map as `f64` (checked for finiteness by [`check_finite`] once the mask is
 /// known).
 fn read_map(path: &Path, what: &str) -> Result<Vec<f64>> {
-    let a = npy::read(path)?;
+    let a = read(path)?;
     a.one_d(path, what)?;
-    Ok(match a.values {
-        npy::Values::Float(v) => v,
-        npy::Values::Int(v) => v.into_iter().map(|x| x as f64).collect(),
-        npy::Values::Bool(v) => v.into_iter().map(|b| b as u8 as f64).collect(),
+    Ok(a.values.into_f64())
+}
+
+/// An array file (.npy or one value per line, see [`read_array`]); a file that cannot be
+/// opened is reported as "cannot read PATH: why".
+fn read(path: &Path) -> Result<Array> {
+    read_array(path).map_err(|e| match e {
+        ExportError::Io { path, source } => {
+            anyhow::Error::new(source).context(format!("cannot read {}", path.display()))
+        }
+        e => e.into(),
     })
 }
 
@@ -277,12 +286,12 @@ fn check_finite(path: &Path, what: &str, v: &[f64], mask: Option<&[bool]>) -> Re
 
 /// A 1-D mask: bool, or numeric with non-zero meaning inside.
 fn read_mask(path: &Path) -> Result<Vec<bool>> {
-    let a = npy::read(path)?;
+    let a = read(path)?;
     a.one_d(path, "mask")?;
     Ok(match a.values {
-        npy::Values::Bool(v) => v,
-        npy::Values::Int(v) => v.into_iter().map(|x| x != 0).collect(),
-        npy::Values::Float(v) => {
+        Values::Bool(v) => v,
+        Values::Int(v) => v.into_iter().map(|x| x != 0).collect(),
+        Values::Float(v) => {
             if let Some(i) = v.iter().position(|x| x.is_nan()) {
                 bail!("{}: mask has a NaN at index {i}", path.display());
             }
@@ -309,22 +318,22 @@ fn indices(path: &Path, what: &str, v: &[i64], n: usize, unit: &str) -> Result<V
 
 /// Fixations from a file: integer indices, or a bool / float map of length `n`.
 fn read_fixations(path: &Path, n: usize, unit: &str) -> Result<(Vec<u32>, Value)> {
-    let a = npy::read(path)?;
+    let a = read(path)?;
     let len = a.one_d(path, "fixations")?;
     let (fix, format) = match &a.values {
-        npy::Values::Int(v) => (indices(path, "fixation", v, n, unit)?, "indices"),
-        npy::Values::Bool(_) | npy::Values::Float(_) if len != n => {
+        Values::Int(v) => (indices(path, "fixation", v, n, unit)?, "indices"),
+        Values::Bool(_) | Values::Float(_) if len != n => {
             bail!(
                 "{}: a bool or float fixation array is read as a map and needs one value per \
                  location ({n} {unit}), but it has {len}; give indices as an integer array",
                 path.display()
             )
         }
-        npy::Values::Bool(v) => (
+        Values::Bool(v) => (
             (0..n as u32).filter(|&i| v[i as usize]).collect(),
             "bool map",
         ),
-        npy::Values::Float(v) => {
+        Values::Float(v) => {
             if let Some(i) = v.iter().position(|x| x.is_nan()) {
                 bail!("{}: fixation map has a NaN at index {i}", path.display());
             }
@@ -358,9 +367,9 @@ fn read_negatives(
     n: usize,
     unit: &str,
 ) -> Result<(Vec<u32>, Value)> {
-    let a = npy::read(path)?;
+    let a = read(path)?;
     match (&a.values, a.shape.as_slice()) {
-        (npy::Values::Int(v), [len]) => {
+        (Values::Int(v), [len]) => {
             let ix = indices(path, "negative", v, n, unit)?;
             if ix.is_empty() {
                 bail!("{}: no negatives", path.display());
@@ -376,7 +385,7 @@ fn read_negatives(
             });
             Ok((ix, info))
         }
-        (npy::Values::Float(v), [k, 3]) => {
+        (Values::Float(v), [k, 3]) => {
             let points: Vec<[f32; 3]> = v
                 .chunks_exact(3)
                 .map(|c| [c[0] as f32, c[1] as f32, c[2] as f32])
@@ -410,7 +419,7 @@ fn read_negatives(
             });
             Ok((snapped.indices, info))
         }
-        (npy::Values::Float(_), shape) => bail!(
+        (Values::Float(_), shape) => bail!(
             "{}: float negatives must be an (n, 3) array of points, got shape {shape:?}; give \
              indices as an integer array",
             path.display()
@@ -421,210 +430,5 @@ fn read_negatives(
             path.display(),
             a.descr
         ),
-    }
-}
-
-/// A small reader for the `.npy` arrays `eval` accepts: bool, integer and float dtypes,
-/// little-endian, 1-D or 2-D, C or Fortran order (returned in C order).
-mod npy {
-    use std::path::Path;
-
-    use anyhow::{bail, Context, Result};
-
-    pub enum Values {
-        Bool(Vec<bool>),
-        Int(Vec<i64>),
-        Float(Vec<f64>),
-    }
-
-    pub struct Array {
-        pub shape: Vec<usize>,
-        pub descr: String,
-        pub values: Values,
-    }
-
-    impl Array {
-        /// The length of a 1-D array, or an error naming the file.
-        pub fn one_d(&self, path: &Path, what: &str) -> Result<usize> {
-            match self.shape.as_slice() {
-                [n] => Ok(*n),
-                s => bail!(
-                    "{}: {what} must be a 1-D array, got shape {s:?}",
-                    path.display()
-                ),
-            }
-        }
-    }
-
-    /// The quoted value after `'key':` in a header dict.
-    fn field<'a>(header: &'a str, key: &str) -> Option<&'a str> {
-        let at = header.find(&format!("'{key}'"))? + key.len() + 2;
-        let rest = header[at..].trim_start().strip_prefix(':')?.trim_start();
-        Some(rest)
-    }
-
-    pub fn read(path: &Path) -> Result<Array> {
-        let bytes =
-            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-        parse(&bytes).with_context(|| format!("{}: not a readable .npy array", path.display()))
-    }
-
-    fn parse(bytes: &[u8]) -> Result<Array> {
-        if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
-            bail!("no .npy magic number");
-        }
-        let (header_len, start) = match bytes[6] {
-            1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10usize),
-            2 | 3 if bytes.len() >= 12 => (
-                u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
-                12,
-            ),
-            v => bail!("unsupported .npy version {v}"),
-        };
-        let end = start
-            .checked_add(header_len)
-            .filter(|&e| e <= bytes.len())
-            .context("truncated header")?;
-        let header = std::str::from_utf8(&bytes[start..end]).context("header is not text")?;
-        let descr = field(header, "descr")
-            .and_then(|r| {
-                let q = r.chars().next()?;
-                let r = &r[1..];
-                Some(&r[..r.find(q)?])
-            })
-            .context("no 'descr' in the header")?
-            .to_string();
-        let fortran = field(header, "fortran_order")
-            .context("no 'fortran_order' in the header")?
-            .starts_with("True");
-        let shape_text = field(header, "shape")
-            .and_then(|r| Some(&r[r.find('(')? + 1..r.find(')')?]))
-            .context("no 'shape' in the header")?;
-        let shape = shape_text
-            .split(',')
-            .map(str::trim)
-            .filter(|s| !s.is_empty())
-            .map(|s| s.parse::<usize>().context("bad shape"))
-            .collect::<Result<Vec<usize>>>()?;
-        let count = shape
-            .iter()
-            .try_fold(1usize, |a, &d| a.checked_mul(d))
-            .context("shape too large")?;
-        let mut chars = descr.chars();
-        let (order, kind) = (chars.next(), chars.next());
-        let size: usize = chars.as_str().parse().context("bad dtype size")?;
-        if order == Some('>') && size > 1 {
-            bail!("big-endian dtype {descr} is not supported");
-        }
-        let data = &bytes[end..];
-        if Some(data.len()) != count.checked_mul(size) {
-            bail!(
-                "{} data bytes for shape {shape:?} of {descr} (expected {})",
-                data.len(),
-                count.saturating_mul(size)
-            );
-        }
-        let words = data.chunks_exact(size.max(1));
-        let le = |w: &[u8]| {
-            let mut b = [0u8; 8];
-            b[..w.len()].copy_from_slice(w);
-            u64::from_le_bytes(b)
-        };
-        let values = match (kind, size) {
-            (Some('b'), 1) => Values::Bool(data.iter().map(|&b| b != 0).collect()),
-            (Some('u'), 1 | 2 | 4 | 8) => {
-                Values::Int(words.map(|w| le(w).min(i64::MAX as u64) as i64).collect())
-            }
-            (Some('i'), 1 | 2 | 4 | 8) => Values::Int(
-                words
-                    .map(|w| {
-                        let shift = 64 - 8 * w.len() as u32;
-                        ((le(w) << shift) as i64) >> shift
-                    })
-                    .collect(),
-            ),
-            (Some('f'), 4) => Values::Float(
-                words
-                    .map(|w| f32::from_le_bytes([w[0], w[1], w[2], w[3]]) as f64)
-                    .collect(),
-            ),
-            (Some('f'), 8) => Values::Float(words.map(|w| f64::from_bits(le(w))).collect()),
-            _ => bail!("unsupported dtype {descr} (bool, integer, float32 or float64 only)"),
-        };
-        let values = match (fortran, shape.as_slice()) {
-            (true, [rows, cols]) => {
-                let (r, c) = (*rows, *cols);
-                let reorder = |i: usize| (i % c) * r + i / c;
-                match values {
-                    Values::Bool(v) => Values::Bool((0..count).map(|i| v[reorder(i)]).collect()),
-                    Values::Int(v) => Values::Int((0..count).map(|i| v[reorder(i)]).collect()),
-                    Values::Float(v) => Values::Float((0..count).map(|i| v[reorder(i)]).collect()),
-                }
-            }
-            (true, s) if s.len() > 2 => bail!("Fortran-order arrays above 2-D are not supported"),
-            _ => values,
-        };
-        Ok(Array {
-            shape,
-            descr,
-            values,
-        })
-    }
-
-    #[cfg(test)]
-    mod tests {
-        use super::*;
-
-        fn npy(descr: &str, shape: &str, fortran: bool, data: &[u8]) -> Vec<u8> {
-            let mut h = format!(
-                "{{'descr': '{descr}', 'fortran_order': {}, 'shape': {shape}, }}",
-                if fortran { "True" } else { "False" }
-            );
-            while (10 + h.len() + 1) % 64 != 0 {
-                h.push(' ');
-            }
-            h.push('\n');
-            let mut b = b"\x93NUMPY\x01\x00".to_vec();
-            b.extend_from_slice(&(h.len() as u16).to_le_bytes());
-            b.extend_from_slice(h.as_bytes());
-            b.extend_from_slice(data);
-            b
-        }
-
-        #[test]
-        fn dtypes_shapes_and_orders() {
-            let a = parse(&npy(
-                "<i8",
-                "(2,)",
-                false,
-                &[
-                    5, 0, 0, 0, 0, 0, 0, 0, 255, 255, 255, 255, 255, 255, 255, 255,
-                ],
-            ))
-            .unwrap();
-            assert!(matches!(a.values, Values::Int(ref v) if v == &[5, -1]));
-            let a = parse(&npy("|b1", "(3,)", false, &[1, 0, 1])).unwrap();
-            assert!(matches!(a.values, Values::Bool(ref v) if v == &[true, false, true]));
-            let a = parse(&npy("<i2", "(1,)", false, &[0xfe, 0xff])).unwrap();
-            assert!(matches!(a.values, Values::Int(ref v) if v == &[-2]));
-            let f: Vec<u8> = [1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0]
-                .iter()
-                .flat_map(|x| x.to_le_bytes())
-                .collect();
-            let c = parse(&npy("<f4", "(2, 3)", false, &f)).unwrap();
-            assert_eq!(c.shape, vec![2, 3]);
-            assert!(
-                matches!(c.values, Values::Float(ref v) if v == &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
-            );
-            // Fortran order: memory holds columns; returned in C order.
-            let fo = parse(&npy("<f4", "(2, 3)", true, &f)).unwrap();
-            assert!(
-                matches!(fo.values, Values::Float(ref v) if v == &[1.0, 3.0, 5.0, 2.0, 4.0, 6.0])
-            );
-            assert!(parse(&npy("<f4", "(4,)", false, &f[..12])).is_err());
-            assert!(parse(&npy("<c16", "(1,)", false, &[0; 16])).is_err());
-            assert!(parse(&npy(">f8", "(1,)", false, &[0; 8])).is_err());
-            assert!(parse(b"not an array").is_err());
-        }
     }
 }

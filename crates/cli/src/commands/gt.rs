@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{bail, Result};
 use clap::ValueEnum;
 use meshgaze_diffusion::{diffuse, DiffusionParams, HcdMode, Method};
-use meshgaze_export::{write_json, write_npy, write_ply, PlyMesh};
+use meshgaze_export::{write_json, write_mesh_ply, write_npy};
 use meshgaze_map::{build_map, Colormap, MapParams, SaliencyMap};
 use meshgaze_mesh::PreparedMesh;
 use meshgaze_sampling::FaceHits;
@@ -93,16 +93,21 @@ impl GtArgs {
             smoothing_lambda: self.smoothing_lambda.unwrap_or(d.smoothing_lambda),
             smoothing_iterations: self.smoothing_iterations.unwrap_or(d.smoothing_iterations),
             gamma: self.gamma.unwrap_or(d.gamma),
-            colormap: match self.colormap {
-                Some(ColormapArg::Jet) => Colormap::Jet,
-                Some(ColormapArg::Turbo) => Colormap::Turbo,
-                Some(ColormapArg::Viridis) => Colormap::Viridis,
-                Some(ColormapArg::Gray) => Colormap::Gray,
-                None => d.colormap,
-            },
+            colormap: self.colormap.map_or(d.colormap, Colormap::from),
         };
         p.check().map_err(anyhow::Error::msg)?;
         Ok(p)
+    }
+}
+
+impl From<ColormapArg> for Colormap {
+    fn from(c: ColormapArg) -> Colormap {
+        match c {
+            ColormapArg::Jet => Colormap::Jet,
+            ColormapArg::Turbo => Colormap::Turbo,
+            ColormapArg::Viridis => Colormap::Viridis,
+            ColormapArg::Gray => Colormap::Gray,
+        }
     }
 }
 
@@ -161,21 +166,12 @@ pub fn write_ground_truth(
 ) -> Result<()> {
     write_npy(&dir.join("vertex_saliency.npy"), &gt.vertex_saliency)?;
     write_npy(&dir.join("face_saliency.npy"), &gt.face_saliency)?;
-    let positions: Vec<[f32; 3]> = prepared
-        .mesh
-        .positions
-        .iter()
-        .map(|p| p.to_array())
-        .collect();
-    write_ply(
+    write_mesh_ply(
         &dir.join("saliency.ply"),
-        &PlyMesh {
-            positions: &positions,
-            faces: &prepared.mesh.faces,
-            colors: Some(&gt.colors),
-            quality: Some(&gt.vertex_saliency),
-            comments: &["meshgaze saliency: quality = vertex saliency in [0, 1], colour = colormap(quality ^ gamma)".to_string()],
-        },
+        &prepared.mesh,
+        Some(&gt.colors),
+        Some(&gt.vertex_saliency),
+        &["meshgaze saliency: quality = vertex saliency in [0, 1], colour = colormap(quality ^ gamma)".to_string()],
     )?;
     write_json(&dir.join("summary.json"), &summary)?;
     Ok(())

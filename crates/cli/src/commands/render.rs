@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use meshgaze_export::read_npy_f32;
+use meshgaze_export::read_values;
 use meshgaze_render::{check_map, save_png, Colormap, RenderParams, Renderer, UpAxis};
 
 use super::common::{secs, MeshArgs};
@@ -16,7 +16,8 @@ use super::simulate::UpAxisArg;
 pub struct Args {
     #[command(flatten)]
     mesh: MeshArgs,
-    /// A map in [0, 1]: one value per vertex (`vertex_saliency.npy`) or per face
+    /// A map in [0, 1] (.npy, or text with one value per line): one value per vertex
+    /// (`vertex_saliency.npy`) or per face
     /// (`face_saliency.npy`). Repeat for a figure with one row per map.
     #[arg(long = "map", value_name = "NPY", required = true)]
     maps: Vec<PathBuf>,
@@ -77,20 +78,10 @@ impl Args {
             size: self.size,
             elevation_deg: self.elevation,
             azimuth_deg: self.azimuth,
-            up: match self.up {
-                Some(UpAxisArg::Y) => UpAxis::Y,
-                Some(UpAxisArg::Z) => UpAxis::Z,
-                None => d.up,
-            },
+            up: self.up.map_or(d.up, UpAxis::from),
             background: self.background,
             supersample: self.supersample,
-            colormap: match self.colormap {
-                Some(ColormapArg::Jet) => Colormap::Jet,
-                Some(ColormapArg::Turbo) => Colormap::Turbo,
-                Some(ColormapArg::Viridis) => Colormap::Viridis,
-                Some(ColormapArg::Gray) => Colormap::Gray,
-                None => d.colormap,
-            },
+            colormap: self.colormap.map_or(d.colormap, Colormap::from),
             gamma: self.gamma.unwrap_or(d.gamma),
             colorbar: !self.no_colorbar,
             ..d
@@ -137,7 +128,7 @@ pub fn run(args: Args) -> Result<()> {
     let mesh = &prepared.mesh;
     let mut maps = Vec::with_capacity(args.maps.len());
     for path in &args.maps {
-        let values = read_npy_f32(path)?;
+        let values = read_values(path)?;
         check_map(mesh, &values, &path.display().to_string())?;
         maps.push(values);
     }

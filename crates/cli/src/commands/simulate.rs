@@ -21,6 +21,15 @@ pub enum UpAxisArg {
     Z,
 }
 
+impl From<UpAxisArg> for UpAxis {
+    fn from(u: UpAxisArg) -> UpAxis {
+        match u {
+            UpAxisArg::Y => UpAxis::Y,
+            UpAxisArg::Z => UpAxis::Z,
+        }
+    }
+}
+
 /// Observer model flags; unset flags keep the defaults of [`SimulatorParams`] (docs/simulator.md).
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct SimulatorArgs {
@@ -80,10 +89,7 @@ impl SimulatorArgs {
             p.mesh_size_m = v;
         }
         if let Some(v) = self.up_axis {
-            p.up_axis = match v {
-                UpAxisArg::Y => UpAxis::Y,
-                UpAxisArg::Z => UpAxis::Z,
-            };
+            p.up_axis = v.into();
         }
         if let Some(v) = seed {
             p.seed = v;

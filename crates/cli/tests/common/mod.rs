@@ -1,0 +1,52 @@
+//! Helpers shared by the end-to-end tests: running the binary and writing procedural meshes.
+
+#![allow(dead_code)] // each test file uses its own subset
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use meshgaze_export::write_mesh_ply;
+use meshgaze_mesh::procedural;
+
+/// Runs `meshgaze` with `args`.
+pub fn meshgaze(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_meshgaze"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// The stderr of a run, as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The stdout of a run that must succeed (the test fails with both streams otherwise).
+pub fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        stderr(o)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// A path as a command-line argument.
+pub fn s(p: &Path) -> &str {
+    p.to_str().expect("temporary paths are UTF-8")
+}
+
+/// An icosphere of radius 0.5 written as binary PLY `dir/sphere.ply`.
+pub fn sphere_ply(dir: &Path, subdivisions: u32) -> PathBuf {
+    let p = dir.join("sphere.ply");
+    write_mesh_ply(
+        &p,
+        &procedural::icosphere(0.5, subdivisions),
+        None,
+        None,
+        &[],
+    )
+    .expect("the sphere is written");
+    p
+}
