@@ -506,6 +506,8 @@ fn bad_input_names_the_file_and_leaves_no_output() {
     write_npy(&p("nan.npy"), &nan).unwrap();
     write_npy(&p("flat.npy"), &vec![0.5f32; n]).unwrap();
     write_npy(&p("far.npy"), &[3u32, n as u32]).unwrap();
+    let zero_one: Vec<u32> = (0..n as u32).map(|i| u32::from(i % 9 == 0)).collect();
+    write_npy(&p("zero_one.npy"), &zero_one).unwrap();
     write_npy(&p("negflat.npy"), &[0.1f32, 0.2, 0.3]).unwrap();
     write_npy(&p("nofix.npy"), &vec![0.0f32; n]).unwrap();
     std::fs::write(p("garbage.npy"), b"definitely not numpy").unwrap();
@@ -572,6 +574,15 @@ fn bad_input_names_the_file_and_leaves_no_output() {
             .concat(),
             "far.npy",
             "out of range",
+        ),
+        (
+            [
+                base("pred.npy", "truth.npy"),
+                vec!["--fixations".into(), s(&p("zero_one.npy")).into()],
+            ]
+            .concat(),
+            "zero_one.npy",
+            "looks like a 0/1 fixation map",
         ),
         (
             [

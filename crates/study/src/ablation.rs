@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use glam::Vec3;
-use meshgaze_diffusion::{DiffusionParams, Method};
+use meshgaze_diffusion::{diffuse, DiffusionParams, Method};
+use meshgaze_map::build_map;
 use meshgaze_export::{read_npy_f32, read_values, write_json, write_npy};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_metrics::Scores;
@@ -83,6 +84,10 @@ pub struct PipelineResult {
     pub method: Method,
     pub coverage: f64,
     pub rays_kept: u64,
+    /// CC between the all-participant map built directly and the sum of the per-part fields
+    /// that splits and resamples use: 1 for the linear Direct and Euclidean, within HCD's
+    /// clustering error for geodesic HCD.
+    pub linearity_cc: Option<f64>,
     /// Eq. 12: CC of the maps of the odd and the even samples.
     pub ic_odd_even: Option<f64>,
     pub ic_odd_even_ci: Option<[f64; 2]>,
@@ -112,7 +117,15 @@ pub struct Negatives {
     /// `shuffled`: fixated vertices of the other meshes, in the normalized frame, snapped to
     /// this mesh's nearest vertex; `borji`: uniform over this mesh's vertices (no other mesh).
     pub kind: String,
+    /// Distinct negative vertices.
     pub count: usize,
+    /// `count` over this mesh's vertices: how much of the mesh the negatives cover.
+    pub share_of_vertices: f64,
+    /// Fixated points of the other meshes that were snapped.
+    pub points: usize,
+    /// Mean and largest snapping distance, in the normalized frame (unit AABB diagonal).
+    pub snap_distance_mean: f64,
+    pub snap_distance_max: f64,
     pub from_meshes: Vec<String>,
 }
 
@@ -165,6 +178,14 @@ impl LoadedMesh {
             fixated,
             fixations_rule,
         })
+    }
+
+    /// A hash of the raw field's values, for fingerprints.
+    pub fn truth_hash(&self) -> String {
+        let h = self.raw.iter().fold(self.raw.len() as u64, |h, v| {
+            meshgaze_sampling::rng::mix64(h ^ v.to_bits() as u64)
+        });
+        format!("{h:016x}")
     }
 
     /// The fixated vertices in the normalized frame (unit AABB diagonal, centred).
@@ -245,6 +266,20 @@ fn study_mesh(dir: &Path, truth_field: &str) -> Result<Option<StudyMesh>, StudyE
             p.clone(),
         )
     });
+    let named_mesh = meshes
+        .first()
+        .is_some_and(|p| p.file_stem().and_then(|s| s.to_str()) == Some("mesh"));
+    if meshes.len() > 1 && !named_mesh {
+        return Err(StudyError::Input(format!(
+            "{} has several mesh files ({}); name the stimulus mesh.<ext>",
+            dir.display(),
+            meshes
+                .iter()
+                .filter_map(|p| p.file_name().and_then(|n| n.to_str()))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
     let Some(mesh) = meshes.into_iter().next() else {
         return Err(StudyError::Input(format!(
             "{} has {truth_field}.npy but no mesh file",
@@ -318,8 +353,16 @@ pub fn run_mesh(
                     ..params.diffusion.clone()
                 };
                 let fields = SubjectFields::build(prepared, &hits.parts, &diffusion, &params.map);
+                let raw: Vec<f64> = hits.face_hits.iter().map(|&h| h as f64).collect();
+                let direct_map = build_map(
+                    &prepared.topology,
+                    &diffuse(&prepared.mesh, &prepared.topology, &raw, &diffusion),
+                    &params.map,
+                )
+                .vertex_saliency;
                 let (result, map) = evaluate_pipeline(
                     &fields,
+                    direct_map,
                     &truth,
                     &mesh.fixated,
                     negatives,
@@ -381,6 +424,7 @@ pub fn run_mesh(
 /// Scores, consistency, intervals and the efficiency curve of one pipeline's fields.
 fn evaluate_pipeline(
     fields: &SubjectFields,
+    direct_map: Vec<f32>,
     truth: &[f32],
     fixated: &[u32],
     negatives: Option<&[u32]>,
@@ -389,9 +433,12 @@ fn evaluate_pipeline(
 ) -> Result<(PipelineResult, Vec<f32>), StudyError> {
     let n = fields.subjects();
     let everyone: Vec<usize> = (0..n).collect();
-    let full = fields.map(&everyone, Parity::Both);
-    let scores = score::evaluate(&full, truth, fixated, negatives, &params.metrics)?;
+    // The all-participant map exactly as `meshgaze diffuse` builds it from the summed hits; the
+    // sums of per-part fields (used for splits and resamples) are checked against it.
+    let full = direct_map;
     let cc = |a: &[f32], b: &[f32]| meshgaze_metrics::cc(a, b);
+    let linearity_cc = cc(&fields.map(&everyone, Parity::Both), &full);
+    let scores = score::evaluate(&full, truth, fixated, negatives, &params.metrics)?;
     let ic_odd_even = cc(
         &fields.map(&everyone, Parity::Odd),
         &fields.map(&everyone, Parity::Even),
@@ -413,7 +460,7 @@ fn evaluate_pipeline(
         let sample = bootstrap(&everyone, n, &mut rng);
         let map = fields.map(&sample, Parity::Both);
         rep.cc.push(cc(&map, truth));
-        rep.kl.push(score::kl(truth, &map));
+        rep.kl.push(score::kl(truth, &map, params.metrics.eps));
         rep.ic_odd_even.push(cc(
             &fields.map(&sample, Parity::Odd),
             &fields.map(&sample, Parity::Even),
@@ -436,6 +483,7 @@ fn evaluate_pipeline(
     };
     // Sample efficiency (stream 3).
     let mut sizes: Vec<usize> = params.efficiency_sizes.iter().map(|&k| k.min(n)).collect();
+    sizes.sort_unstable();
     sizes.dedup();
     let efficiency = sizes
         .iter()
@@ -466,6 +514,7 @@ fn evaluate_pipeline(
             method: Method::Hcd,
             coverage: 0.0,
             rays_kept: 0,
+            linearity_cc,
             ic_odd_even,
             ic_odd_even_ci: ci(&rep.ic_odd_even, ic_odd_even, 1.0),
             ic_split_half,
@@ -480,14 +529,19 @@ fn evaluate_pipeline(
     ))
 }
 
-/// The fingerprint of one mesh's run: inputs, the other meshes (they give the negatives) and
-/// every parameter.
-pub fn fingerprint(mesh: &LoadedMesh, others: &[String], params: &AblationParams) -> String {
+/// The fingerprint of one mesh's run: its inputs, the other meshes' inputs (their fixations are
+/// the sAUC negatives) and every parameter.
+pub fn fingerprint(mesh: &LoadedMesh, others: &[&LoadedMesh], params: &AblationParams) -> String {
+    let id = |m: &LoadedMesh| {
+        serde_json::json!({
+            "name": m.spec.name,
+            "mesh_hash": m.prepared.report.hash,
+            "truth_hash": m.truth_hash(),
+        })
+    };
     let text = serde_json::json!({
-        "mesh_hash": mesh.prepared.report.hash,
-        "truth_len": mesh.raw.len(),
-        "truth_hash": format!("{:016x}", mesh.raw.iter().fold(0u64, |h, v| meshgaze_sampling::rng::mix64(h ^ v.to_bits() as u64))),
-        "others": others,
+        "mesh": id(mesh),
+        "others": others.iter().map(|m| id(m)).collect::<Vec<_>>(),
         "params": params,
         "version": env!("CARGO_PKG_VERSION"),
     })

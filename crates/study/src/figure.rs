@@ -5,7 +5,9 @@ use std::path::Path;
 
 use meshgaze_render::{figure, save_png, RenderParams};
 
-use crate::ablation::{LoadedMesh, MeshMaps};
+use meshgaze_mesh::Mesh;
+
+use crate::ablation::MeshMaps;
 use crate::StudyError;
 
 /// The rows of the figure: (title, pipeline name or `truth`).
@@ -17,7 +19,7 @@ pub const ROWS: [(&str, &str); 3] = [
 
 /// Renders the truth, SRS + Euclidean and VCS + HCD maps of `maps` on `mesh` into `path`.
 pub fn qualitative(
-    mesh: &LoadedMesh,
+    mesh: &Mesh,
     maps: &MeshMaps,
     params: &RenderParams,
     path: &Path,
@@ -36,7 +38,7 @@ pub fn qualitative(
             panels.push((title, m));
         }
     }
-    let image = figure(&mesh.prepared.mesh, &panels, params)
+    let image = figure(mesh, &panels, params)
         .map_err(|e| StudyError::Output(format!("{}: {e}", path.display())))?;
     save_png(path, &image).map_err(|e| StudyError::Output(e.to_string()))
 }

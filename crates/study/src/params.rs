@@ -75,9 +75,19 @@ impl AblationParams {
                 self.confidence
             ));
         }
-        if self.efficiency_sizes.contains(&0) {
-            return Err("efficiency_sizes: sizes must be >= 1".into());
+        if self.efficiency_sizes.is_empty() || self.efficiency_sizes.contains(&0) {
+            return Err("efficiency_sizes: give one or more sizes, each >= 1".into());
         }
+        if self.splits == 0 {
+            return Err("splits must be >= 1 (random halves for the split-half IC)".into());
+        }
+        if self.bootstrap < 2 {
+            return Err(format!(
+                "bootstrap must be >= 2 replicates for an interval, got {}",
+                self.bootstrap
+            ));
+        }
+        self.metrics.check().map_err(|e| e.to_string())?;
         self.simulator.check().map_err(|e| e.to_string())?;
         self.sampling.check()?;
         self.diffusion.check()?;

@@ -55,13 +55,14 @@ pub fn run_ablation(
     progress.begin((loaded.len() * params.truth_widths.len() * 2) as u64);
     let mut results = Vec::new();
     for (i, mesh) in loaded.iter().enumerate() {
-        let others: Vec<String> = loaded
+        let other_meshes: Vec<&LoadedMesh> = loaded
             .iter()
             .enumerate()
             .filter(|&(j, _)| j != i)
-            .map(|(_, m)| m.spec.name.clone())
+            .map(|(_, m)| m)
             .collect();
-        let fp = fingerprint(mesh, &others, params);
+        let others: Vec<String> = other_meshes.iter().map(|m| m.spec.name.clone()).collect();
+        let fp = fingerprint(mesh, &other_meshes, params);
         let path = out.join("meshes").join(format!("{}.json", mesh.spec.name));
         if let Some(done) = previous(&path, &fp) {
             progress.note(&format!("{}: finished earlier, reused", mesh.spec.name));
@@ -84,6 +85,10 @@ pub fn run_ablation(
                 Negatives {
                     kind: "borji".into(),
                     count: 0,
+                    share_of_vertices: 0.0,
+                    points: 0,
+                    snap_distance_mean: 0.0,
+                    snap_distance_max: 0.0,
                     from_meshes: Vec::new(),
                 },
             )
@@ -96,21 +101,30 @@ pub fn run_ablation(
                 .map(|&p| mesh.prepared.normalization.apply(p))
                 .collect();
             let n = score::snap(&normalized, &other_points)?;
-            let count = n.len();
-            (
-                Some(n),
-                Negatives {
-                    kind: "shuffled".into(),
-                    count,
-                    from_meshes: others.clone(),
-                },
-            )
+            let info = Negatives {
+                kind: "shuffled".into(),
+                count: n.indices.len(),
+                share_of_vertices: n.indices.len() as f64 / normalized.len().max(1) as f64,
+                points: n.points,
+                snap_distance_mean: n.mean_distance,
+                snap_distance_max: n.max_distance,
+                from_meshes: others.clone(),
+            };
+            (Some(n.indices), info)
         };
         let (result, maps) = run_mesh(mesh, negatives.as_deref(), info, fp, params, &|m| {
             progress.advance(m)
         })?;
         let map_dir = out.join("maps").join(&mesh.spec.name);
         write_maps(&map_dir, &maps)?;
+        // Figures of an earlier run with other parameters no longer match these maps.
+        for &w in &params.truth_widths {
+            let png = figure_path(out, &mesh.spec.name, w);
+            if png.is_file() {
+                std::fs::remove_file(&png)
+                    .map_err(|e| StudyError::Output(format!("{}: {e}", png.display())))?;
+            }
+        }
         write_result(&path, &result)?;
         progress.note(&format!(
             "{}: {} faces, done in {:.1} s",
@@ -168,7 +182,15 @@ pub fn run_coverage(
     let mut rows = Vec::new();
     let mut skipped = Vec::new();
     for mesh in meshes {
-        let prepared = mesh.prepare()?;
+        let prepared = match mesh.prepare() {
+            Ok(p) => p,
+            Err(e) => {
+                progress.note(&format!("{}: skipped: {e}", mesh.name()));
+                skipped.push(json!({ "name": mesh.name(), "source": mesh.source(), "error": e.to_string() }));
+                progress.advance(&mesh.name());
+                continue;
+            }
+        };
         let fp = format!(
             "{:016x}",
             crate::ablation::stable_hash(
@@ -240,9 +262,7 @@ fn figures(
         return Ok(());
     };
     for &w in widths {
-        let png = out
-            .join("figures")
-            .join(format!("{}_{}.png", mesh.spec.name, width_dir(w)));
+        let png = figure_path(out, &mesh.spec.name, w);
         if png.is_file() {
             continue;
         }
@@ -251,6 +271,12 @@ fn figures(
         figure(mesh, &maps, &png)?;
     }
     Ok(())
+}
+
+/// Where the figure of one mesh and truth definition goes.
+fn figure_path(out: &Path, mesh: &str, width: f64) -> PathBuf {
+    out.join("figures")
+        .join(format!("{mesh}_{}.png", width_dir(width)))
 }
 
 fn previous(path: &Path, fingerprint: &str) -> Option<MeshResult> {

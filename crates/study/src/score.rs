@@ -3,7 +3,9 @@
 
 use glam::Vec3;
 pub use meshgaze_metrics::Scores;
-use meshgaze_metrics::{derive_fixations, shuffled_negatives, FixationRule, MetricsParams};
+use meshgaze_metrics::{
+    derive_fixations, shuffled_negatives, FixationRule, MetricsParams, ShuffledNegatives,
+};
 
 use crate::StudyError;
 
@@ -21,9 +23,9 @@ pub fn evaluate(
     )?)
 }
 
-/// KL(truth || pred) with the MIT benchmark's eps; `None` where undefined (a zero map).
-pub fn kl(truth: &[f32], pred: &[f32]) -> Option<f64> {
-    meshgaze_metrics::kl(pred, truth, meshgaze_metrics::MATLAB_EPS).ok()
+/// KL(truth || pred) with regularizer `eps`; `None` where undefined (a zero map).
+pub fn kl(truth: &[f32], pred: &[f32], eps: f64) -> Option<f64> {
+    meshgaze_metrics::kl(pred, truth, eps).ok()
 }
 
 /// The fixated vertices of a raw field and the rule that picked them (the non-zero vertices
@@ -39,9 +41,9 @@ pub fn fixated(raw: &[f32]) -> Result<(Vec<u32>, String), StudyError> {
 
 /// Other meshes' fixated points (normalized frames) snapped to the nearest of `sites` (this
 /// mesh's normalized vertices), as a sorted set of vertex indices.
-pub fn snap(sites: &[Vec3], points: &[Vec3]) -> Result<Vec<u32>, StudyError> {
+pub fn snap(sites: &[Vec3], points: &[Vec3]) -> Result<ShuffledNegatives, StudyError> {
     let to = |v: &[Vec3]| v.iter().map(|p| p.to_array()).collect::<Vec<[f32; 3]>>();
-    Ok(shuffled_negatives(&to(sites), &to(points))?.indices)
+    Ok(shuffled_negatives(&to(sites), &to(points))?)
 }
 
 /// A metric of `scores` by name, as the tables list them.

@@ -29,18 +29,29 @@ pub fn check_field(field: &[f32], vertices: usize, what: &str) -> Result<(), Stu
 
 /// One truth definition: the raw field min-max normalized (`width` = 0), or the field smoothed
 /// along the surface by the geodesic Gaussian of HCD (Eq. 9) with sigma = `width` of the AABB
-/// diagonal, cut at 3 sigma: per-vertex values go to faces as the mean of their three vertices,
-/// are diffused, and come back to vertices by Eq. 10. Never crosses a gap between parts.
+/// diagonal, cut at 3 sigma. Per-vertex values go to faces as the mean of their three vertices
+/// and are averaged under the kernel with face-area weights (a normalized convolution,
+/// `sum_c A_c T_c K / sum_c A_c K`), so the result depends on the field, not on where the mesh
+/// is finely tessellated, and keeps its level near borders and on thin parts; Eq. 10 brings it
+/// back to vertices. Never crosses a gap between parts.
 pub fn truth_field(prepared: &PreparedMesh, raw: &[f32], width: f64) -> Vec<f32> {
     let raw64: Vec<f64> = raw.iter().map(|&v| v as f64).collect();
     if width <= 0.0 {
         return normalize_min_max(&raw64);
     }
-    let per_face: Vec<f64> = prepared
+    normalize_min_max(&smooth_along_surface(prepared, &raw64, width))
+}
+
+/// The normalized geodesic convolution of [`truth_field`], before min-max normalization: a
+/// constant field stays that constant everywhere.
+pub fn smooth_along_surface(prepared: &PreparedMesh, values: &[f64], width: f64) -> Vec<f64> {
+    let areas = prepared.mesh.face_areas();
+    let weighted: Vec<f64> = prepared
         .mesh
         .faces
         .iter()
-        .map(|f| f.iter().map(|&v| raw64[v as usize]).sum::<f64>() / 3.0)
+        .zip(&areas)
+        .map(|(f, &a)| a * f.iter().map(|&v| values[v as usize]).sum::<f64>() / 3.0)
         .collect();
     let params = DiffusionParams {
         method: Method::Hcd,
@@ -48,8 +59,17 @@ pub fn truth_field(prepared: &PreparedMesh, raw: &[f32], width: f64) -> Vec<f32>
         sigma: width,
         ..Default::default()
     };
-    let s = diffuse(&prepared.mesh, &prepared.topology, &per_face, &params);
-    normalize_min_max(&face_to_vertex(&prepared.topology, &s))
+    let (mesh, topology) = (&prepared.mesh, &prepared.topology);
+    let (num, den) = rayon::join(
+        || diffuse(mesh, topology, &weighted, &params),
+        || diffuse(mesh, topology, &areas, &params),
+    );
+    let smoothed: Vec<f64> = num
+        .iter()
+        .zip(&den)
+        .map(|(&n, &d)| if d > 0.0 { n / d } else { 0.0 })
+        .collect();
+    face_to_vertex(topology, &smoothed)
 }
 
 #[cfg(test)]
@@ -106,5 +126,28 @@ mod tests {
         assert!(check_field(&[1.0, -1.0, 0.0], 3, "t").is_err());
         assert!(check_field(&[0.0; 3], 3, "t").is_err());
         assert!(check_field(&[0.0, 2.0, 0.0], 3, "t").is_ok());
+    }
+
+    #[test]
+    fn smoothing_a_constant_field_keeps_it_constant_whatever_the_tessellation() {
+        // Two parts: a coarse square and, beside it, a finely triangulated one. A constant field
+        // must stay constant on both and up to their borders; an unweighted sum of face values
+        // would be larger on the fine part and fall off at every border.
+        let mut mesh = procedural::grid_plane(1.0, 12);
+        mesh.append(&procedural::grid_plane(1.0, 48).transformed(
+            1.0,
+            glam::Quat::IDENTITY,
+            glam::Vec3::new(1.5, 0.0, 0.0),
+        ));
+        let load = LoadReport {
+            faces: mesh.faces.len(),
+            vertices: mesh.positions.len(),
+            ..Default::default()
+        };
+        let p = PreparedMesh::new(mesh, load, false);
+        let ones = vec![2.5f64; p.mesh.positions.len()];
+        let s = smooth_along_surface(&p, &ones, 0.05);
+        let worst = s.iter().map(|v| (v - 2.5).abs()).fold(0.0f64, f64::max);
+        assert!(worst < 1e-9, "{worst}");
     }
 }

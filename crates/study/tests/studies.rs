@@ -96,6 +96,10 @@ fn ablation_fills_every_cell_is_deterministic_and_resumes() {
                 assert!((all.cc_with_all.unwrap() - 1.0).abs() < 1e-9, "{what}");
                 let [lo, hi] = p.cc_ci.unwrap();
                 assert!(lo <= hi, "{what}");
+                // Direct and Euclidean are linear in the hits; HCD within its clustering error.
+                let lin = p.linearity_cc.unwrap();
+                let floor = if p.pipeline.ends_with("hcd") { 0.99 } else { 0.99999 };
+                assert!(lin > floor, "{what}: {lin}");
             }
             // VCS reaches more faces than SRS from the same recording.
             let cov = |name: &str| {
@@ -151,6 +155,8 @@ fn ablation_fills_every_cell_is_deterministic_and_resumes() {
     changed.bootstrap = 11;
     let log3 = Log::default();
     run_ablation(&meshes, &out, &changed, None, &log3).unwrap();
+    // The figures of the earlier parameters are gone with the maps they showed.
+    assert!(!out.join("figures/can_smooth_0.05.png").exists());
     assert_eq!(
         log3.0
             .lock()
@@ -160,6 +166,15 @@ fn ablation_fills_every_cell_is_deterministic_and_resumes() {
             .count(),
         0
     );
+    // A changed truth on one mesh changes the other's negatives: both are recomputed.
+    let can_truth = data.join("can/fixation_time.npy");
+    let mut t = meshgaze_export::read_npy_f32(&can_truth).unwrap();
+    t[0] += 1.0;
+    write_npy(&can_truth, &t).unwrap();
+    let log4 = Log::default();
+    run_ablation(&meshes, &out, &changed, None, &log4).unwrap();
+    assert!(!log4.0.lock().unwrap().iter().any(|n| n.contains("reused")));
+
     // Same mesh, but with one mesh the negatives are Borji's, so only the acquisition and the
     // maps (not the scores using negatives) must match the two-mesh run.
     let a = without_seconds(&out2.join("meshes/ball.json"));

@@ -6,8 +6,10 @@ use std::time::Instant;
 use anyhow::Result;
 use meshgaze_export::{read_npy_f32, write_mesh_ply};
 use meshgaze_mesh::{procedural, LoadReport, PreparedMesh};
-use meshgaze_render::{figure, save_png, RenderParams};
+use meshgaze_render::RenderParams;
 use meshgaze_sampling::Strategy;
+use meshgaze_study::ablation::MeshMaps;
+use meshgaze_study::figure::qualitative;
 use serde_json::json;
 
 use super::common::{output_dir, provenance, secs, Inputs, SamplingArgs};
@@ -162,23 +164,21 @@ fn demo_figure(
 ) -> Result<()> {
     let truth =
         meshgaze_map::normalize_min_max(&truth.iter().map(|&v| v as f64).collect::<Vec<_>>());
-    let srs = read_npy_f32(&dir.join("srs_euclidean").join("vertex_saliency.npy"))?;
-    let vcs = read_npy_f32(&dir.join("vcs_hcd").join("vertex_saliency.npy"))?;
+    let read = |name: &str| read_npy_f32(&dir.join(name).join("vertex_saliency.npy"));
+    let maps = MeshMaps {
+        truth_width: 0.0,
+        truth,
+        pipelines: vec![
+            ("srs_euclidean".into(), read("srs_euclidean")?),
+            ("vcs_hcd".into(), read("vcs_hcd")?),
+        ],
+    };
     let params = RenderParams {
         size: 320,
         up: meshgaze_gaze::UpAxis::Z,
         ..Default::default()
     }
     .with_map(&gt.map()?);
-    let image = figure(
-        mesh,
-        &[
-            ("truth", &truth),
-            ("SRS + Euclidean", &srs),
-            ("VCS + HCD", &vcs),
-        ],
-        &params,
-    )?;
-    save_png(png, &image)?;
+    qualitative(mesh, &maps, &params, png)?;
     Ok(())
 }

@@ -321,6 +321,12 @@ fn read_fixations(path: &Path, n: usize, unit: &str) -> Result<(Vec<u32>, Value)
     let a = read(path)?;
     let len = a.one_d(path, "fixations")?;
     let (fix, format) = match &a.values {
+        Values::Int(v) if len == n && n > 2 && v.iter().all(|&x| x == 0 || x == 1) => bail!(
+            "{}: an integer array of {n} zeros and ones looks like a 0/1 fixation map, not \
+             indices; save the map as bool or float (e.g. `.astype(bool)`), or give the fixated \
+             indices (`np.flatnonzero(map)`)",
+            path.display()
+        ),
         Values::Int(v) => (indices(path, "fixation", v, n, unit)?, "indices"),
         Values::Bool(_) | Values::Float(_) if len != n => {
             bail!(

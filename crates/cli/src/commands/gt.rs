@@ -11,6 +11,8 @@ use meshgaze_export::{write_json, write_mesh_ply, write_npy};
 use meshgaze_map::{build_map, Colormap, MapParams, SaliencyMap};
 use meshgaze_mesh::PreparedMesh;
 use meshgaze_sampling::FaceHits;
+pub use meshgaze_study::ablation::pipeline_name;
+use meshgaze_study::resample::{random_halves, stream};
 use serde::Serialize;
 use serde_json::{json, Value};
 
@@ -215,18 +217,12 @@ pub fn consistency(
     let mut values = Vec::new();
     if n >= 2 {
         for k in 0..splits {
-            // A seeded Fisher-Yates shuffle of the subjects.
-            let mut order: Vec<usize> = (0..n).collect();
-            let mut state =
-                meshgaze_sampling::rng::mix64(seed ^ (k as u64).wrapping_mul(0x9e37_79b9));
-            for i in (1..n).rev() {
-                state = meshgaze_sampling::rng::mix64(state);
-                order.swap(i, (state % (i as u64 + 1)) as usize);
-            }
-            let (a, b) = order.split_at(n / 2);
-            if let Some(c) =
-                meshgaze_metrics::cc(&psi(&sum_subjects(hits, a))?, &psi(&sum_subjects(hits, b))?)
-            {
+            // The same seeded random halves as `meshgaze study`.
+            let (a, b) = random_halves(n, &mut stream(seed, 1, k as u64));
+            if let Some(c) = meshgaze_metrics::cc(
+                &psi(&sum_subjects(hits, &a))?,
+                &psi(&sum_subjects(hits, &b))?,
+            ) {
                 values.push(c);
             }
         }
@@ -265,9 +261,4 @@ pub fn gt_summary(
         }
     }
     v
-}
-
-/// A short name of a pipeline for tables and folders, e.g. `vcs_hcd`.
-pub fn pipeline_name(strategy: meshgaze_sampling::Strategy, method: Method) -> String {
-    format!("{strategy:?}_{method:?}").to_lowercase()
 }

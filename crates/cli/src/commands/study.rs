@@ -151,7 +151,7 @@ fn ablation(a: AblationArgs) -> Result<()> {
     let figure = |m: &meshgaze_study::ablation::LoadedMesh,
                   maps: &meshgaze_study::ablation::MeshMaps,
                   png: &std::path::Path| {
-        meshgaze_study::figure::qualitative(m, maps, &render, png)
+        meshgaze_study::figure::qualitative(&m.prepared.mesh, maps, &render, png)
     };
     let results = meshgaze_study::run_ablation(
         &meshes,
