@@ -9,8 +9,8 @@ use std::time::Instant;
 
 use glam::Vec3;
 use meshgaze_diffusion::{diffuse, DiffusionParams, Method};
-use meshgaze_map::build_map;
 use meshgaze_export::{read_npy_f32, read_values, write_json, write_npy};
+use meshgaze_map::build_map;
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_metrics::Scores;
 use meshgaze_sampling::{Caster, SamplingParams, Strategy};

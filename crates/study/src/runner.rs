@@ -186,7 +186,9 @@ pub fn run_coverage(
             Ok(p) => p,
             Err(e) => {
                 progress.note(&format!("{}: skipped: {e}", mesh.name()));
-                skipped.push(json!({ "name": mesh.name(), "source": mesh.source(), "error": e.to_string() }));
+                skipped.push(
+                    json!({ "name": mesh.name(), "source": mesh.source(), "error": e.to_string() }),
+                );
                 progress.advance(&mesh.name());
                 continue;
             }

@@ -98,7 +98,11 @@ fn ablation_fills_every_cell_is_deterministic_and_resumes() {
                 assert!(lo <= hi, "{what}");
                 // Direct and Euclidean are linear in the hits; HCD within its clustering error.
                 let lin = p.linearity_cc.unwrap();
-                let floor = if p.pipeline.ends_with("hcd") { 0.99 } else { 0.99999 };
+                let floor = if p.pipeline.ends_with("hcd") {
+                    0.99
+                } else {
+                    0.99999
+                };
                 assert!(lin > floor, "{what}: {lin}");
             }
             // VCS reaches more faces than SRS from the same recording.
