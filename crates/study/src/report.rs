@@ -36,6 +36,88 @@ pub struct MeanRow {
 pub struct Table1 {
     pub truth_width: f64,
     pub rows: Vec<MeanRow>,
+    /// Paired differences between pipelines, with intervals from the same replicates.
+    pub differences: Vec<Difference>,
+}
+
+/// The pairs of pipelines whose differences Table 1 reports: the headline comparison, then
+/// acquisition and diffusion each with the other held fixed.
+pub const PAIRS: [(&str, &str); 4] = [
+    ("vcs_hcd", "srs_euclidean"),
+    ("vcs_hcd", "srs_hcd"),
+    ("vcs_hcd", "vcs_euclidean"),
+    ("vcs_euclidean", "srs_euclidean"),
+];
+
+/// `a - b` for one statistic, averaged over meshes, with a bootstrap interval. The replicates
+/// of a mesh resample the same participants for every pipeline, so the difference of two
+/// pipelines' replicates is a replicate of their difference: paired, and much tighter than the
+/// two separate intervals suggest.
+#[derive(Debug, Clone, Serialize)]
+pub struct Difference {
+    pub a: String,
+    pub b: String,
+    pub statistic: String,
+    pub estimate: Option<f64>,
+    pub ci: Option<[f64; 2]>,
+}
+
+/// The paired differences of [`PAIRS`] for IC split-half, CC and KL at one truth width.
+pub fn differences(results: &[MeshResult], width: f64, confidence: f64) -> Vec<Difference> {
+    type Point = fn(&crate::ablation::PipelineResult) -> Option<f64>;
+    type Reps = fn(&crate::ablation::Replicates) -> &Vec<Option<f64>>;
+    let stats: [(&str, Point, Reps); 3] = [
+        ("ic_split_half", |p| p.ic_split_half, |r| &r.ic_split_half),
+        ("cc", |p| Some(p.scores.cc), |r| &r.cc),
+        ("kl", |p| Some(p.scores.kl), |r| &r.kl),
+    ];
+    let mut out = Vec::new();
+    for (a, b) in PAIRS {
+        for (name, point, reps) in stats {
+            let pairs: Vec<_> = results
+                .iter()
+                .filter_map(|r| r.truths.iter().find(|t| t.truth_width == width))
+                .filter_map(|t| {
+                    let pa = t.pipelines.iter().find(|p| p.pipeline == a)?;
+                    let pb = t.pipelines.iter().find(|p| p.pipeline == b)?;
+                    Some((pa, pb))
+                })
+                .collect();
+            let estimate = mean(
+                &pairs
+                    .iter()
+                    .filter_map(|(pa, pb)| Some(point(pa)? - point(pb)?))
+                    .collect::<Vec<_>>(),
+            );
+            let n = pairs
+                .iter()
+                .map(|(pa, pb)| reps(&pa.replicates).len().min(reps(&pb.replicates).len()))
+                .min()
+                .unwrap_or(0);
+            let means: Vec<f64> = (0..n)
+                .filter_map(|k| {
+                    mean(
+                        &pairs
+                            .iter()
+                            .filter_map(|(pa, pb)| {
+                                Some(reps(&pa.replicates)[k]? - reps(&pb.replicates)[k]?)
+                            })
+                            .collect::<Vec<_>>(),
+                    )
+                })
+                .collect();
+            let ci =
+                estimate.and_then(|e| bootstrap_interval(&means, e, confidence, f64::INFINITY));
+            out.push(Difference {
+                a: a.to_string(),
+                b: b.to_string(),
+                statistic: name.to_string(),
+                estimate,
+                ci,
+            });
+        }
+    }
+    out
 }
 
 /// Averages the per-mesh results of each truth width. Intervals of a mean over meshes come from
@@ -123,6 +205,7 @@ pub fn table1(results: &[MeshResult], confidence: f64) -> Vec<Table1> {
             Table1 {
                 truth_width: width,
                 rows,
+                differences: differences(results, width, confidence),
             }
         })
         .collect()
@@ -188,6 +271,25 @@ pub fn table1_markdown(
                 f4(m("auc_judd")),
             );
         }
+        if !t.differences.is_empty() {
+            s += "\nPaired differences (a - b), means over meshes with paired bootstrap intervals:\n\n| a - b | IC split-half | CC | KL |\n|---|---:|---:|---:|\n";
+            for (a, b) in PAIRS {
+                let cell = |stat: &str| {
+                    t.differences
+                        .iter()
+                        .find(|d| d.a == a && d.b == b && d.statistic == stat)
+                        .map_or("n/a".to_string(), |d| signed_ci(d.estimate, d.ci))
+                };
+                s += &format!(
+                    "| {} - {} | {} | {} | {} |\n",
+                    label_of(a),
+                    label_of(b),
+                    cell("ic_split_half"),
+                    cell("cc"),
+                    cell("kl")
+                );
+            }
+        }
         if let Some(first) = t.rows.first() {
             s += "\nSample efficiency: CC with the all-participant map / CC with the truth, by number of participants.\n\n| pipeline |";
             for (k, _, _) in &first.efficiency {
@@ -229,6 +331,22 @@ pub fn table1_markdown(
         }
     }
     s
+}
+
+fn signed_ci(v: Option<f64>, ci: Option<[f64; 2]>) -> String {
+    match (v, ci) {
+        (Some(v), Some([lo, hi])) => format!("{v:+.4} [{lo:+.3}, {hi:+.3}]"),
+        (Some(v), None) => format!("{v:+.4}"),
+        _ => "n/a".into(),
+    }
+}
+
+/// The display label of a pipeline name such as `vcs_hcd`.
+fn label_of(name: &str) -> String {
+    PIPELINES
+        .iter()
+        .find(|&&(s, m)| crate::ablation::pipeline_name(s, m) == name)
+        .map_or(name.to_string(), |&(s, m)| pipeline_label(s, m))
 }
 
 fn f2(v: Option<f64>) -> String {

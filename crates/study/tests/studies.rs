@@ -120,6 +120,7 @@ fn ablation_fills_every_cell_is_deterministic_and_resumes() {
     assert!(!md.contains("n/a"), "empty cells in\n{md}");
     assert!(md.contains("VCS + HCD") && md.contains("SRS + Euclidean"));
     assert!(md.contains("Truth: raw field") && md.contains("sigma = 0.05"));
+    assert!(md.contains("Paired differences") && md.contains("| VCS + HCD - SRS + Euclidean |"));
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("table1.json")).unwrap()).unwrap();
     assert_eq!(json["tables"].as_array().unwrap().len(), 2);
