@@ -5,18 +5,9 @@ use std::path::Path;
 use meshgaze_export::{read_npy_u32, read_npz_u32};
 
 mod common;
-use common::{meshgaze, s, stderr};
+use common::{listing, meshgaze, s, stderr};
 
 /// Everything in `dir` (names), to prove a failed command left nothing.
-fn listing(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
 #[test]
 fn simulate_then_sample_writes_consistent_outputs() {
     let tmp = tempfile::tempdir().unwrap();

@@ -10,7 +10,7 @@ use meshgaze_metrics::{derive_fixations, evaluate, shuffled_negatives, MetricsPa
 use serde_json::Value;
 
 mod common;
-use common::{meshgaze, s, stderr};
+use common::{listing, meshgaze, s, stderr};
 
 /// A sphere of radius 0.5 (642 vertices, 1280 faces), off-centre so that normalization
 /// matters, as binary PLY.
@@ -59,15 +59,6 @@ fn read_json(path: &Path) -> Value {
 }
 
 /// Everything in `dir`, to prove a failed command left nothing (no temporary file either).
-fn listing(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
 const METRICS: [&str; 8] = [
     "cc",
     "kl",
@@ -229,30 +220,33 @@ fn eval_per_face_with_index_fixations_and_a_mask() {
     write_npy(&p("fix.npy"), &fixations).unwrap();
     write_npy(&p("mask.npy"), &mask).unwrap();
     write_npy(&p("neg.npy"), &negatives).unwrap();
-    let out = p("face.json");
-    let o = meshgaze(&[
-        "eval",
-        "--mesh",
-        s(&mesh_path),
-        "--per-face",
-        "--pred",
-        s(&p("pred.npy")),
-        "--truth",
-        s(&p("truth.npy")),
-        "--fixations",
-        s(&p("fix.npy")),
-        "--mask",
-        s(&p("mask.npy")),
-        "--negatives",
-        s(&p("neg.npy")),
-        "--splits",
-        "20",
-        "--no-judd-jitter",
-        "--out",
-        s(&out),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let j = read_json(&out);
+    // One per-face run with the mask and negatives above; the JSON it writes to `out`.
+    let run = |pred: &str, fix: &str, out: &Path| -> Value {
+        let o = meshgaze(&[
+            "eval",
+            "--mesh",
+            s(&mesh_path),
+            "--per-face",
+            "--pred",
+            s(&p(pred)),
+            "--truth",
+            s(&p("truth.npy")),
+            "--fixations",
+            s(&p(fix)),
+            "--mask",
+            s(&p("mask.npy")),
+            "--negatives",
+            s(&p("neg.npy")),
+            "--splits",
+            "20",
+            "--no-judd-jitter",
+            "--out",
+            s(out),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        read_json(out)
+    };
+    let j = run("pred.npy", "fix.npy", &p("face.json"));
     let inside: Vec<bool> = mask.iter().map(|&m| m != 0.0).collect();
     let neg: Vec<u32> = negatives.iter().map(|&i| i as u32).collect();
     let params = MetricsParams {
@@ -294,30 +288,7 @@ fn eval_per_face_with_index_fixations_and_a_mask() {
         })
         .collect();
     write_npy(&p("fixmap.npy"), &fmap).unwrap();
-    let out2 = p("face2.json");
-    let o = meshgaze(&[
-        "eval",
-        "--mesh",
-        s(&mesh_path),
-        "--per-face",
-        "--pred",
-        s(&p("pred.npy")),
-        "--truth",
-        s(&p("truth.npy")),
-        "--fixations",
-        s(&p("fixmap.npy")),
-        "--mask",
-        s(&p("mask.npy")),
-        "--negatives",
-        s(&p("neg.npy")),
-        "--splits",
-        "20",
-        "--no-judd-jitter",
-        "--out",
-        s(&out2),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let j2 = read_json(&out2);
+    let j2 = run("pred.npy", "fixmap.npy", &p("face2.json"));
     assert_eq!(j2["metrics"], j["metrics"]);
     assert_eq!(j2["fixations"]["format"], "map (> 0)");
 
@@ -326,30 +297,10 @@ fn eval_per_face_with_index_fixations_and_a_mask() {
     let mut holey = pred.clone();
     holey[outside] = f32::NAN;
     write_npy(&p("holey.npy"), &holey).unwrap();
-    let out3 = p("face3.json");
-    let o = meshgaze(&[
-        "eval",
-        "--mesh",
-        s(&mesh_path),
-        "--per-face",
-        "--pred",
-        s(&p("holey.npy")),
-        "--truth",
-        s(&p("truth.npy")),
-        "--fixations",
-        s(&p("fix.npy")),
-        "--mask",
-        s(&p("mask.npy")),
-        "--negatives",
-        s(&p("neg.npy")),
-        "--splits",
-        "20",
-        "--no-judd-jitter",
-        "--out",
-        s(&out3),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(read_json(&out3)["metrics"], j["metrics"]);
+    assert_eq!(
+        run("holey.npy", "fix.npy", &p("face3.json"))["metrics"],
+        j["metrics"]
+    );
 }
 
 /// One value per line, as a published per-face ground truth (`saliency_per_face.csv`) comes:

@@ -7,7 +7,7 @@ use meshgaze_export::write_npy;
 use meshgaze_mesh::procedural;
 
 mod common;
-use common::{meshgaze, s, stderr};
+use common::{listing, meshgaze, s, stderr};
 
 /// A sphere of radius 0.5 (642 vertices, 1280 faces) as binary PLY.
 fn sphere_ply(dir: &Path) -> PathBuf {
@@ -21,15 +21,6 @@ fn png_size(path: &Path) -> (u32, u32) {
     assert_eq!(&bytes[12..16], b"IHDR");
     let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
     (be(16), be(20))
-}
-
-fn listing(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 #[test]
