@@ -1,16 +1,71 @@
-//! Times each diffusion method on a mesh and a `face_hits.npy`:
-//! `cargo run --release -p meshgaze-diffusion --example time_diffusion -- MESH HITS.npy`.
+//! Times each diffusion method on a mesh and a `face_hits.npy`, against the previous
+//! implementation of each (kept as `*_reference` in the library) on the same input and in the
+//! same run:
+//! `cargo run --release -p meshgaze-diffusion --example time_diffusion -- MESH HITS.npy
+//! [euclidean|geodesic|heat|all] [REPEATS] [--no-reference]`.
+//!
+//! Per method and repeat it prints the wall time of the current and of the reference code, the
+//! load average before each, and how far apart their results are (largest difference as a
+//! fraction of the reference's peak, and Pearson's CC), plus the peak memory of the process.
 use std::time::Instant;
 
-use meshgaze_diffusion::{diffuse, DiffusionParams, HcdMode, Method};
+use meshgaze_diffusion::{heat, reference, DiffusionParams, HcdMode, Method};
+use meshgaze_mesh::PreparedMesh;
+
+/// The one-minute load average (Linux).
+fn load() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(str::to_owned))
+        .unwrap_or_else(|| "?".into())
+}
+
+/// Peak resident memory so far (Linux), in MiB.
+fn peak_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?.to_owned();
+            line.split_whitespace().nth(1)?.parse::<f64>().ok()
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    meshgaze_metrics::cc(a, b).unwrap_or(f64::NAN)
+}
+
+/// CPU time (user + system) of the process so far (Linux), in seconds.
+fn cpu_secs() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            // Fields after the command name (which is in parentheses): utime is the 12th.
+            let rest = &s[s.rfind(')')? + 2..];
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(f64::NAN)
+}
+
+/// Runs `f`: its result, wall time, CPU time and the load average before it.
+fn timed(f: impl FnOnce() -> Vec<f64>) -> (Vec<f64>, f64, f64, String) {
+    let l = load();
+    let (t, c) = (Instant::now(), cpu_secs());
+    let out = f();
+    (out, t.elapsed().as_secs_f64(), cpu_secs() - c, l)
+}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if args.len() < 3 {
-        eprintln!("usage: time_diffusion MESH HITS.npy [euclidean|geodesic|heat]");
+        eprintln!(
+            "usage: time_diffusion MESH HITS.npy [euclidean|geodesic|heat|all] [REPEATS] \
+             [--no-reference]"
+        );
         std::process::exit(2);
     }
-    let p = match meshgaze_mesh::PreparedMesh::open(args[1].as_ref(), &Default::default()) {
+    let p = match PreparedMesh::open(args[1].as_ref(), &Default::default()) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("{e}");
@@ -18,35 +73,64 @@ fn main() {
         }
     };
     let bytes = std::fs::read(&args[2]).unwrap_or_default();
-    let hits = read_u32_npy(&bytes);
-    let raw: Vec<f64> = hits.iter().map(|&h| h as f64).collect();
+    let raw: Vec<f64> = read_u32_npy(&bytes).iter().map(|&h| h as f64).collect();
+    let only = args.get(3).cloned().unwrap_or_else(|| "all".into());
+    let repeats: usize = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let reference = !args.iter().any(|a| a == "--no-reference");
     println!(
-        "{} faces, {} hit faces",
+        "{}: {} faces, {} hit faces, {} rayon threads",
+        args[1],
         raw.len(),
-        raw.iter().filter(|&&v| v > 0.0).count()
+        raw.iter().filter(|&&v| v > 0.0).count(),
+        rayon::current_num_threads()
     );
-    let only = args.get(3).cloned().unwrap_or_default();
-    for (m, mode) in [
-        (Method::Euclidean, HcdMode::Geodesic),
-        (Method::Hcd, HcdMode::Geodesic),
-        (Method::Hcd, HcdMode::Heat),
+    let (mesh, topo) = (&p.mesh, &p.topology);
+    let params = DiffusionParams::default();
+    let sigma = params.sigma * mesh.aabb_diagonal() as f64;
+    let cutoff = params.cutoff_sigmas * sigma;
+    let merge = params.merge_radius_sigmas * sigma;
+    for (name, method, mode) in [
+        ("euclidean", Method::Euclidean, HcdMode::Geodesic),
+        ("geodesic", Method::Hcd, HcdMode::Geodesic),
+        ("heat", Method::Hcd, HcdMode::Heat),
     ] {
-        let name = format!("{m:?}/{mode:?}");
-        if !only.is_empty() && !name.to_lowercase().contains(&only) {
+        if only != "all" && only != name {
             continue;
         }
         let params = DiffusionParams {
-            method: m,
+            method,
             hcd_mode: mode,
-            ..Default::default()
+            ..params.clone()
         };
-        let t = Instant::now();
-        let s = diffuse(&p.mesh, &p.topology, &raw, &params);
-        println!(
-            "{name}: {:.3} s (sum {:.3e})",
-            t.elapsed().as_secs_f64(),
-            s.iter().sum::<f64>()
-        );
+        for rep in 0..repeats {
+            let (new, secs, cpu, l) =
+                timed(|| meshgaze_diffusion::diffuse(mesh, topo, &raw, &params));
+            print!("{name} #{rep}: {secs:.3} s, cpu {cpu:.2} s (load {l})");
+            if reference {
+                let (old, old_secs, old_cpu, old_l) = timed(|| match name {
+                    "euclidean" => {
+                        reference::euclidean_diffuse_reference(mesh, &raw, sigma, cutoff)
+                    }
+                    "geodesic" => reference::geodesic_diffuse_reference(
+                        mesh, topo, &raw, sigma, cutoff, merge,
+                    ),
+                    _ => heat::heat_diffuse_reference(mesh, topo, &raw, sigma, params.heat_steps),
+                });
+                let peak = old.iter().copied().fold(0.0, f64::max);
+                let diff = new
+                    .iter()
+                    .zip(&old)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                print!(
+                    "; reference {old_secs:.3} s, cpu {old_cpu:.2} s (load {old_l}); max \
+                     difference {:.2e} of the peak, CC {:.6}",
+                    diff / peak,
+                    pearson(&new, &old)
+                );
+            }
+            println!(", peak memory {:.0} MiB", peak_mib());
+        }
     }
 }
 

@@ -1,20 +1,42 @@
 //! HCD `geodesic` mode: Eq. 9 with truncated geodesic distances from Dijkstra over the face
-//! adjacency graph (centroid -> shared-edge midpoint -> centroid lengths).
+//! adjacency graph (centroid -> shared-edge midpoint -> centroid lengths, shortened by
+//! unfolding where the straight line stays on the surface).
 //!
 //! Dense VCS hits make one search per hit face wasteful: neighbouring hit faces would repeat
-//! almost the same search. Hit faces are therefore grouped into clusters of geodesic radius
-//! `r = merge_radius_sigmas * sigma` around a seed; one search from the seed (to `3 sigma + r`)
-//! serves the whole cluster, and a member `c` at tangent-plane offset `delta_c` from the seed gets
-//! `d(c, f) ~ |d(s, f) u_f - delta_c|`, with `u_f` the unit tangent direction from the seed to
-//! `f`. This is exact on a plane (up to the graph metric) and first-order accurate on curved
-//! surfaces; the test `clustering_error_is_bounded_on_a_sphere` measures it against one search
-//! per hit face. With `merge_radius_sigmas = 0` every hit face is its own seed (exact graph
+//! almost the same search. Hit faces are therefore grouped into clusters around seeds; one
+//! search from the seed (to `3 sigma`) serves the whole cluster, and a member `c` at
+//! tangent-plane offset `delta_c` from the seed gets `d(c, f) ~ |d(s, f) u_f - delta_c|`, with
+//! `u_f` the unit tangent direction from the seed to `f`. This is exact on a plane (up to the
+//! graph metric) and first-order accurate on curved surfaces; the tests
+//! `clustering_error_is_bounded_on_a_sphere` and `clustering_error_is_bounded_on_real_meshes`
+//! measure it against one search per hit face (`merge_radius_sigmas = 0`, exact graph
 //! distances). Searches only walk shared edges, so nothing crosses a gap between parts.
+//!
+//! Clusters (`clusters`): with `r = merge_radius_sigmas * sigma`, seeds are spread `1.2 r`
+//! apart (greedily along a Morton curve through the hit faces, then one step of Lloyd's
+//! relaxation) and every hit face joins its nearest seed if within `2 r` and on the seed's side
+//! of any crease (normals within 37 degrees); the rest form clusters of radius `r` as they
+//! come. On igea with VCS hits this makes 4.7 k clusters where letting each seed claim the hit
+//! faces within `r` of it as they come made 6.7 k. Against one search per hit face, igea's mean
+//! error is 0.047% of the peak (0.036% with the previous tiling), its largest 1.0% (0.8%), CC
+//! 0.99999 for both; on spot, lilium, armadillo, bunny and ogre the errors are smaller than
+//! with the previous tiling. Clusters with more than [`EXPANSION_MIN_MEMBERS`] members sum their kernel
+//! through a Taylor expansion in the seed's tangent plane ([`crate::kernel::TangentExpansion`],
+//! evaluated several faces at a time with SIMD), of the degree [`expansion_order`] gives for the
+//! cluster's radius: at most [`EXPANSION_TOLERANCE`] (5.3e-6) of the cluster's mass off, and
+//! cut where the seed's distance passes the cut-off; smaller clusters sum member by member, each
+//! member cut at its own distance.
+//!
+//! The search (`FaceDijkstra`) keeps what a step across each edge needs precomputed per
+//! neighbour entry (`Link`: the unfolding as a plane motion between the two faces' frames, in
+//! single precision), and each face is settled once; `geodesic_diffuse` reuses one search
+//! buffer per thread.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+use std::sync::Mutex;
 
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
@@ -26,39 +48,152 @@ pub struct FaceGraph<'a> {
     pub topology: &'a Topology,
     pub centroids: Vec<DVec3>,
     pub normals: Vec<DVec3>,
+    /// Per entry of `topology.face_neighbors.items`: how a search steps across that edge.
+    links: Vec<Link>,
+}
+
+/// How far past an edge's ends (as a fraction of its length) the unfolded straight line may
+/// cross it and still count as through it.
+const CROSSING_SLACK: f64 = 1e-6;
+
+/// A step from a face `f` into its neighbour `g` across their shared edge, in `g`'s frame: an
+/// orthonormal frame of `g`'s plane centred at its centroid (for a face without a normal,
+/// along its longest edge). Single precision: the coordinates are within a few faces of the
+/// origin.
+#[derive(Debug, Clone, Copy, Default)]
+struct Link {
+    /// The neighbour `g`.
+    face: u32,
+    /// Whether both faces have a normal and the edge a length (else the step takes the graph
+    /// length).
+    planar: bool,
+    /// Cosine and sine of the rotation taking `f`'s frame to `g`'s across the edge (the
+    /// unfolding), and the shift after it: `x_g = R x_f + shift`.
+    rot: [f32; 2],
+    shift: [f32; 2],
+    /// The edge's first end and its direction (to the second end) in `g`'s frame.
+    start: [f32; 2],
+    edge: [f32; 2],
+    /// `|c_f - m|` and `|m - c_g|`, m the edge's midpoint.
+    to_mid: f32,
+    from_mid: f32,
+    /// `|c_f - c_g|` in space.
+    centroid_distance: f32,
 }
 
 impl<'a> FaceGraph<'a> {
     pub fn new(mesh: &'a Mesh, topology: &'a Topology) -> Self {
+        let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
+        let normals: Vec<DVec3> = mesh.face_normals().iter().map(|n| n.as_dvec3()).collect();
+        let point = |i: u32| {
+            mesh.positions
+                .get(i as usize)
+                .map_or(DVec3::ZERO, |p| p.as_dvec3())
+        };
+        let corners: Vec<[DVec2; 3]> = (0..mesh.faces.len())
+            .into_par_iter()
+            .map(|f| {
+                let p = mesh.faces[f].map(point);
+                let c = centroids[f];
+                let n = normals[f];
+                let e1 = if n != DVec3::ZERO {
+                    let v = p[1] - p[0];
+                    let t = (v - n * v.dot(n)).normalize_or_zero();
+                    if t != DVec3::ZERO {
+                        t
+                    } else {
+                        n.any_orthonormal_vector()
+                    }
+                } else {
+                    // Collinear or repeated corners: along the longest edge.
+                    let edges = [p[1] - p[0], p[2] - p[1], p[0] - p[2]];
+                    let longest = edges
+                        .iter()
+                        .copied()
+                        .max_by(|a, b| a.length_squared().total_cmp(&b.length_squared()))
+                        .unwrap_or(DVec3::X);
+                    let t = longest.normalize_or_zero();
+                    if t != DVec3::ZERO {
+                        t
+                    } else {
+                        DVec3::X
+                    }
+                };
+                let e2 = if n != DVec3::ZERO {
+                    n.cross(e1)
+                } else {
+                    e1.any_orthonormal_vector()
+                };
+                p.map(|q| DVec2::new((q - c).dot(e1), (q - c).dot(e2)))
+            })
+            .collect();
+        let nb = &topology.face_neighbors;
+        let corner_of = |f: usize, v: u32| {
+            mesh.faces
+                .get(f)
+                .and_then(|face| face.iter().position(|&w| w == v))
+                .unwrap_or(0)
+        };
+        let (cs, ns, corners) = (&centroids, &normals, &corners);
+        let corner_of = &corner_of;
+        let links: Vec<Link> = (0..nb.rows())
+            .into_par_iter()
+            .flat_map_iter(|f| {
+                nb.row(f).iter().map(move |n| {
+                    let g = n.face as usize;
+                    let af = corners[f][corner_of(f, n.edge[0])];
+                    let bf = corners[f][corner_of(f, n.edge[1])];
+                    let ag = corners[g][corner_of(g, n.edge[0])];
+                    let bg = corners[g][corner_of(g, n.edge[1])];
+                    let (ef, eg) = (bf - af, bg - ag);
+                    let scale = ef.length() * eg.length();
+                    let planar = scale > 0.0 && ns[f] != DVec3::ZERO && ns[g] != DVec3::ZERO;
+                    let (c, s) = if scale > 0.0 {
+                        (ef.dot(eg) / scale, ef.perp_dot(eg) / scale)
+                    } else {
+                        (1.0, 0.0)
+                    };
+                    let shift = ag - DVec2::new(c * af.x - s * af.y, s * af.x + c * af.y);
+                    let f32s = |v: DVec2| [v.x as f32, v.y as f32];
+                    Link {
+                        face: n.face,
+                        planar,
+                        rot: [c as f32, s as f32],
+                        shift: f32s(shift),
+                        start: f32s(ag),
+                        edge: f32s(eg),
+                        to_mid: ((af + bf) * 0.5).length() as f32,
+                        from_mid: ((ag + bg) * 0.5).length() as f32,
+                        centroid_distance: (cs[g] - cs[f]).length() as f32,
+                    }
+                })
+            })
+            .collect();
         FaceGraph {
             mesh,
             topology,
-            centroids: mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect(),
-            normals: mesh.face_normals().iter().map(|n| n.as_dvec3()).collect(),
+            centroids,
+            normals,
+            links,
         }
     }
 }
 
-/// Rotates `p` about the axis through `a` with unit direction `e` by the angle whose cosine and
-/// sine are `c` and `s` (Rodrigues).
-#[inline]
-fn rotate_about(p: DVec3, a: DVec3, e: DVec3, c: f64, s: f64) -> DVec3 {
-    let v = p - a;
-    a + v * c + e.cross(v) * s + e * (e.dot(v) * (1.0 - c))
-}
-
 /// A reusable truncated Dijkstra over the face graph that unfolds the surface as it goes.
 ///
-/// Each settled face `f` keeps a virtual source `vs[f]`: the source's position unfolded into
-/// `f`'s plane across the chain of shared edges, so `d(f) = |c_f - vs[f]|`. Crossing edge
-/// `(a, b)` into `g` rotates it about that edge by the dihedral angle. If the straight line from
-/// the unfolded source to `c_g` does not pass through the edge, the step falls back to the graph
-/// length `d(f) + |c_f - m| + |m - c_g|` (m the edge midpoint, the METHOD's floor). Exact on
-/// planes and developable surfaces; first-order accurate on curved ones (tested on a sphere).
+/// Each settled face `f` keeps a virtual source `vs[f]` in its own plane's frame: the source's
+/// position unfolded into `f`'s plane across the chain of shared edges, so `d(f) = |vs[f]|` (the
+/// frame is centred at `f`'s centroid). Crossing edge `(a, b)` into `g` maps it by the plane
+/// motion that takes `a` and `b` in `f`'s frame to `a` and `b` in `g`'s (the rotation about the
+/// edge by the dihedral angle). If the straight line from the unfolded source to `c_g` does not
+/// pass through the edge, the step falls back to the graph length `d(f) + |c_f - m| + |m - c_g|`
+/// (m the edge midpoint, the METHOD's floor). Exact on planes and developable surfaces;
+/// first-order accurate on curved ones (tested on a sphere). Faces without a normal are
+/// crossed by graph lengths only.
 pub struct FaceDijkstra<'g, 'a> {
     graph: &'g FaceGraph<'a>,
-    dist: Vec<f64>,
-    virtual_source: Vec<DVec3>,
+    /// Per face: distance and virtual source.
+    node: Vec<Node>,
     /// Faces settled by the last search, in order of distance.
     pub reached: Vec<u32>,
     heap: BinaryHeap<Reverse<(u64, u32)>>,
@@ -69,8 +204,7 @@ impl<'g, 'a> FaceDijkstra<'g, 'a> {
         let n = graph.centroids.len();
         FaceDijkstra {
             graph,
-            dist: vec![f64::INFINITY; n],
-            virtual_source: vec![DVec3::ZERO; n],
+            node: vec![Node::UNREACHED; n],
             reached: Vec::new(),
             heap: BinaryHeap::new(),
         }
@@ -79,46 +213,48 @@ impl<'g, 'a> FaceDijkstra<'g, 'a> {
     /// Distance of `f` in the last search (infinite if not reached).
     #[inline]
     pub fn distance(&self, f: u32) -> f64 {
-        self.dist[f as usize]
+        self.node[f as usize].dist
     }
 
-    /// The candidate distance and virtual source of `g` reached from settled `f` across `edge`.
+    /// The candidate distance and virtual source of `link.face` reached from a settled face
+    /// in state `from` across `link`'s edge.
     #[inline]
-    fn step(&self, f: usize, g: usize, edge: [u32; 2]) -> (f64, DVec3) {
-        let gr = self.graph;
-        let a = gr.mesh.positions[edge[0] as usize].as_dvec3();
-        let b = gr.mesh.positions[edge[1] as usize].as_dvec3();
-        let (cf, cg) = (gr.centroids[f], gr.centroids[g]);
-        let m = (a + b) * 0.5;
-        let graph_len = self.dist[f] + (cf - m).length() + (m - cg).length();
+    fn step(from: Node, link: &Link) -> (f64, DVec2) {
+        let v = |a: [f32; 2]| DVec2::new(a[0] as f64, a[1] as f64);
+        let (start, edge) = (v(link.start), v(link.edge));
+        let df = from.dist;
         let fallback = || {
-            let dir = (m - cg).normalize_or_zero();
-            (graph_len, m + dir * (self.dist[f] + (cf - m).length()))
+            // Along the line from c_g (the frame's origin) through the midpoint.
+            let (to_mid, from_mid) = (link.to_mid as f64, link.from_mid as f64);
+            let mid = start + edge * 0.5;
+            let dir = if from_mid > 0.0 {
+                mid / from_mid
+            } else {
+                DVec2::ZERO
+            };
+            (df + to_mid + from_mid, mid + dir * (df + to_mid))
         };
-        let ab = b - a;
-        let len = ab.length();
-        let (nf, ng) = (gr.normals[f], gr.normals[g]);
-        if len <= 0.0 || nf == DVec3::ZERO || ng == DVec3::ZERO {
+        if !link.planar {
             return fallback();
         }
-        let e = ab / len;
-        let (c, s) = (nf.dot(ng), nf.cross(ng).dot(e));
-        let norm = c.hypot(s);
-        if norm <= 0.0 {
-            return fallback();
-        }
-        let vs = rotate_about(self.virtual_source[f], a, e, c / norm, s / norm);
-        // In g's plane: does the segment vs -> c_g cross the edge between a and b?
-        let e2 = ng.cross(e);
-        let (p, q) = (vs - a, cg - a);
-        let (py, qy) = (p.dot(e2), q.dot(e2));
+        let (c, s) = (link.rot[0] as f64, link.rot[1] as f64);
+        let p = from.vs;
+        let vs = v(link.shift) + DVec2::new(c * p.x - s * p.y, s * p.x + c * p.y);
+        // In g's plane: does the segment vs -> c_g (the origin) cross the edge? (Along and
+        // across it in units of its length.)
+        let (p, q) = (vs - start, -start);
+        let (py, qy) = (edge.perp_dot(p), edge.perp_dot(q));
         if py * qy < 0.0 {
             let t = py / (py - qy);
-            let x = p.dot(e) + t * (q.dot(e) - p.dot(e));
-            if (0.0..=len).contains(&x) {
-                let d = (cg - vs).length();
+            let x = p.dot(edge) + t * (q.dot(edge) - p.dot(edge));
+            // Through the edge, or within rounding of one of its ends (lines through vertices
+            // are common on regular meshes; the step data are single precision).
+            let len2 = edge.length_squared();
+            let slack = CROSSING_SLACK * len2;
+            if (-slack..=len2 + slack).contains(&x) {
+                let d = vs.length();
                 // Never report less than the triangle inequality allows.
-                let lower = self.dist[f] - (cg - cf).length();
+                let lower = df - link.centroid_distance as f64;
                 return (d.max(lower), vs);
             }
         }
@@ -128,44 +264,142 @@ impl<'g, 'a> FaceDijkstra<'g, 'a> {
     /// Distances from `source` to every face within `radius`; results in [`Self::reached`].
     pub fn run(&mut self, source: u32, radius: f64) {
         for &f in &self.reached {
-            self.dist[f as usize] = f64::INFINITY;
+            self.node[f as usize] = Node::UNREACHED;
         }
         for Reverse((_, f)) in self.heap.drain() {
-            self.dist[f as usize] = f64::INFINITY;
+            self.node[f as usize] = Node::UNREACHED;
         }
         self.reached.clear();
         let s = source as usize;
-        self.dist[s] = 0.0;
-        self.virtual_source[s] = self.graph.centroids[s];
+        self.node[s] = Node {
+            dist: 0.0,
+            vs: DVec2::ZERO,
+            settled: false,
+        };
         self.heap.push(Reverse((0f64.to_bits(), source)));
-        let nb = &self.graph.topology.face_neighbors;
+        let offsets = &self.graph.topology.face_neighbors.offsets;
+        let links = &self.graph.links;
         while let Some(Reverse((bits, f))) = self.heap.pop() {
             let d = f64::from_bits(bits);
-            if d > self.dist[f as usize] {
+            let from = self.node[f as usize];
+            if from.settled || d > from.dist {
                 continue; // a stale entry: f was settled at a smaller distance
             }
+            // Settled once and for all: the unfolded metric is not exactly monotone along a
+            // path, and rounding would otherwise let a loop around a vertex lower a distance
+            // again and again.
+            self.node[f as usize].settled = true;
             self.reached.push(f);
-            for n in nb.row(f as usize) {
-                let g = n.face as usize;
-                if self.dist[g] <= d {
+            let r = offsets[f as usize] as usize..offsets[f as usize + 1] as usize;
+            for link in &links[r] {
+                let g = link.face as usize;
+                let to = self.node[g];
+                if to.settled || to.dist <= d {
                     continue;
                 }
-                let (nd, vs) = self.step(f as usize, g, n.edge);
-                if nd <= radius && nd < self.dist[g] {
-                    self.dist[g] = nd;
-                    self.virtual_source[g] = vs;
-                    self.heap.push(Reverse((nd.to_bits(), n.face)));
+                let (nd, vs) = Self::step(from, link);
+                if nd <= radius && nd < to.dist {
+                    self.node[g] = Node {
+                        dist: nd,
+                        vs,
+                        settled: false,
+                    };
+                    self.heap.push(Reverse((nd.to_bits(), link.face)));
                 }
             }
         }
     }
 }
 
-/// Degree of the tangent-plane Taylor expansion used for clusters (error bound in
-/// [`crate::kernel::TangentExpansion`]).
-const EXPANSION_ORDER: usize = 10;
-/// Its number of coefficients: clusters with more members use the expansion.
-const EXPANSION_TERMS: usize = (EXPANSION_ORDER + 1) * (EXPANSION_ORDER + 2) / 2;
+/// Search state of one face.
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    dist: f64,
+    vs: DVec2,
+    settled: bool,
+}
+
+impl Node {
+    const UNREACHED: Node = Node {
+        dist: f64::INFINITY,
+        vs: DVec2::ZERO,
+        settled: false,
+    };
+}
+
+/// Largest remainder of the tangent-plane Taylor expansion used for clusters, as a fraction of
+/// the cluster's mass (see [`expansion_order`]).
+pub const EXPANSION_TOLERANCE: f64 = 5.3e-6;
+
+/// The degree of the tangent-plane Taylor expansion of a cluster whose members lie within
+/// `delta` sigma of its seed: the smallest whose remainder, evaluated within 3 sigma of the
+/// seed, is at most [`EXPANSION_TOLERANCE`] of the cluster's mass. The remainder at `a` sigma is
+/// at most `(a delta)^(p+1) / (p+1)! exp(a delta - a^2 / 2)` of the mass (see
+/// [`crate::kernel::TangentExpansion`]); for `delta = 1/2` the bound's maximum over `a <= 3` is
+/// 5.3e-6 at degree 8.
+pub fn expansion_order(delta: f64) -> usize {
+    (1..=MAX_EXPANSION_ORDER)
+        .find(|&p| expansion_bound(p, delta) <= EXPANSION_TOLERANCE * (1.0 + 1e-9))
+        .unwrap_or(MAX_EXPANSION_ORDER)
+}
+
+/// A hit face joins its nearest seed's cluster only if their normals make at most this angle's
+/// cosine (37 degrees): across a sharp crease or around a thin part the seed's tangent plane
+/// is a poor chart (on ogre, 11% of the peak off at one face without this, 3.9% with it).
+const MIN_NORMAL_COSINE: f64 = 0.8;
+
+/// Members of a relaxed cluster are at most this far from its seed, in sigma (degree 19).
+const MAX_MEMBER_SIGMAS: f64 = 1.5;
+
+/// The highest degree [`expansion_order`] gives.
+const MAX_EXPANSION_ORDER: usize = 24;
+
+/// The remainder bound of the degree-`p` expansion for offsets up to `delta` sigma.
+fn expansion_bound(p: usize, delta: f64) -> f64 {
+    let fact: f64 = (1..=p + 1).map(|k| k as f64).product();
+    (0..=600)
+        .map(|i| {
+            let a = 3.0 * i as f64 / 600.0;
+            (a * delta).powi(p as i32 + 1) / fact * (a * delta - a * a / 2.0).exp()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// [`expansion_order`] for many offsets: per degree, the largest offset (to 1e-4 sigma, rounded
+/// down) it serves.
+struct ExpansionOrders(Vec<f64>);
+
+impl ExpansionOrders {
+    fn new() -> Self {
+        ExpansionOrders(
+            (1..=MAX_EXPANSION_ORDER)
+                .map(|p| {
+                    // The bound grows with delta: bisect.
+                    let (mut lo, mut hi) = (0.0, 4.0);
+                    for _ in 0..16 {
+                        let mid = 0.5 * (lo + hi);
+                        if expansion_bound(p, mid) <= EXPANSION_TOLERANCE {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    lo - 1e-4
+                })
+                .collect(),
+        )
+    }
+
+    fn order(&self, delta: f64) -> usize {
+        self.0
+            .iter()
+            .position(|&d| delta <= d)
+            .map_or_else(|| expansion_order(delta), |i| i + 1)
+    }
+}
+
+/// Clusters with more members than this use the expansion.
+pub const EXPANSION_MIN_MEMBERS: usize = 16;
 
 /// A cluster of hit faces sharing one search.
 #[derive(Debug, Clone)]
@@ -175,14 +409,57 @@ struct Cluster {
     members: Sources,
 }
 
-/// Groups hit faces (in face order, deterministic) into clusters of geodesic radius `r`.
-fn clusters(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<Cluster> {
+/// Interleaves the bits of three 21-bit cell coordinates (a Morton code).
+fn morton(x: u64, y: u64, z: u64) -> u64 {
+    fn spread(mut v: u64) -> u64 {
+        v &= 0x1f_ffff;
+        v = (v | v << 32) & 0x1f_0000_0000_ffff;
+        v = (v | v << 16) & 0x1f_0000_ff00_00ff;
+        v = (v | v << 8) & 0x100f_00f0_0f00_f00f;
+        v = (v | v << 4) & 0x10c3_0c30_c30c_30c3;
+        v = (v | v << 2) & 0x1249_2492_4924_9249;
+        v
+    }
+    spread(x) | spread(y) << 1 | spread(z) << 2
+}
+
+/// The hit faces (positive, finite values) in the order seeds are tried: along a Morton curve
+/// through cells of side `r` (ties in face order), or in face order when `r` is 0.
+fn seed_order(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<u32> {
+    let hit = |f: usize| values[f].is_finite() && values[f] > 0.0;
+    let mut order: Vec<u32> = (0..values.len())
+        .filter(|&f| hit(f))
+        .map(|f| f as u32)
+        .collect();
+    if r > 0.0 && !order.is_empty() {
+        let c = &graph.centroids;
+        let lo = order
+            .iter()
+            .fold(DVec3::splat(f64::INFINITY), |m, &f| m.min(c[f as usize]));
+        let key = |f: u32| {
+            let q = ((c[f as usize] - lo) / r).floor().max(DVec3::ZERO);
+            let q = q.min(DVec3::splat(((1u64 << 21) - 1) as f64));
+            morton(q.x as u64, q.y as u64, q.z as u64)
+        };
+        order.par_sort_by_cached_key(|&f| (key(f), f));
+    }
+    order
+}
+
+/// Groups hit faces not yet `assigned` (all when empty) into clusters of geodesic radius `r`
+/// greedily: seeds in [`seed_order`], each claiming the hit faces within `r` of it.
+fn clusters_greedy(graph: &FaceGraph, values: &[f64], r: f64, assigned: &[bool]) -> Vec<Cluster> {
     let (centroids, normals) = (&graph.centroids, &graph.normals);
-    let mut assigned = vec![false; values.len()];
+    let mut assigned = if assigned.is_empty() {
+        vec![false; values.len()]
+    } else {
+        assigned.to_vec()
+    };
     let mut search = FaceDijkstra::new(graph);
     let mut out = Vec::new();
-    for s in 0..values.len() {
-        if assigned[s] || values[s].is_nan() || values[s] <= 0.0 {
+    for s in seed_order(graph, values, r) {
+        let s = s as usize;
+        if assigned[s] {
             continue;
         }
         let n = normals[s];
@@ -192,7 +469,7 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<Cluster> {
             search.run(s as u32, r);
             for &c in &search.reached {
                 let c = c as usize;
-                if !assigned[c] && values[c] > 0.0 {
+                if !assigned[c] && values[c].is_finite() && values[c] > 0.0 {
                     assigned[c] = true;
                     let v = centroids[c] - cs;
                     members.push((v - n * v.dot(n)).to_array(), values[c]);
@@ -210,8 +487,141 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<Cluster> {
     out
 }
 
+/// Multi-source Dijkstra with graph lengths (centroid -> edge midpoint -> centroid): each face
+/// within `limit` of a seed gets the index of its nearest seed and that distance (`u32::MAX`
+/// and infinity beyond).
+fn nearest_seeds(graph: &FaceGraph, seeds: &[u32], limit: f64) -> (Vec<u32>, Vec<f64>) {
+    let n = graph.centroids.len();
+    let mut label = vec![u32::MAX; n];
+    let mut dist = vec![f64::INFINITY; n];
+    let mut heap = BinaryHeap::new();
+    for (k, &s) in seeds.iter().enumerate() {
+        label[s as usize] = k as u32;
+        dist[s as usize] = 0.0;
+        heap.push(Reverse((0f64.to_bits(), s)));
+    }
+    let offsets = &graph.topology.face_neighbors.offsets;
+    let mut done = vec![false; n];
+    while let Some(Reverse((bits, f))) = heap.pop() {
+        let f = f as usize;
+        if done[f] || f64::from_bits(bits) > dist[f] {
+            continue;
+        }
+        done[f] = true;
+        let d = dist[f];
+        for link in &graph.links[offsets[f] as usize..offsets[f + 1] as usize] {
+            let g = link.face as usize;
+            let nd = d + link.to_mid as f64 + link.from_mid as f64;
+            if nd <= limit && nd < dist[g] {
+                dist[g] = nd;
+                label[g] = label[f];
+                heap.push(Reverse((nd.to_bits(), g as u32)));
+            }
+        }
+    }
+    (label, dist)
+}
+
+/// Groups hit faces into clusters around seeds that tile the hit region about as tightly as
+/// hexagons would: seeds are first spread greedily (along the Morton curve) `SPACING * r`
+/// apart, then moved to the hit face nearest the middle of the hit faces nearest to them (one
+/// step of Lloyd's relaxation); every hit face then joins its nearest seed, if within `2 r` (at
+/// most [`MAX_MEMBER_SIGMAS`] sigma) and with a normal within 37 degrees of the seed's
+/// ([`MIN_NORMAL_COSINE`]). Distances here are graph distances (centroid -> edge midpoint ->
+/// centroid), never shorter than the straight line, so a member's offset in its seed's tangent
+/// plane is at most its distance; each cluster's largest sets its expansion's degree. The hit
+/// faces left over form clusters greedily as in [`clusters_greedy`].
+fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluster> {
+    /// Spacing of the seeds, in units of `r`: 1.2 makes 30% fewer clusters than the greedy
+    /// tiling (4.7 k against 6.7 k on igea with VCS hits). Against one search per hit face that
+    /// costs igea a mean error of 0.047% of the peak instead of 0.036% (largest 1.0% instead
+    /// of 0.8%), while the meshes of `clustering_error_is_bounded_on_real_meshes` come out
+    /// more accurate than with the greedy tiling; `merge_radius_sigmas = 0.42` (seeds as far
+    /// apart as the greedy tiling's) gives igea 0.039% (largest 1.2%) at 1.5 times the time.
+    const SPACING: f64 = 1.2;
+    /// Relaxation steps.
+    const STEPS: usize = 1;
+    if r <= 0.0 {
+        return clusters_greedy(graph, values, r, &[]);
+    }
+    let (centroids, normals) = (&graph.centroids, &graph.normals);
+    let order = seed_order(graph, values, r);
+    // Greedy seeds at least SPACING * r apart.
+    let mut covered = vec![false; values.len()];
+    let mut search = FaceDijkstra::new(graph);
+    let mut seeds = Vec::new();
+    for &s in &order {
+        if covered[s as usize] {
+            continue;
+        }
+        search.run(s, SPACING * r);
+        for &c in &search.reached {
+            covered[c as usize] = true;
+        }
+        seeds.push(s);
+    }
+    drop(covered);
+    let reach = 2.0 * SPACING * r;
+    for _ in 0..STEPS {
+        let (label, _) = nearest_seeds(graph, &seeds, reach);
+        let mut sum = vec![(DVec3::ZERO, 0usize); seeds.len()];
+        for &f in &order {
+            let l = label[f as usize];
+            if l != u32::MAX {
+                sum[l as usize].0 += centroids[f as usize];
+                sum[l as usize].1 += 1;
+            }
+        }
+        let mut best = vec![(f64::INFINITY, u32::MAX); seeds.len()];
+        for &f in &order {
+            let l = label[f as usize];
+            if l != u32::MAX {
+                let (m, k) = sum[l as usize];
+                let d = centroids[f as usize].distance_squared(m / k as f64);
+                let b = &mut best[l as usize];
+                if d < b.0 || (d == b.0 && f < b.1) {
+                    *b = (d, f);
+                }
+            }
+        }
+        for (s, b) in seeds.iter_mut().zip(&best) {
+            if b.1 != u32::MAX {
+                *s = b.1;
+            }
+        }
+        seeds.sort_unstable();
+        seeds.dedup();
+    }
+    let (label, _) = nearest_seeds(graph, &seeds, (2.0 * r).min(MAX_MEMBER_SIGMAS * sigma));
+    let mut members = vec![Sources::default(); seeds.len()];
+    let mut assigned = vec![false; values.len()];
+    for &f in &order {
+        let (l, c) = (label[f as usize], f as usize);
+        if l != u32::MAX {
+            let s = seeds[l as usize] as usize;
+            let n = normals[s];
+            if normals[c].dot(n) < MIN_NORMAL_COSINE {
+                continue;
+            }
+            let v = centroids[c] - centroids[s];
+            members[l as usize].push((v - n * v.dot(n)).to_array(), values[c]);
+            assigned[c] = true;
+        }
+    }
+    let mut out: Vec<Cluster> = seeds
+        .iter()
+        .zip(members)
+        .filter(|(_, m)| !m.is_empty())
+        .map(|(&seed, members)| Cluster { seed, members })
+        .collect();
+    out.extend(clusters_greedy(graph, values, r, &assigned));
+    out
+}
+
 /// Eq. 9 along the surface: `S_diff(f) = sum_c S_raw(c) exp(-d_G(c, f)^2 / (2 sigma^2))` for
 /// `d_G <= cutoff`, with `sigma` and `cutoff` in mesh units and clusters of radius `merge_radius`.
+/// Clusters that use the expansion cut the kernel where the seed's distance passes `cutoff`,
+/// smaller ones where each member's does. The result does not depend on the number of threads.
 pub fn geodesic_diffuse(
     mesh: &Mesh,
     topology: &Topology,
@@ -222,56 +632,97 @@ pub fn geodesic_diffuse(
 ) -> Vec<f64> {
     let nf = values.len();
     let graph = FaceGraph::new(mesh, topology);
-    let clusters = clusters(&graph, values, merge_radius);
+    let clusters = clusters(&graph, values, merge_radius, sigma);
     let (centroids, normals) = (&graph.centroids, &graph.normals);
     let inv2s2 = 1.0 / (2.0 * sigma * sigma);
     let cut2 = cutoff * cutoff;
+    let orders = ExpansionOrders::new();
     let mut out = vec![0.0f64; nf];
+    // One search buffer per worker thread, reused by all its clusters.
+    let searchers: Vec<Mutex<Option<FaceDijkstra>>> = (0..rayon::current_num_threads().max(1))
+        .map(|_| Mutex::new(None))
+        .collect();
+    let evaluate = |cl: &Cluster, search: &mut FaceDijkstra| -> Vec<(u32, f64)> {
+        // The degrees of [`expansion_order`] hold for targets within 3 sigma of the seed (the
+        // paper's cut-off); with a longer cut-off every cluster is summed member by member.
+        let expand =
+            cl.members.len() > EXPANSION_MIN_MEMBERS && cutoff <= 3.0 * sigma * (1.0 + 1e-9);
+        // The expansion is cut where the seed's distance passes the cut-off; member by member,
+        // members up to `2 merge_radius` from the seed reach that much farther.
+        search.run(
+            cl.seed,
+            if expand {
+                cutoff
+            } else {
+                cutoff + 2.0 * merge_radius
+            },
+        );
+        let cs = centroids[cl.seed as usize];
+        let n = normals[cl.seed as usize];
+        let mut part = Vec::with_capacity(search.reached.len());
+        if expand {
+            // One Taylor expansion instead of a sum over members, evaluated where the seed's
+            // distance is within the cut-off.
+            let e1 = n.any_orthonormal_vector();
+            let e2 = n.cross(e1);
+            let order = orders.order(cl.members.radius() / sigma);
+            let expansion =
+                cl.members
+                    .tangent_expansion(e1.to_array(), e2.to_array(), sigma, order);
+            let mut faces = Vec::with_capacity(search.reached.len());
+            let mut offsets = Vec::with_capacity(search.reached.len());
+            for &f in &search.reached {
+                let d = search.distance(f);
+                let v = centroids[f as usize] - cs;
+                let t = DVec2::new(v.dot(e1), v.dot(e2));
+                let len = t.length();
+                let u = if len > 0.0 {
+                    t * (d / len)
+                } else {
+                    DVec2::ZERO
+                };
+                faces.push(f);
+                offsets.push(u);
+            }
+            let mut values = vec![0.0; faces.len()];
+            expansion.eval_many(&offsets, &mut values);
+            for (f, acc) in faces.into_iter().zip(values) {
+                if acc > 0.0 {
+                    part.push((f, acc));
+                }
+            }
+        } else {
+            for &f in &search.reached {
+                let d = search.distance(f);
+                let v = centroids[f as usize] - cs;
+                let t = v - n * v.dot(n);
+                let len = t.length();
+                let u = if len > 0.0 {
+                    t * (d / len)
+                } else {
+                    DVec3::ZERO
+                };
+                let acc = cl.members.kernel_sum(u.to_array(), inv2s2, cut2);
+                if acc > 0.0 {
+                    part.push((f, acc));
+                }
+            }
+        }
+        part
+    };
     // Chunks of clusters are searched in parallel; their sparse results are added in cluster
     // order, so the sum is the same for any number of threads.
     for chunk in clusters.chunks(256) {
         let parts: Vec<Vec<(u32, f64)>> = chunk
             .par_iter()
-            .map_init(
-                || FaceDijkstra::new(&graph),
-                |search, cl| {
-                    search.run(cl.seed, cutoff + merge_radius);
-                    let cs = centroids[cl.seed as usize];
-                    let n = normals[cl.seed as usize];
-                    // Large clusters: one Taylor expansion instead of a sum over members.
-                    let expansion = (cl.members.len() > EXPANSION_TERMS).then(|| {
-                        let e1 = n.any_orthonormal_vector();
-                        let e2 = n.cross(e1);
-                        cl.members.tangent_expansion(
-                            e1.to_array(),
-                            e2.to_array(),
-                            sigma,
-                            EXPANSION_ORDER,
-                        )
-                    });
-                    let mut part = Vec::with_capacity(search.reached.len());
-                    for &f in &search.reached {
-                        let d = search.distance(f);
-                        let v = centroids[f as usize] - cs;
-                        let t = v - n * v.dot(n);
-                        let len = t.length();
-                        let u = if len > 0.0 {
-                            t * (d / len)
-                        } else {
-                            DVec3::ZERO
-                        };
-                        let acc = match &expansion {
-                            Some(e) if u.length_squared() <= cut2 => e.eval(u.to_array()),
-                            Some(_) => 0.0,
-                            None => cl.members.kernel_sum(u.to_array(), inv2s2, cut2),
-                        };
-                        if acc > 0.0 {
-                            part.push((f, acc));
-                        }
-                    }
-                    part
-                },
-            )
+            .map(|cl| {
+                let slot = rayon::current_thread_index().unwrap_or(0) % searchers.len();
+                let mut guard = searchers[slot]
+                    .lock()
+                    .unwrap_or_else(|poisoned| poisoned.into_inner());
+                let search = guard.get_or_insert_with(|| FaceDijkstra::new(&graph));
+                evaluate(cl, search)
+            })
             .collect();
         add_parts(&mut out, parts);
     }
@@ -307,5 +758,83 @@ mod tests {
         sorted.sort_unstable();
         sorted.dedup();
         assert_eq!(sorted.len(), s.reached.len(), "each face settled once");
+    }
+
+    #[test]
+    fn expansion_order_meets_its_tolerance() {
+        assert_eq!(expansion_order(0.5), 8);
+        let table = ExpansionOrders::new();
+        assert!(expansion_order(MAX_MEMBER_SIGMAS) < MAX_EXPANSION_ORDER);
+        for i in 0..=150 {
+            let delta = i as f64 / 100.0;
+            let p = table.order(delta);
+            assert!(
+                expansion_bound(p, delta) <= EXPANSION_TOLERANCE,
+                "{delta}: {p}"
+            );
+            assert!(p <= expansion_order(delta) + 1, "{delta}: {p}");
+        }
+        assert!(expansion_order(0.75) <= 11 && expansion_order(0.25) <= 6);
+        assert!(expansion_order(1.0) > expansion_order(0.75));
+    }
+
+    /// Every hit face is in exactly one cluster, within `2 r` (and [`MAX_MEMBER_SIGMAS`]) of
+    /// its seed in the seed's tangent plane, on the seed's side of creases; the relaxed
+    /// tiling needs fewer clusters than the greedy one.
+    #[test]
+    fn clusters_cover_every_hit_once() {
+        let mut mesh = procedural::demo_scene();
+        mesh.append(&procedural::icosphere(0.4, 5));
+        let topo = Topology::build(&mesh);
+        let graph = FaceGraph::new(&mesh, &topo);
+        let nf = mesh.faces.len();
+        let values: Vec<f64> = (0..nf).map(|f| (f % 4) as f64).collect();
+        let sigma = 0.02 * mesh.aabb_diagonal() as f64;
+        let r = 0.5 * sigma;
+        let relaxed = clusters(&graph, &values, r, sigma);
+        let greedy = clusters_greedy(&graph, &values, r, &[]);
+        let count = |cl: &[Cluster]| cl.iter().map(|c| c.members.len()).sum::<usize>();
+        let hits = values.iter().filter(|&&v| v > 0.0).count();
+        assert_eq!(count(&relaxed), hits);
+        assert_eq!(count(&greedy), hits);
+        for c in &relaxed {
+            assert!(c.members.radius() <= (2.0 * r).min(MAX_MEMBER_SIGMAS * sigma) * (1.0 + 1e-9));
+        }
+        println!(
+            "{} relaxed clusters, {} greedy",
+            relaxed.len(),
+            greedy.len()
+        );
+        assert!(relaxed.len() < greedy.len());
+    }
+
+    #[test]
+    fn geodesic_does_not_depend_on_the_thread_count() {
+        let mesh = procedural::demo_scene();
+        let topo = Topology::build(&mesh);
+        let nf = mesh.faces.len();
+        let values: Vec<f64> = (0..nf).map(|f| ((f * 7) % 5) as f64).collect();
+        let sigma = 0.02 * mesh.aabb_diagonal() as f64;
+        let run = |threads: usize| {
+            let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
+                panic!("no thread pool");
+            };
+            pool.install(|| {
+                geodesic_diffuse(&mesh, &topo, &values, sigma, 3.0 * sigma, 0.5 * sigma)
+            })
+        };
+        let one = run(1);
+        assert!(one.iter().any(|&v| v > 0.0));
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
+    }
+
+    #[test]
+    fn morton_interleaves_bits() {
+        assert_eq!(morton(1, 0, 0), 1);
+        assert_eq!(morton(0, 1, 0), 2);
+        assert_eq!(morton(0, 0, 1), 4);
+        assert_eq!(morton(3, 0, 0), 9);
+        assert_eq!(morton((1 << 21) - 1, 0, 0) >> 60, 1);
     }
 }

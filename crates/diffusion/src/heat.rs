@@ -23,12 +23,14 @@
 //! peak is `n / (n - 1)` times too high.
 //!
 //! Cost: the factorisation dominates. The vertices are ordered by geometric nested dissection
-//! (`nested_dissection`: less fill and a faster factorisation than AMD on large meshes), and
-//! only the faces within `SUPPORT_SIGMAS` sigma of a hit (in space, a superset of the
-//! geodesic ball) are solved for (`support`) when those are at most half the mesh. Release
-//! build, 2 shared cores, 3000 random hits, 4 steps: 0.5 s for 269 k faces, 2.2 s for 1.07 M
-//! faces (peak memory 0.7 GiB for the whole process); hits clustered within 0.1 of the
-//! diagonal: 0.2 s and 0.5 s.
+//! (`nested_dissection`, its halves ordered in parallel: less fill and a faster factorisation
+//! than AMD on large meshes), and only the faces within `SUPPORT_SIGMAS` sigma of a hit (in
+//! space, a superset of the geodesic ball) are solved for (`support`) when those are at most
+//! half the mesh (dense hits rule that out at once). The factorisation runs on one thread while
+//! the kernel masses (`kernel_mass`) are found on the others. Release build, 2 shared cores,
+//! a 22-subject VCS recording (hits on 91% and 70% of the faces), 4 steps: 0.6-0.7 s for 269 k
+//! faces, 2.4 s for 1.07 M faces (peak memory 0.7 GiB for the whole process); see
+//! `docs/performance.md`.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::perm::PermRef;
@@ -97,6 +99,36 @@ pub fn heat_diffuse(
     )
 }
 
+/// [`heat_diffuse`] with the previous kernel mass ([`kernel_mass_fine`]: cells of side sigma / 4,
+/// 16 times the work with dense hits): the reference for benchmarks and tests.
+#[doc(hidden)]
+pub fn heat_diffuse_reference(
+    mesh: &Mesh,
+    topology: &Topology,
+    face_values: &[f64],
+    sigma_abs: f64,
+    steps: u32,
+) -> Vec<f64> {
+    diffuse_with_mass(
+        mesh,
+        topology,
+        true,
+        face_values,
+        sigma_abs,
+        Integrator::Fitted((steps as usize).clamp(1, MAX_STEPS)),
+        KernelMass::Fine,
+    )
+}
+
+/// How [`diffuse_with_mass`] finds each hit's kernel mass.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum KernelMass {
+    /// [`kernel_mass`].
+    Coarse,
+    /// [`kernel_mass_fine`].
+    Fine,
+}
+
 /// More solves than this buy nothing: the fit is then far below the mesh's own error.
 const MAX_STEPS: usize = 32;
 
@@ -129,6 +161,27 @@ fn diffuse_with(
     sigma_abs: f64,
     integrator: Integrator,
 ) -> Vec<f64> {
+    diffuse_with_mass(
+        mesh,
+        topology,
+        restrict,
+        face_values,
+        sigma_abs,
+        integrator,
+        KernelMass::Coarse,
+    )
+}
+
+/// [`diffuse_with`] with a choice of kernel mass.
+fn diffuse_with_mass(
+    mesh: &Mesh,
+    topology: &Topology,
+    restrict: bool,
+    face_values: &[f64],
+    sigma_abs: f64,
+    integrator: Integrator,
+    mass: KernelMass,
+) -> Vec<f64> {
     let nf = mesh.faces.len();
     let value = |f: usize| {
         let v = face_values.get(f).copied().unwrap_or(0.0);
@@ -152,9 +205,35 @@ fn diffuse_with(
         None
     };
     let system = System::assemble(mesh, &topology.face_component, region.as_deref());
+    let t = 0.5 * sigma_abs * sigma_abs;
+    let positions: Vec<glam::Vec3> = system
+        .vertex
+        .iter()
+        .map(|&v| mesh.positions[v as usize])
+        .collect();
+    // The resolvent's shift and the polynomial's coefficients (backward Euler: n steps of t / n).
+    let (tau, coeffs) = match integrator {
+        Integrator::Fitted(m) => {
+            let (a, coeffs) = resolvent_polynomial(m);
+            (t / a, coeffs)
+        }
+        Integrator::BackwardEuler(n) => (t / n.max(1) as f64, Vec::new()),
+    };
+    // The factorisation runs on one thread (see FAER_PAR): the kernel masses are found on the
+    // others meanwhile.
+    let (z, solver) = rayon::join(
+        || match mass {
+            KernelMass::Coarse => {
+                kernel_mass(mesh, topology, &values, sigma_abs, region.as_deref())
+            }
+            KernelMass::Fine => {
+                kernel_mass_fine(mesh, topology, &values, sigma_abs, region.as_deref())
+            }
+        },
+        || Solver::new(&system, &positions, tau),
+    );
     // Each hit's mass is S_raw times its kernel mass Z; onto the face's vertices, 1/3 each.
     // Vertices without area cannot hold a density.
-    let z = kernel_mass(mesh, topology, &values, sigma_abs, region.as_deref());
     let mut rhs = vec![0.0; system.mass.len()];
     for ((corners, &v), &zf) in system.corners.iter().zip(&values).zip(&z) {
         if v != 0.0 {
@@ -170,25 +249,12 @@ fn diffuse_with(
             *b = 0.0;
         }
     }
-
-    let t = 0.5 * sigma_abs * sigma_abs;
-    let positions: Vec<glam::Vec3> = system
-        .vertex
-        .iter()
-        .map(|&v| mesh.positions[v as usize])
-        .collect();
     let density = match integrator {
-        Integrator::Fitted(m) => {
-            let (a, coeffs) = resolvent_polynomial(m);
-            let solver = Solver::new(&system, &positions, t / a);
-            apply_polynomial(&solver, &system.mass, rhs, &coeffs)
-        }
+        Integrator::Fitted(_) => apply_polynomial(&solver, &system.mass, rhs, &coeffs),
         Integrator::BackwardEuler(n) => {
-            let n = n.max(1);
-            let solver = Solver::new(&system, &positions, t / n as f64);
             let mut u = rhs;
             solver.solve(&mut u);
-            for _ in 1..n {
+            for _ in 1..n.max(1) {
                 u.iter_mut().zip(&system.mass).for_each(|(x, m)| *x *= m);
                 solver.solve(&mut u);
             }
@@ -246,8 +312,12 @@ impl std::hash::Hasher for FastHasher {
 /// Share of a flat disc's Gaussian mass `2 pi sigma^2` within 3 sigma: `1 - exp(-4.5)`.
 const FLAT_SHARE_3_SIGMA: f64 = 0.988_891_003_461_758_4;
 
-/// Side of the cells that [`kernel_mass`] lumps faces into, in sigma.
+/// Side of the cells that hits are grouped by in [`kernel_mass`] (hits of one cell share their
+/// Z), in sigma.
 const KERNEL_CELL_SIGMAS: f64 = 0.25;
+
+/// Side of the cells whose areas [`kernel_mass`] sums, in sigma.
+const KERNEL_SUM_CELL_SIGMAS: f64 = 0.5;
 
 /// Eq. 9's kernel mass around each hit face, `Z = integral of exp(-d^2 / (2 sigma^2)) dA`
 /// (0 on faces without hits): `2 pi sigma^2` on a flat open patch, about half that at a
@@ -257,17 +327,385 @@ const KERNEL_CELL_SIGMAS: f64 = 0.25;
 /// any such geometry, where a constant `2 pi sigma^2` would pile heat up on small parts (10 to
 /// 30 times Eq. 9 on a model's teeth) and double it at boundaries.
 ///
-/// Faces are lumped into cells of side sigma / 4 per component (area, area-weighted centroid;
-/// cells adjacent when faces across an edge are). Z sums the cells reached from the hit's cell
-/// through cells whose centroids lie within 3 sigma in space, with the straight-line distance
-/// for d (close to the geodesic one at that range), divided by [`FLAT_SHARE_3_SIGMA`] so that a
-/// flat patch gives `2 pi sigma^2`, and capped there: more area than a flat disc within that
-/// ball comes from curvature (straight lines are shorter than geodesics) or folds (other sheets,
-/// far along the surface), which Eq. 9 would not count. Sheets of one component closer than a
-/// cell may share cells; that can only raise Z, up to the cap. Hits in one cell share its Z,
-/// evaluated at their weighted mean centroid. With a `region` (the [`support`], which holds
-/// every face within 3 sigma of a hit) only its faces are lumped.
+/// Faces are lumped into cells of side sigma / 2 per component (area, area-weighted centroid
+/// and second moments; cells adjacent when faces across an edge are). Hits are grouped by cells
+/// of side sigma / 4 (per component); a group's Z is evaluated at its hits' weighted mean
+/// centroid `p` and shared by them. One search per cell serves the groups in it: it reaches the
+/// cells connected to it through cells whose centroids lie within 3 sigma of a group (a ball of
+/// 3 sigma plus the groups' spread around their centre). A group's Z sums those of the reached
+/// cells within 3 sigma of `p` in space, with the straight-line distance for d (close to the
+/// geodesic one at that range), each cell by its area at its centroid plus the
+/// second-moment term `tr(Q H) / 2` of the Gaussian's Taylor expansion (H its Hessian; the
+/// remainder is third order in the cell's extent, at most `0.23 (r / sigma)^3` of the cell's
+/// area for faces within r of its centroid). The sum is divided by [`FLAT_SHARE_3_SIGMA`] so
+/// that a flat patch gives `2 pi sigma^2`, and capped there: more area than a flat disc within
+/// that ball comes from curvature (straight lines are shorter than geodesics) or folds (other
+/// sheets, far along the surface), which Eq. 9 would not count. Sheets of one component closer
+/// than a cell may share cells; that can only raise Z, up to the cap. With a `region` (the
+/// [`support`], which holds every face within 3 sigma of a hit) only its faces are lumped.
+///
+/// [`kernel_mass_fine`] is the same sum over cells of side sigma / 4 without the second-moment
+/// term, one search per group (16 times the work with dense hits); the two agree within 1% of
+/// `2 pi sigma^2` (test `heat_kernel_mass_matches_the_fine_sum`).
 fn kernel_mass(
+    mesh: &Mesh,
+    topology: &Topology,
+    values: &[f64],
+    sigma: f64,
+    region: Option<&[bool]>,
+) -> Vec<f64> {
+    use std::collections::HashMap;
+    let nf = mesh.faces.len();
+    let flat = std::f64::consts::TAU * sigma * sigma;
+    let mut z = vec![0.0; nf];
+    if topology.face_neighbors.rows() != nf || topology.face_component.len() != nf {
+        for (zf, &v) in z.iter_mut().zip(values) {
+            if v != 0.0 {
+                *zf = flat;
+            }
+        }
+        return z;
+    }
+    let inside = |f: usize| region.is_none_or(|r| r.get(f).copied().unwrap_or(false));
+    let fine_side = KERNEL_CELL_SIGMAS * sigma;
+    let side = KERNEL_SUM_CELL_SIGMAS * sigma;
+    let ratio = (KERNEL_SUM_CELL_SIGMAS / KERNEL_CELL_SIGMAS).round() as i64;
+    // Per face (in parallel): centroid, area and fine grid cell.
+    let per_face: Vec<(DVec3, f64, [i64; 3])> = (0..nf)
+        .into_par_iter()
+        .map(|f| {
+            let [a, b, c] = mesh.faces[f].map(|i| {
+                mesh.positions
+                    .get(i as usize)
+                    .map_or(DVec3::ZERO, |p| p.as_dvec3())
+            });
+            let x = (a + b + c) / 3.0;
+            let area = 0.5 * (b - a).cross(c - a).length();
+            let q = (x / fine_side).floor();
+            (
+                x,
+                if area.is_finite() { area } else { 0.0 },
+                [q.x as i64, q.y as i64, q.z as i64],
+            )
+        })
+        .collect();
+    // Summation cells: id per face; area, first and second moments per cell (about the cell's
+    // grid corner, so that the central moments keep their precision far from the origin).
+    #[derive(Clone, Copy, Default)]
+    struct Moments {
+        area: f64,
+        corner: DVec3,
+        first: DVec3,
+        // xx, yy, zz, xy, xz, yz
+        second: [f64; 6],
+    }
+    type Key = (u32, i64, i64, i64);
+    let mut ids: HashMap<Key, u32, FastHash> = HashMap::default();
+    let mut cell_of = vec![u32::MAX; nf];
+    let mut moments: Vec<Moments> = Vec::new();
+    // Hit groups: (component, fine cell) -> index; its coarse cell, weight and weighted centroid.
+    let mut group_ids: HashMap<Key, u32, FastHash> = HashMap::default();
+    let mut group_of = vec![u32::MAX; nf];
+    let mut groups: Vec<(u32, f64, DVec3)> = Vec::new();
+    // Consecutive faces mostly share their cell: remember the last one.
+    let mut last: Option<(Key, u32)> = None;
+    for f in 0..nf {
+        if !inside(f) {
+            continue;
+        }
+        let comp = topology.face_component[f];
+        let (x, area, [fx, fy, fz]) = per_face[f];
+        let key = (
+            comp,
+            fx.div_euclid(ratio),
+            fy.div_euclid(ratio),
+            fz.div_euclid(ratio),
+        );
+        let id = match last {
+            Some((k, id)) if k == key => id,
+            _ => {
+                let id = *ids.entry(key).or_insert_with(|| {
+                    moments.push(Moments {
+                        corner: DVec3::new(key.1 as f64, key.2 as f64, key.3 as f64) * side,
+                        ..Default::default()
+                    });
+                    moments.len() as u32 - 1
+                });
+                last = Some((key, id));
+                id
+            }
+        };
+        cell_of[f] = id;
+        let m = &mut moments[id as usize];
+        let r = x - m.corner;
+        m.area += area;
+        m.first += r * area;
+        for (k, v) in [
+            r.x * r.x,
+            r.y * r.y,
+            r.z * r.z,
+            r.x * r.y,
+            r.x * r.z,
+            r.y * r.z,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            m.second[k] += area * v;
+        }
+        let v = values[f];
+        if v != 0.0 {
+            let g = *group_ids.entry((comp, fx, fy, fz)).or_insert_with(|| {
+                groups.push((id, 0.0, DVec3::ZERO));
+                groups.len() as u32 - 1
+            });
+            group_of[f] = g;
+            let e = &mut groups[g as usize];
+            e.1 += v.abs();
+            e.2 += x * v.abs();
+        }
+    }
+    drop(ids);
+    drop(group_ids);
+    drop(per_face);
+    let nc = moments.len();
+    // Per cell: centroid, and the Gaussian's Taylor terms at it.
+    let inv_s2 = 1.0 / (sigma * sigma);
+    let cells: Vec<Cell> = moments
+        .iter()
+        .map(|c| {
+            if c.area > 0.0 {
+                let m = c.first / c.area;
+                let s = c.second.map(|v| v / c.area);
+                let q = [
+                    s[0] - m.x * m.x,
+                    s[1] - m.y * m.y,
+                    s[2] - m.z * m.z,
+                    2.0 * (s[3] - m.x * m.y),
+                    2.0 * (s[4] - m.x * m.z),
+                    2.0 * (s[5] - m.y * m.z),
+                ]
+                .map(|v| v * c.area);
+                Cell {
+                    centre: c.corner + m,
+                    area_less_trace: c.area - 0.5 * (q[0] + q[1] + q[2]) * inv_s2,
+                    q: q.map(|v| 0.5 * v * inv_s2 * inv_s2),
+                }
+            } else {
+                Cell {
+                    centre: c.corner,
+                    area_less_trace: 0.0,
+                    q: [0.0; 6],
+                }
+            }
+        })
+        .collect();
+    drop(moments);
+    // Cell adjacency (CSR).
+    let mut pairs: Vec<(u32, u32)> = Vec::new();
+    for f in 0..nf {
+        let cf = cell_of[f];
+        if cf == u32::MAX {
+            continue;
+        }
+        for n in topology.face_neighbors.row(f) {
+            if let Some(&cg) = cell_of.get(n.face as usize) {
+                if cg != cf && cg != u32::MAX {
+                    pairs.push((cf, cg));
+                }
+            }
+        }
+    }
+    pairs.par_sort_unstable();
+    pairs.dedup();
+    let mut offsets = vec![0u32; nc + 1];
+    for &(a, _) in &pairs {
+        offsets[a as usize + 1] += 1;
+    }
+    for c in 0..nc {
+        offsets[c + 1] += offsets[c];
+    }
+    let adjacency: Vec<u32> = pairs.iter().map(|p| p.1).collect();
+    drop(pairs);
+    let centres: Vec<DVec3> = cells.iter().map(|c| c.centre).collect();
+    // Groups by cell (CSR), each at its hits' weighted mean centroid.
+    let mut by_cell: Vec<(u32, u32)> = groups
+        .iter()
+        .enumerate()
+        .map(|(g, &(c, _, _))| (c, g as u32))
+        .collect();
+    by_cell.sort_unstable();
+    let mut starts: Vec<usize> = Vec::new();
+    for (i, w) in by_cell.iter().enumerate() {
+        if i == 0 || by_cell[i - 1].0 != w.0 {
+            starts.push(i);
+        }
+    }
+    starts.push(by_cell.len());
+    let at = |g: u32| {
+        let (c, w, m) = groups[g as usize];
+        if w > 0.0 {
+            m / w
+        } else {
+            centres[c as usize]
+        }
+    };
+    let reach2 = 9.0 * sigma * sigma;
+    let inv2s2 = 1.0 / (2.0 * sigma * sigma);
+    // One search per cell for all its groups: the cells reached from it through cells within
+    // 3 sigma of a group (a ball around the groups' centre), then per group the sum over the
+    // reached cells within 3 sigma of it.
+    let per_cell: Vec<Vec<(u32, f64)>> = starts
+        .par_windows(2)
+        .map_init(
+            || (vec![u32::MAX; nc], Vec::new(), ReachedCells::default()),
+            |(stamp, queue, reached), w| {
+                let members = &by_cell[w[0]..w[1]];
+                let start = members[0].0;
+                let ps: Vec<DVec3> = members.iter().map(|&(_, g)| at(g)).collect();
+                let centre = ps.iter().copied().sum::<DVec3>() / ps.len() as f64;
+                let spread = ps.iter().map(|p| p.distance(centre)).fold(0.0, f64::max);
+                let reach = 3.0 * sigma + spread;
+                let reach_c2 = reach * reach;
+                queue.clear();
+                queue.push(start);
+                stamp[start as usize] = start;
+                let mut head = 0;
+                while let Some(&c) = queue.get(head) {
+                    head += 1;
+                    let r = offsets[c as usize] as usize..offsets[c as usize + 1] as usize;
+                    for &g in &adjacency[r] {
+                        if stamp[g as usize] != start
+                            && centres[g as usize].distance_squared(centre) <= reach_c2
+                        {
+                            stamp[g as usize] = start;
+                            queue.push(g);
+                        }
+                    }
+                }
+                reached.fill(queue.iter().map(|&c| &cells[c as usize]), centre);
+                members
+                    .iter()
+                    .zip(&ps)
+                    .map(|(&(_, g), &p)| {
+                        let sum = crate::lanes::dispatch(
+                            #[inline(always)]
+                            || reached.sum(p - centre, reach2, inv2s2),
+                        );
+                        let zg = sum / FLAT_SHARE_3_SIGMA;
+                        let zg = if zg.is_finite() && zg > 0.0 {
+                            zg.min(flat)
+                        } else {
+                            flat
+                        };
+                        (g, zg)
+                    })
+                    .collect()
+            },
+        )
+        .collect();
+    let mut z_of_group = vec![flat; groups.len()];
+    for (g, zg) in per_cell.into_iter().flatten() {
+        z_of_group[g as usize] = zg;
+    }
+    for ((zf, &v), &g) in z.iter_mut().zip(values).zip(&group_of) {
+        if v != 0.0 {
+            *zf = z_of_group.get(g as usize).copied().unwrap_or(flat);
+        }
+    }
+    z
+}
+
+/// A summation cell of [`kernel_mass`]: its centroid and the terms of the Gaussian's Taylor
+/// expansion about it, `area - tr(Q) / (2 s^2)` and the second moments `Q` (xx, yy, zz, 2 xy,
+/// 2 xz, 2 yz) over `2 s^4`.
+struct Cell {
+    centre: DVec3,
+    area_less_trace: f64,
+    q: [f64; 6],
+}
+
+/// The cells one search reached, as arrays (offsets from a centre), for [`ReachedCells::sum`].
+#[derive(Default)]
+struct ReachedCells {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    a: Vec<f64>,
+    q: [Vec<f64>; 6],
+}
+
+impl ReachedCells {
+    fn fill<'a>(&mut self, cells: impl Iterator<Item = &'a Cell>, centre: DVec3) {
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        self.a.clear();
+        self.q.iter_mut().for_each(Vec::clear);
+        for c in cells {
+            let u = c.centre - centre;
+            self.x.push(u.x);
+            self.y.push(u.y);
+            self.z.push(u.z);
+            self.a.push(c.area_less_trace);
+            for (q, &v) in self.q.iter_mut().zip(&c.q) {
+                q.push(v);
+            }
+        }
+        let pad = (REACHED_LANES - self.x.len() % REACHED_LANES) % REACHED_LANES;
+        for _ in 0..pad {
+            self.x.push(1e30);
+            self.y.push(0.0);
+            self.z.push(0.0);
+            self.a.push(0.0);
+            self.q.iter_mut().for_each(|q| q.push(0.0));
+        }
+    }
+
+    /// The kernel mass at offset `p` from the centre: the cells within `sqrt(reach2)` of it,
+    /// each by its area and second-moment term.
+    #[inline(always)]
+    fn sum(&self, p: DVec3, reach2: f64, inv2s2: f64) -> f64 {
+        let mut acc = [0.0f64; REACHED_LANES];
+        fn lanes(v: &[f64]) -> std::slice::ChunksExact<'_, f64> {
+            v.chunks_exact(REACHED_LANES)
+        }
+        let [q0, q1, q2, q3, q4, q5] = &self.q;
+        for (((((x, y), z), a), (q0, q1)), ((q2, q3), (q4, q5))) in lanes(&self.x)
+            .zip(lanes(&self.y))
+            .zip(lanes(&self.z))
+            .zip(lanes(&self.a))
+            .zip(lanes(q0).zip(lanes(q1)))
+            .zip(lanes(q2).zip(lanes(q3)).zip(lanes(q4).zip(lanes(q5))))
+        {
+            for k in 0..REACHED_LANES {
+                let (ux, uy, uz) = (x[k] - p.x, y[k] - p.y, z[k] - p.z);
+                let d2 = ux * ux + uy * uy + uz * uz;
+                let quq = q0[k] * ux * ux
+                    + q1[k] * uy * uy
+                    + q2[k] * uz * uz
+                    + q3[k] * ux * uy
+                    + q4[k] * ux * uz
+                    + q5[k] * uy * uz;
+                let g = crate::lanes::exp_neg_f64(-d2 * inv2s2);
+                acc[k] += if d2 <= reach2 { (a[k] + quq) * g } else { 0.0 };
+            }
+        }
+        acc.iter().sum()
+    }
+}
+
+/// Lanes of [`ReachedCells::sum`]; the arrays are padded to a multiple with empty cells far away.
+const REACHED_LANES: usize = 8;
+
+/// Side of the cells that [`kernel_mass_fine`] lumps faces into, in sigma.
+const KERNEL_FINE_CELL_SIGMAS: f64 = 0.25;
+
+/// The previous [`kernel_mass`]: faces lumped into cells of side sigma / 4 per component (area,
+/// area-weighted centroid), the hits of one cell sharing its Z, each cell counted by its area at
+/// its centroid. Kept as the reference for [`kernel_mass`] in the tests and for
+/// [`heat_diffuse_reference`].
+fn kernel_mass_fine(
     mesh: &Mesh,
     topology: &Topology,
     values: &[f64],
@@ -289,7 +727,7 @@ fn kernel_mass(
     let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
     let areas = mesh.face_areas();
     // Cells: id per face, area and area-weighted centroid per cell.
-    let side = KERNEL_CELL_SIGMAS * sigma;
+    let side = KERNEL_FINE_CELL_SIGMAS * sigma;
     let mut ids: HashMap<(u32, i64, i64, i64), u32, FastHash> = HashMap::default();
     let mut cell_of = Vec::with_capacity(nf);
     let mut cell_area: Vec<f64> = Vec::new();
@@ -436,6 +874,10 @@ fn support(mesh: &Mesh, values: &[f64], radius: f64) -> Option<Vec<bool>> {
     use std::collections::HashSet;
     let nf = mesh.faces.len();
     let limit = (SUPPORT_MAX_FRACTION * nf as f64) as usize;
+    // The support holds every hit face: dense hits rule it out at once.
+    if values.iter().filter(|&&v| v != 0.0).count() > limit {
+        return None;
+    }
     let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
     let cell = |p: DVec3, side: f64| {
         let q = (p / side).floor();
@@ -443,20 +885,23 @@ fn support(mesh: &Mesh, values: &[f64], radius: f64) -> Option<Vec<bool>> {
     };
     // Cheap bound first: faces within `radius` of a hit lie in the 27 cells of side `radius`
     // around the hit's cell. Too many faces there: give up at once.
-    let mut near: HashSet<(i64, i64, i64), FastHash> = HashSet::default();
+    let mut occupied: HashSet<(i64, i64, i64), FastHash> = HashSet::default();
     let fine_side = radius / 8.0;
     let mut fine: HashSet<(i64, i64, i64), FastHash> = HashSet::default();
     for (c, &v) in centroids.iter().zip(values) {
         if v != 0.0 {
-            let (x, y, z) = cell(*c, radius);
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        near.insert((x + dx, y + dy, z + dz));
-                    }
+            occupied.insert(cell(*c, radius));
+            fine.insert(cell(*c, fine_side));
+        }
+    }
+    let mut near: HashSet<(i64, i64, i64), FastHash> = HashSet::default();
+    for &(x, y, z) in &occupied {
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    near.insert((x + dx, y + dy, z + dz));
                 }
             }
-            fine.insert(cell(*c, fine_side));
         }
     }
     let candidates = centroids
@@ -739,6 +1184,7 @@ impl Solver {
 /// gives 44 M factor entries against 53 M for faer's AMD, and a factorisation about 1.5 times
 /// faster (supernodes follow the separators). Returns the order (position -> vertex).
 fn nested_dissection(system: &System, positions: &[glam::Vec3]) -> Vec<u32> {
+    use std::sync::atomic::{AtomicU32, Ordering};
     let nv = system.mass.len();
     // Symmetric adjacency (CSR) from the edge list.
     let mut offsets = vec![0u32; nv + 1];
@@ -758,86 +1204,109 @@ fn nested_dissection(system: &System, positions: &[glam::Vec3]) -> Vec<u32> {
         fill[hi as usize] += 1;
     }
     drop(fill);
-    let pos = |v: u32| positions.get(v as usize).copied().unwrap_or_default();
-    // side[v]: 0 unassigned in this split, 1 lower half, 2 upper half.
-    let mut side = vec![0u8; nv];
-    let mut order = Vec::with_capacity(nv);
-    let mut verts: Vec<u32> = (0..nv as u32).collect();
-    // Explicit stack of (range start, range end, separator to emit after the range) tasks.
-    enum Task {
-        Split(usize, usize),
-        Emit(usize, usize),
+
+    /// Shared state of the recursion. `tag[v]` is `2 id + half` for the split `id` that last
+    /// placed v (half 0 lower, 1 upper): a neighbour counts as across only when it carries the
+    /// current split's id, so that splits of disjoint ranges can run at the same time and the
+    /// result is the same as one after the other.
+    struct Dissection<'a> {
+        positions: &'a [glam::Vec3],
+        offsets: &'a [u32],
+        adj: &'a [u32],
+        tag: Vec<AtomicU32>,
+        next_id: AtomicU32,
     }
-    let mut stack = vec![Task::Split(0, nv)];
-    const LEAF: usize = 8;
-    while let Some(task) = stack.pop() {
-        match task {
-            Task::Emit(a, b) => order.extend_from_slice(&verts[a..b]),
-            Task::Split(a, b) => {
-                if b - a <= LEAF {
-                    order.extend_from_slice(&verts[a..b]);
-                    continue;
+    impl Dissection<'_> {
+        fn pos(&self, v: u32) -> glam::Vec3 {
+            self.positions.get(v as usize).copied().unwrap_or_default()
+        }
+        fn across(&self, v: u32, id: u32) -> bool {
+            let own = self.tag[v as usize].load(Ordering::Relaxed);
+            let r = self.offsets[v as usize] as usize..self.offsets[v as usize + 1] as usize;
+            self.adj[r].iter().any(|&w| {
+                let t = self.tag[w as usize].load(Ordering::Relaxed);
+                t >> 1 == id && t != own
+            })
+        }
+        /// Orders `verts` into `out` (same length): the first half's interior, the second
+        /// half, then the separator, recursively.
+        fn split(&self, verts: &mut [u32], out: &mut [u32]) {
+            const LEAF: usize = 8;
+            /// Below this many vertices the halves are ordered one after the other.
+            const PARALLEL_MIN: usize = 16_384;
+            if verts.len() <= LEAF {
+                out.copy_from_slice(verts);
+                return;
+            }
+            let (mut lo, mut hi) = (
+                glam::Vec3::splat(f32::INFINITY),
+                glam::Vec3::splat(f32::NEG_INFINITY),
+            );
+            for &v in verts.iter() {
+                lo = lo.min(self.pos(v));
+                hi = hi.max(self.pos(v));
+            }
+            let ext = hi - lo;
+            let axis = if ext.x >= ext.y && ext.x >= ext.z {
+                0
+            } else if ext.y >= ext.z {
+                1
+            } else {
+                2
+            };
+            let mid = verts.len() / 2;
+            verts.select_nth_unstable_by(mid, |&u, &v| {
+                self.pos(u)[axis].total_cmp(&self.pos(v)[axis])
+            });
+            let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+            for (i, &v) in verts.iter().enumerate() {
+                let half = u32::from(i >= mid);
+                self.tag[v as usize].store(2 * id + half, Ordering::Relaxed);
+            }
+            // The separator is the boundary (vertices with a neighbour across) of the half
+            // where it is smaller; that half's interior, the other half, then the separator.
+            let lower_sep = verts[..mid].iter().filter(|&&v| self.across(v, id)).count();
+            let upper_sep = verts[mid..].iter().filter(|&&v| self.across(v, id)).count();
+            let first_len = if upper_sep < lower_sep {
+                // Put the upper half first so that the separator half is always the first.
+                verts.rotate_left(mid);
+                verts.len() - mid
+            } else {
+                mid
+            };
+            let (first, second) = verts.split_at_mut(first_len);
+            let mut k = 0;
+            for i in 0..first.len() {
+                if !self.across(first[i], id) {
+                    first.swap(i, k);
+                    k += 1;
                 }
-                let part = &mut verts[a..b];
-                let (mut lo, mut hi) = (
-                    glam::Vec3::splat(f32::INFINITY),
-                    glam::Vec3::splat(f32::NEG_INFINITY),
+            }
+            let (interior, separator) = first.split_at_mut(k);
+            let (out_interior, rest) = out.split_at_mut(k);
+            let (out_second, out_separator) = rest.split_at_mut(second.len());
+            out_separator.copy_from_slice(separator);
+            if interior.len().min(second.len()) >= PARALLEL_MIN {
+                rayon::join(
+                    || self.split(interior, out_interior),
+                    || self.split(second, out_second),
                 );
-                for &v in part.iter() {
-                    lo = lo.min(pos(v));
-                    hi = hi.max(pos(v));
-                }
-                let ext = hi - lo;
-                let axis = if ext.x >= ext.y && ext.x >= ext.z {
-                    0
-                } else if ext.y >= ext.z {
-                    1
-                } else {
-                    2
-                };
-                let mid = part.len() / 2;
-                part.select_nth_unstable_by(mid, |&u, &v| pos(u)[axis].total_cmp(&pos(v)[axis]));
-                for (i, &v) in part.iter().enumerate() {
-                    side[v as usize] = if i < mid { 1 } else { 2 };
-                }
-                // The separator is the boundary (vertices with a neighbour across) of the half
-                // where it is smaller; that half's interior, the other half, then the separator.
-                let across = |v: u32, side: &[u8]| {
-                    let own = side[v as usize];
-                    let r = offsets[v as usize] as usize..offsets[v as usize + 1] as usize;
-                    adj[r]
-                        .iter()
-                        .any(|&w| side[w as usize] != 0 && side[w as usize] != own)
-                };
-                let lower_sep = part[..mid].iter().filter(|&&v| across(v, &side)).count();
-                let upper_sep = part[mid..].iter().filter(|&&v| across(v, &side)).count();
-                if upper_sep < lower_sep {
-                    // Put the upper half first so that the separator half is always the first.
-                    part.rotate_left(mid);
-                }
-                let first_len = if upper_sep < lower_sep {
-                    part.len() - mid
-                } else {
-                    mid
-                };
-                let first = &mut part[..first_len];
-                let mut k = 0;
-                for i in 0..first.len() {
-                    if !across(first[i], &side) {
-                        first.swap(i, k);
-                        k += 1;
-                    }
-                }
-                for &v in part.iter() {
-                    side[v as usize] = 0;
-                }
-                // Order: the first half's interior, the second half, then the separator.
-                stack.push(Task::Emit(a + k, a + first_len));
-                stack.push(Task::Split(a + first_len, b));
-                stack.push(Task::Split(a, a + k));
+            } else {
+                self.split(interior, out_interior);
+                self.split(second, out_second);
             }
         }
     }
+    let state = Dissection {
+        positions,
+        offsets: &offsets,
+        adj: &adj,
+        tag: (0..nv).map(|_| AtomicU32::new(u32::MAX)).collect(),
+        next_id: AtomicU32::new(0),
+    };
+    let mut verts: Vec<u32> = (0..nv as u32).collect();
+    let mut order = vec![0u32; nv];
+    state.split(&mut verts, &mut order);
     order
 }
 
@@ -1125,15 +1594,7 @@ mod tests {
     use std::time::Instant;
 
     fn pearson(a: &[f64], b: &[f64]) -> f64 {
-        let n = a.len() as f64;
-        let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-        let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-        for (x, y) in a.iter().zip(b) {
-            sab += (x - ma) * (y - mb);
-            saa += (x - ma) * (x - ma);
-            sbb += (y - mb) * (y - mb);
-        }
-        sab / (saa * sbb).sqrt()
+        meshgaze_metrics::cc(a, b).unwrap_or(f64::NAN)
     }
 
     /// Small deterministic generator (SplitMix64) for hit positions.
@@ -1219,6 +1680,68 @@ mod tests {
             (total / expected - 1.0).abs() < 0.01,
             "{total} vs {expected}"
         );
+    }
+
+    /// The kernel mass from cells of side sigma / 2 with second moments against the sum over
+    /// cells of side sigma / 4 (the previous method): within 1% of `2 pi sigma^2` on a plane
+    /// (interior and boundary), a sphere, a thin tube, the demo scene and the real meshes of
+    /// `../shared/meshes` when present, with dense hits.
+    #[test]
+    fn heat_kernel_mass_matches_the_fine_sum() {
+        let check = |name: &str, mesh: &Mesh, sigma: f64, every: usize| {
+            let topo = Topology::build(mesh);
+            let nf = mesh.faces.len();
+            let raw: Vec<f64> = (0..nf)
+                .map(|f| {
+                    if f % every == 0 {
+                        1.0 + (f % 3) as f64
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let coarse = kernel_mass(mesh, &topo, &raw, sigma, None);
+            let fine = kernel_mass_fine(mesh, &topo, &raw, sigma, None);
+            let flat = std::f64::consts::TAU * sigma * sigma;
+            let (mut worst, mut sum, mut n) = (0.0f64, 0.0, 0);
+            for f in 0..nf {
+                if raw[f] != 0.0 {
+                    let e = (coarse[f] - fine[f]).abs() / flat;
+                    worst = worst.max(e);
+                    sum += e;
+                    n += 1;
+                } else {
+                    assert_eq!(coarse[f], 0.0);
+                }
+            }
+            println!(
+                "{name}: {n} hit faces, Z difference mean {:.2e}, max {worst:.2e} of 2 pi sigma^2",
+                sum / n.max(1) as f64
+            );
+            assert!(worst < 0.01, "{name}: {worst}");
+        };
+        let plane = grid_plane(1.0, 200);
+        check("plane", &plane, 0.02 * plane.aabb_diagonal() as f64, 1);
+        let sphere = icosphere(1.0, 5);
+        check("sphere", &sphere, 0.02 * sphere.aabb_diagonal() as f64, 1);
+        let tube = meshgaze_mesh::procedural::cylinder(0.0025, 0.5, 16, 500);
+        check("thin tube", &tube, 0.02, 1);
+        let scene = demo_scene();
+        check("demo scene", &scene, 0.02 * scene.aabb_diagonal() as f64, 2);
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/meshes");
+        for name in [
+            "lt100k/spot/spot.obj",
+            "lt100k/armadillo_29k.ply",
+            "200k_300k/igea.ply",
+        ] {
+            let path = root.join(name);
+            let Ok(prepared) = meshgaze_mesh::PreparedMesh::open(&path, &Default::default()) else {
+                println!("skipping {name}");
+                continue;
+            };
+            let mesh = &prepared.mesh;
+            check(name, mesh, 0.02 * mesh.aabb_diagonal() as f64, 1);
+        }
     }
 
     /// Fitted resolvent polynomial vs backward Euler with the same number of solves: the table

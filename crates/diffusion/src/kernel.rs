@@ -1,5 +1,8 @@
 //! The Gaussian kernel of Eq. 9 summed over the sources of one cluster.
 
+/// The highest degree of a [`TangentExpansion`] (the evaluation tables hold 32 rows).
+pub const MAX_TANGENT_ORDER: usize = 31;
+
 /// Adds sparse per-cluster results `(face, value)` into `out` in the given order, so a sum
 /// computed in parallel is the same for any number of threads.
 pub fn add_parts(out: &mut [f64], parts: Vec<Vec<(u32, f64)>>) {
@@ -31,9 +34,17 @@ impl Sources {
         self.masses.is_empty()
     }
 
+    /// The largest distance of a source from the origin.
+    pub fn radius(&self) -> f64 {
+        self.points
+            .iter()
+            .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+            .fold(0.0, f64::max)
+    }
+
     /// The truncated Taylor expansion of this cluster's kernel sum in the tangent plane spanned
     /// by the unit vectors `e1`, `e2`, for offsets measured in units of `sigma` (see
-    /// [`TangentExpansion`]).
+    /// [`TangentExpansion`]). Degrees up to [`MAX_TANGENT_ORDER`].
     pub fn tangent_expansion(
         &self,
         e1: [f64; 3],
@@ -41,6 +52,10 @@ impl Sources {
         sigma: f64,
         order: usize,
     ) -> TangentExpansion {
+        assert!(
+            order <= MAX_TANGENT_ORDER,
+            "expansion degree {order} above {MAX_TANGENT_ORDER}"
+        );
         let mut fact = vec![1.0f64; order + 1];
         for k in 1..=order {
             fact[k] = fact[k - 1] * k as f64;
@@ -129,6 +144,58 @@ impl TangentExpansion {
         }
         total * (-(ax * ax + ay * ay) / 2.0).exp()
     }
+
+    /// [`Self::eval`] at many tangent offsets, given as coordinates along `e1` and `e2` (mesh
+    /// units), into `out`; several offsets at a time with SIMD where the CPU has it. Agrees with
+    /// `eval` to rounding (about 1e-13 relative), and gives the same bits on any machine.
+    pub fn eval_many(&self, offsets: &[glam::DVec2], out: &mut [f64]) {
+        crate::lanes::dispatch(
+            #[inline(always)]
+            || self.eval_many_lanes(offsets, out),
+        )
+    }
+
+    #[inline(always)]
+    fn eval_many_lanes(&self, offsets: &[glam::DVec2], out: &mut [f64]) {
+        const L: usize = 8;
+        let p = self.order;
+        let inv = 1.0 / self.sigma;
+        // Row starts: the coefficients of a_x^i a_y^j, j = 0..=p-i, start at rows[i].
+        let mut rows = [0usize; 33];
+        for i in 0..p.min(31) {
+            rows[i + 1] = rows[i] + (p - i + 1);
+        }
+        let c = &self.coeffs;
+        for (u, o) in offsets.chunks(L).zip(out.chunks_mut(L)) {
+            let mut ax = [0.0f64; L];
+            let mut ay = [0.0f64; L];
+            for k in 0..u.len() {
+                ax[k] = u[k].x * inv;
+                ay[k] = u[k].y * inv;
+            }
+            // Horner in a_x over rows, each row a Horner in a_y.
+            let mut total = [0.0f64; L];
+            for i in (0..=p).rev() {
+                let row = &c[rows[i]..rows[i] + (p - i + 1)];
+                let mut r = [row[p - i]; L];
+                for &cij in row[..p - i].iter().rev() {
+                    for k in 0..L {
+                        r[k] = r[k] * ay[k] + cij;
+                    }
+                }
+                for k in 0..L {
+                    total[k] = total[k] * ax[k] + r[k];
+                }
+            }
+            let mut g = [0.0f64; L];
+            for k in 0..L {
+                g[k] = crate::lanes::exp_neg_f64(-0.5 * (ax[k] * ax[k] + ay[k] * ay[k]));
+            }
+            for k in 0..o.len() {
+                o[k] = total[k] * g[k];
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -159,6 +226,60 @@ mod tests {
                 "{exact} vs {approx} at {d}"
             );
         }
+    }
+
+    /// Degree 8 within 3 sigma of the seed, offsets up to sigma / 2: the remainder bound of
+    /// `crate::geodesic::expansion_order`, 5.3e-6 of the mass, holds; `eval_many` agrees with
+    /// `eval`.
+    #[test]
+    fn tangent_expansion_of_degree_8_meets_its_bound() {
+        let sigma = 0.02;
+        let p = 8;
+        // The bound: max over a <= 3 of (a / 2)^(p+1) / (p+1)! exp(a / 2 - a^2 / 2).
+        let fact: f64 = (1..=p + 1).map(|k| k as f64).product();
+        let bound = (0..=3000)
+            .map(|i| {
+                let a = 3.0 * i as f64 / 3000.0;
+                (a / 2.0).powi(p as i32 + 1) / fact * (a / 2.0 - a * a / 2.0).exp()
+            })
+            .fold(0.0, f64::max);
+        assert!(bound < 5.3e-6, "{bound}");
+        let mut s = Sources::default();
+        let mut mass = 0.0;
+        for i in 0..300 {
+            let a = i as f64 * 2.39996;
+            // Members on the rim too: the bound's worst case.
+            let r = 0.5
+                * sigma
+                * if i % 4 == 0 {
+                    1.0
+                } else {
+                    (i % 23) as f64 / 23.0
+                };
+            let m = 1.0 + (i % 5) as f64;
+            s.push([r * a.cos(), r * a.sin(), 0.0], m);
+            mass += m;
+        }
+        let e = s.tangent_expansion([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], sigma, p);
+        let inv2s2 = 1.0 / (2.0 * sigma * sigma);
+        let offsets: Vec<glam::DVec2> = (0..997)
+            .map(|k| {
+                let a = k as f64 * 0.731;
+                let d = 3.0 * sigma * (k as f64 / 996.0).sqrt();
+                glam::DVec2::new(d * a.cos(), d * a.sin())
+            })
+            .collect();
+        let mut many = vec![0.0; offsets.len()];
+        e.eval_many(&offsets, &mut many);
+        let mut worst: f64 = 0.0;
+        for (u, &m) in offsets.iter().zip(&many) {
+            let exact = s.kernel_sum([u.x, u.y, 0.0], inv2s2, f64::INFINITY);
+            worst = worst.max((exact - m).abs() / mass);
+            let one = e.eval([u.x, u.y, 0.0]);
+            assert!((one - m).abs() <= 1e-12 * (1.0 + one.abs()), "{one} vs {m}");
+        }
+        println!("degree 8: worst error {worst:.2e} of the mass, bound {bound:.2e}");
+        assert!(worst <= bound, "{worst} > {bound}");
     }
 
     proptest! {

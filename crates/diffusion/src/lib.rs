@@ -6,7 +6,10 @@ pub mod euclidean;
 pub mod geodesic;
 pub mod heat;
 pub mod kernel;
+mod lanes;
 pub mod params;
+#[doc(hidden)]
+pub mod reference;
 
 pub use params::{DiffusionParams, HcdMode, Method};
 

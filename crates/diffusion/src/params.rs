@@ -36,8 +36,10 @@ pub struct DiffusionParams {
     pub sigma: f64,
     /// The kernel is cut at `cutoff_sigmas * sigma` (3, i.e. d_max = 3 sigma_2).
     pub cutoff_sigmas: f64,
-    /// Geodesic mode: hit faces whose centroids lie within this fraction of sigma of a cluster
-    /// seed share that seed's distance field (see [`crate::geodesic`] for the error bound).
+    /// Geodesic mode: the cluster scale r, as a fraction of sigma. Hit faces are grouped
+    /// around seeds about 1.2 r apart, each within 2 r of its seed, and a cluster shares its
+    /// seed's distance field (see [`crate::geodesic`] for the error bound). 0: one search per
+    /// hit face.
     pub merge_radius_sigmas: f64,
     /// Heat mode: linear solves with one factorisation (a fitted polynomial in the resolvent,
     /// see [`crate::heat`]); 4 gives about 3% of the peak, 6 under 1%.

@@ -62,3 +62,69 @@ fn heat_and_geodesic_agree_on_real_meshes() {
         assert!(cc > 0.98, "{file}: CC = {cc}");
     }
 }
+
+/// Clustered `geodesic` against one search per hit face (`merge_radius_sigmas = 0`, exact graph
+/// distances) on real meshes with dense hits (9 faces in 10, as VCS gives): the clustering
+/// error stays within 5% of the peak (1% on average) and within 10% of the previous
+/// clustering's (`reference::geodesic_diffuse_reference`) on the same input.
+#[test]
+fn clustering_error_is_bounded_on_real_meshes() {
+    use meshgaze_diffusion::{geodesic::geodesic_diffuse, reference};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/meshes");
+    if !root.is_dir() {
+        eprintln!("skipping: ../shared/meshes not found");
+        return;
+    }
+    for file in [
+        "lt100k/spot/spot.obj",
+        "lt100k/lilium.ply",
+        "lt100k/armadillo_29k.ply",
+    ] {
+        let path = root.join(file);
+        if !path.is_file() {
+            eprintln!("skipping {file}: not found");
+            continue;
+        }
+        let p = PreparedMesh::open(&path, &Default::default()).expect(file);
+        let (mesh, topo) = (&p.mesh, &p.topology);
+        let nf = mesh.faces.len();
+        let hits: Vec<f64> = (0..nf as u64)
+            .map(|f| {
+                let h = f.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 40;
+                if h % 10 != 0 {
+                    (1 + h % 9) as f64
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let sigma = 0.02 * mesh.aabb_diagonal() as f64;
+        let (cut, r) = (3.0 * sigma, 0.5 * sigma);
+        let exact = geodesic_diffuse(mesh, topo, &hits, sigma, cut, 0.0);
+        let peak = exact.iter().copied().fold(0.0, f64::max);
+        let errors = |s: &[f64]| {
+            let d: Vec<f64> = s
+                .iter()
+                .zip(&exact)
+                .map(|(a, b)| (a - b).abs() / peak)
+                .collect();
+            (
+                d.iter().copied().fold(0.0, f64::max),
+                d.iter().sum::<f64>() / nf as f64,
+            )
+        };
+        let (max, mean) = errors(&geodesic_diffuse(mesh, topo, &hits, sigma, cut, r));
+        let (old_max, old_mean) = errors(&reference::geodesic_diffuse_reference(
+            mesh, topo, &hits, sigma, cut, r,
+        ));
+        eprintln!(
+            "{file}: error largest {max:.4}, mean {mean:.5} of the peak (previous clustering \
+             {old_max:.4}, {old_mean:.5})"
+        );
+        assert!(max < 0.05 && mean < 0.01, "{file}: {max}, {mean}");
+        assert!(
+            max <= 1.1 * old_max && mean <= 1.1 * old_mean,
+            "{file}: {max}, {mean} against {old_max}, {old_mean}"
+        );
+    }
+}

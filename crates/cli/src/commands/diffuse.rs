@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+use meshgaze_diffusion::Method;
 use meshgaze_export::read_npy_u32;
 
 use super::common::{output_dir, MeshArgs};
@@ -46,10 +47,12 @@ pub fn run(args: Args) -> Result<()> {
     }
     write_ground_truth(out.path(), &prepared, &gt, summary)?;
     let dir = out.commit()?;
+    let method = match diffusion.method {
+        Method::Hcd => format!("HCD ({:?})", diffusion.hcd_mode).to_lowercase(),
+        m => format!("{m:?}").to_lowercase(),
+    };
     println!(
-        "{:?} ({:?}): diffusion {:.3} s, map {:.3} s; wrote {}",
-        diffusion.method,
-        diffusion.hcd_mode,
+        "{method}: diffusion {:.3} s, map {:.3} s; wrote {}",
         timings.diffusion_s,
         timings.map_s,
         dir.display()

@@ -50,7 +50,8 @@ pub struct GtArgs {
     /// Kernel cut-off in sigmas [default: 3].
     #[arg(long)]
     pub cutoff_sigmas: Option<f64>,
-    /// Geodesic mode: hit faces within this many sigmas share one search [default: 0.5].
+    /// Geodesic mode: cluster scale r in sigmas; hit faces within 2 r of a seed share its
+    /// search, 0 searches from every hit face [default: 0.5].
     #[arg(long)]
     pub merge_radius_sigmas: Option<f64>,
     /// Heat mode: implicit time steps.
