@@ -3,16 +3,22 @@
 //!
 //! ```text
 //! cargo run --release -p meshgaze-sampling --example cast_bench -- \
-//!     MESH RECORDING.csv SCENE.toml [--reps N] [--compare]
+//!     MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--dump DIR]
 //! ```
 //!
 //! The thread count is rayon's (`RAYON_NUM_THREADS`). `--compare` also times the previous
 //! caster (one ray at a time through an obvhs CWBVH, samples in recording order, as the
-//! sampling stage used to run) and checks that both give every ray the same face.
+//! sampling stage used to run) and checks that both give every ray the same face. `--dump`
+//! writes every VCS ray and its closest hit as `.npy` files into DIR, for casting the same rays
+//! with another ray tracer (`scripts/embree_reference.py`): `vertices.npy` (f32, 3 per vertex),
+//! `triangles.npy` (u32, 3 per face), `rays.npy` (f32, origin and direction per ray),
+//! `hit_faces.npy` (u32, the face hit, `u32::MAX` for a miss) and `hit_t.npy` (f32, the distance
+//! in units of the direction, infinity for a miss).
 
 use std::error::Error;
 use std::time::Instant;
 
+use meshgaze_export::write_npy;
 use meshgaze_gaze::{Recording, Scene};
 use meshgaze_mesh::PreparedMesh;
 use meshgaze_sampling::{
@@ -27,12 +33,14 @@ struct Args {
     scene: String,
     reps: usize,
     compare: bool,
+    dump: Option<std::path::PathBuf>,
 }
 
 fn parse_args() -> Result<Args, Box<dyn Error>> {
-    let usage = "usage: cast_bench MESH RECORDING.csv SCENE.toml [--reps N] [--compare]";
+    let usage =
+        "usage: cast_bench MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--dump DIR]";
     let mut positional = Vec::new();
-    let (mut reps, mut compare) = (5, false);
+    let (mut reps, mut compare, mut dump) = (5, false, None);
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -44,6 +52,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
                     .map_err(|e| format!("--reps: {e}"))?;
             }
             "--compare" => compare = true,
+            "--dump" => dump = Some(it.next().ok_or(usage)?.into()),
             _ => positional.push(a),
         }
     }
@@ -54,6 +63,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         scene,
         reps: reps.max(1),
         compare,
+        dump,
     })
 }
 
@@ -131,6 +141,10 @@ fn main() -> Result<(), Box<dyn Error>> {
         rates.iter().copied().fold(0.0, f64::max) / 1e6,
     );
 
+    if let Some(dir) = &args.dump {
+        dump(dir, &prepared, &caster, &rays, &params)?;
+    }
+
     if args.compare {
         let t = Instant::now();
         let old = CwbvhCaster::new(&prepared.mesh);
@@ -177,5 +191,84 @@ fn main() -> Result<(), Box<dyn Error>> {
              at the same distance)"
         );
     }
+    Ok(())
+}
+
+/// Writes the mesh, every VCS ray of the recording and its closest hit into `dir` (see the
+/// module docs).
+fn dump(
+    dir: &std::path::Path,
+    prepared: &PreparedMesh,
+    caster: &Caster,
+    rays: &[SampleRay],
+    params: &SamplingParams,
+) -> Result<(), Box<dyn Error>> {
+    std::fs::create_dir_all(dir)?;
+    let mesh = &prepared.mesh;
+    let vertices: Vec<f32> = mesh.positions.iter().flat_map(|p| p.to_array()).collect();
+    let triangles: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
+    let bundles: Vec<Vec<_>> = rays
+        .par_iter()
+        .map(|s| {
+            let mut rng = sample_rng(params.seed, s.subject, s.index);
+            let mut dirs = Vec::new();
+            bundle(s.ray.direction, params, &mut rng, &mut dirs);
+            dirs
+        })
+        .collect();
+    // Casting alone, bundles in recording order, as another ray tracer gets them.
+    let t = Instant::now();
+    let all_hits: Vec<Vec<_>> = rays
+        .par_iter()
+        .zip(&bundles)
+        .map(|(s, dirs)| {
+            let mut hits = vec![None; dirs.len()];
+            caster.cast_bundle(s.ray.origin, dirs, &mut hits);
+            hits
+        })
+        .collect();
+    let secs = t.elapsed().as_secs_f64();
+    let total: usize = bundles.iter().map(Vec::len).sum();
+    println!(
+        "cast_bundle alone (recording order): {secs:.3} s, {:.2} M rays/s",
+        total as f64 / secs / 1e6
+    );
+    let per_sample: Vec<(Vec<f32>, Vec<u32>, Vec<f32>)> = rays
+        .par_iter()
+        .zip(&bundles)
+        .zip(&all_hits)
+        .map(|((s, dirs), hits)| {
+            let o = s.ray.origin.as_vec3();
+            let ray_data = dirs
+                .iter()
+                .flat_map(|d| {
+                    let d = d.as_vec3();
+                    [o.x, o.y, o.z, d.x, d.y, d.z]
+                })
+                .collect();
+            let faces = hits
+                .iter()
+                .map(|h| h.map_or(u32::MAX, |h| h.face))
+                .collect();
+            let t = hits
+                .iter()
+                .map(|h| h.map_or(f32::INFINITY, |h| h.t))
+                .collect();
+            (ray_data, faces, t)
+        })
+        .collect();
+    let mut ray_data = Vec::new();
+    let (mut faces, mut t) = (Vec::new(), Vec::new());
+    for (r, f, d) in per_sample {
+        ray_data.extend(r);
+        faces.extend(f);
+        t.extend(d);
+    }
+    write_npy(&dir.join("vertices.npy"), &vertices)?;
+    write_npy(&dir.join("triangles.npy"), &triangles)?;
+    write_npy(&dir.join("rays.npy"), &ray_data)?;
+    write_npy(&dir.join("hit_faces.npy"), &faces)?;
+    write_npy(&dir.join("hit_t.npy"), &t)?;
+    println!("wrote {} rays to {}", faces.len(), dir.display());
     Ok(())
 }

@@ -51,15 +51,14 @@ fn hittable_triangles(mesh: &Mesh) -> (Vec<Triangle>, Vec<u32>) {
 
 /// A mesh prepared for ray casting. Built once, shared by all threads.
 ///
-/// An obvhs binary BVH (PLOC, fast preset) is flattened into 8-wide nodes with leaf
-/// triangles in blocks of four; bundles of rays from one origin ([`Caster::cast_bundle`])
-/// descend it as packets and single rays ([`Caster::closest_hit`]) one by one. Every ray gets
-/// the same closest hit as [`CwbvhCaster`] (the triangle test is the same arithmetic), up to
-/// the choice between faces hit at exactly the same distance.
+/// An obvhs binary BVH (PLOC, fast preset) is flattened into 8-wide nodes with each leaf's
+/// triangles stored together with their face indices; bundles of rays from one origin
+/// ([`Caster::cast_bundle`]) descend it as packets and single rays ([`Caster::closest_hit`])
+/// one by one. Every ray gets the same closest hit as [`CwbvhCaster`] (the triangle test is
+/// the same arithmetic), up to the choice between faces hit at exactly the same distance.
 pub struct Caster {
+    /// Its casts return mesh face indices.
     bvh: PacketBvh,
-    /// Mesh face index of each BVH primitive slot.
-    faces: Vec<u32>,
 }
 
 impl Caster {
@@ -75,19 +74,12 @@ impl Caster {
         if tris.is_empty() {
             return Caster {
                 bvh: PacketBvh::default(),
-                faces: Vec::new(),
             };
         }
         let bvh2 = build_bvh2_from_tris(&tris, build, &mut std::time::Duration::default());
-        let bvh = PacketBvh::from_bvh2(&bvh2, &tris);
-        let faces = (0..bvh.slots() as u32)
-            .into_par_iter()
-            .map(|p| match bvh.input_index(p) {
-                u32::MAX => u32::MAX,
-                i => kept[i as usize],
-            })
-            .collect();
-        Caster { bvh, faces }
+        Caster {
+            bvh: PacketBvh::from_bvh2(&bvh2, &tris, &kept),
+        }
     }
 
     /// The closest hit of the ray `origin + t * direction`, `t > 0`, if any. `direction` need
@@ -100,11 +92,8 @@ impl Caster {
     }
 
     #[inline]
-    fn hit(&self, (prim, t): (u32, f32)) -> Option<Hit> {
-        (prim != u32::MAX).then(|| Hit {
-            face: self.faces[prim as usize],
-            t,
-        })
+    fn hit(&self, (face, t): (u32, f32)) -> Option<Hit> {
+        (face != u32::MAX).then_some(Hit { face, t })
     }
 
     /// The closest hit of each ray `origin + t * directions[i]` into `hits[i]`, as

@@ -131,7 +131,8 @@ pub fn sample_recording(
         face_hits: vec![0; nf],
         face_hits_odd: vec![0; nf],
         face_hits_even: vec![0; nf],
-        face_hits_by_subject: vec![vec![0; nf]; subjects],
+        // One zeroed allocation each rather than clones of one: pages never hit cost nothing.
+        face_hits_by_subject: (0..subjects).map(|_| vec![0; nf]).collect(),
     };
     let mut total = RayCounts::default();
     for (_, counts) in &chunks {

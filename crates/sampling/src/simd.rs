@@ -15,15 +15,11 @@ mod imp {
     pub struct M4(__m128);
 
     // SAFETY (all blocks below): SSE and SSE2 are enabled on every x86_64 target, and the only
-    // memory access reads a whole `[f32; 4]` through a reference.
+    // memory accesses read or write four `f32` through a slice or array of at least four.
     impl F4 {
         #[inline(always)]
         pub fn splat(x: f32) -> F4 {
             F4(unsafe { _mm_set1_ps(x) })
-        }
-        #[inline(always)]
-        pub fn load(a: &[f32; 4]) -> F4 {
-            F4(unsafe { _mm_loadu_ps(a.as_ptr()) })
         }
         /// The first four values of `a` (which must hold at least four).
         #[inline(always)]
@@ -123,10 +119,6 @@ mod imp {
         #[inline(always)]
         pub fn splat(x: f32) -> F4 {
             F4([x; 4])
-        }
-        #[inline(always)]
-        pub fn load(a: &[f32; 4]) -> F4 {
-            F4(*a)
         }
         /// The first four values of `a` (which must hold at least four).
         #[inline(always)]
@@ -255,7 +247,7 @@ mod tests {
     fn lanes_match_scalar_arithmetic() {
         let a = [1.5f32, -2.0, 0.0, 3.25];
         let b = [0.5f32, 4.0, -0.0, 3.25];
-        let (x, y) = (F4::load(&a), F4::load(&b));
+        let (x, y) = (F4::load_slice(&a), F4::load_slice(&b));
         let s = (x * y + x - y).to_array();
         let d = (x / y).to_array();
         for i in 0..4 {
