@@ -357,15 +357,13 @@ fn kernel_mass(
     use std::collections::HashMap;
     let nf = mesh.faces.len();
     let flat = std::f64::consts::TAU * sigma * sigma;
-    let mut z = vec![0.0; nf];
     if topology.face_neighbors.rows() != nf || topology.face_component.len() != nf {
-        for (zf, &v) in z.iter_mut().zip(values) {
-            if v != 0.0 {
-                *zf = flat;
-            }
-        }
-        return z;
+        return values
+            .iter()
+            .map(|&v| if v != 0.0 { flat } else { 0.0 })
+            .collect();
     }
+    let mut z = vec![0.0; nf];
     let inside = |f: usize| region.is_none_or(|r| r.get(f).copied().unwrap_or(false));
     let fine_side = KERNEL_CELL_SIGMAS * sigma;
     let side = KERNEL_SUM_CELL_SIGMAS * sigma;
@@ -501,32 +499,7 @@ fn kernel_mass(
         })
         .collect();
     drop(moments);
-    // Cell adjacency (CSR).
-    let mut pairs: Vec<(u32, u32)> = Vec::new();
-    for f in 0..nf {
-        let cf = cell_of[f];
-        if cf == u32::MAX {
-            continue;
-        }
-        for n in topology.face_neighbors.row(f) {
-            if let Some(&cg) = cell_of.get(n.face as usize) {
-                if cg != cf && cg != u32::MAX {
-                    pairs.push((cf, cg));
-                }
-            }
-        }
-    }
-    pairs.par_sort_unstable();
-    pairs.dedup();
-    let mut offsets = vec![0u32; nc + 1];
-    for &(a, _) in &pairs {
-        offsets[a as usize + 1] += 1;
-    }
-    for c in 0..nc {
-        offsets[c + 1] += offsets[c];
-    }
-    let adjacency: Vec<u32> = pairs.iter().map(|p| p.1).collect();
-    drop(pairs);
+    let (offsets, adjacency) = cell_adjacency(topology, &cell_of, nc);
     let centres: Vec<DVec3> = cells.iter().map(|c| c.centre).collect();
     // Groups by cell (CSR), each at its hits' weighted mean centroid.
     let mut by_cell: Vec<(u32, u32)> = groups
@@ -592,13 +565,7 @@ fn kernel_mass(
                             #[inline(always)]
                             || reached.sum(p - centre, reach2, inv2s2),
                         );
-                        let zg = sum / FLAT_SHARE_3_SIGMA;
-                        let zg = if zg.is_finite() && zg > 0.0 {
-                            zg.min(flat)
-                        } else {
-                            flat
-                        };
-                        (g, zg)
+                        (g, kernel_mass_of_sum(sum, flat))
                     })
                     .collect()
             },
@@ -698,6 +665,46 @@ impl ReachedCells {
 /// Lanes of [`ReachedCells::sum`]; the arrays are padded to a multiple with empty cells far away.
 const REACHED_LANES: usize = 8;
 
+/// The adjacency of cells (`cell_of[f]` per face, `u32::MAX` outside) through shared face
+/// edges, as CSR: cell `c`'s neighbours are `adjacency[offsets[c]..offsets[c + 1]]`, sorted.
+fn cell_adjacency(topology: &Topology, cell_of: &[u32], nc: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut pairs: Vec<(u32, u32)> = Vec::new();
+    for (f, &cf) in cell_of.iter().enumerate() {
+        if cf == u32::MAX {
+            continue;
+        }
+        for n in topology.face_neighbors.row(f) {
+            if let Some(&cg) = cell_of.get(n.face as usize) {
+                if cg != cf && cg != u32::MAX {
+                    pairs.push((cf, cg));
+                }
+            }
+        }
+    }
+    pairs.par_sort_unstable();
+    pairs.dedup();
+    let mut offsets = vec![0u32; nc + 1];
+    for &(a, _) in &pairs {
+        offsets[a as usize + 1] += 1;
+    }
+    for c in 0..nc {
+        offsets[c + 1] += offsets[c];
+    }
+    (offsets, pairs.into_iter().map(|p| p.1).collect())
+}
+
+/// Z from the kernel's sum over the surface within 3 sigma: rescaled to the whole Gaussian,
+/// capped at the flat plane's `flat = 2 pi sigma^2`, and `flat` where the sum is unusable (zero
+/// or not finite).
+fn kernel_mass_of_sum(sum: f64, flat: f64) -> f64 {
+    let z = sum / FLAT_SHARE_3_SIGMA;
+    if z.is_finite() && z > 0.0 {
+        z.min(flat)
+    } else {
+        flat
+    }
+}
+
 /// Side of the cells that [`kernel_mass_fine`] lumps faces into, in sigma.
 const KERNEL_FINE_CELL_SIGMAS: f64 = 0.25;
 
@@ -715,15 +722,13 @@ fn kernel_mass_fine(
     use std::collections::HashMap;
     let nf = mesh.faces.len();
     let flat = std::f64::consts::TAU * sigma * sigma;
-    let mut z = vec![0.0; nf];
     if topology.face_neighbors.rows() != nf || topology.face_component.len() != nf {
-        for (zf, &v) in z.iter_mut().zip(values) {
-            if v != 0.0 {
-                *zf = flat;
-            }
-        }
-        return z;
+        return values
+            .iter()
+            .map(|&v| if v != 0.0 { flat } else { 0.0 })
+            .collect();
     }
+    let mut z = vec![0.0; nf];
     let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
     let areas = mesh.face_areas();
     // Cells: id per face, area and area-weighted centroid per cell.
@@ -766,33 +771,11 @@ fn kernel_mass_fine(
         })
         .collect();
     drop(cell_moment);
-    // Cell adjacency (CSR).
-    let mut pairs: Vec<(u32, u32)> = Vec::new();
-    for f in 0..nf {
-        let cf = cell_of[f];
-        if cf == u32::MAX {
-            continue;
-        }
-        for n in topology.face_neighbors.row(f) {
-            if let Some(&cg) = cell_of.get(n.face as usize) {
-                if cg != cf && cg != u32::MAX {
-                    pairs.push((cf, cg));
-                }
-            }
-        }
-    }
-    pairs.par_sort_unstable();
-    pairs.dedup();
-    let mut offsets = vec![0u32; nc + 1];
-    for &(a, _) in &pairs {
-        offsets[a as usize + 1] += 1;
-    }
-    for c in 0..nc {
-        offsets[c + 1] += offsets[c];
-    }
+    let (offsets, adjacency) = cell_adjacency(topology, &cell_of, nc);
     let adjacent = |c: u32| {
-        let r = offsets[c as usize] as usize..offsets[c as usize + 1] as usize;
-        pairs[r].iter().map(|p| p.1)
+        adjacency[offsets[c as usize] as usize..offsets[c as usize + 1] as usize]
+            .iter()
+            .copied()
     };
     // Hit groups: the hits of one cell, at their weighted mean centroid.
     let mut groups: HashMap<u32, (f64, DVec3), FastHash> = HashMap::default();
@@ -841,13 +824,7 @@ fn kernel_mass_fine(
                         }
                     }
                 }
-                let zg = sum / FLAT_SHARE_3_SIGMA;
-                let zg = if zg.is_finite() && zg > 0.0 {
-                    zg.min(flat)
-                } else {
-                    flat
-                };
-                (start, zg)
+                (start, kernel_mass_of_sum(sum, flat))
             },
         )
         .collect();

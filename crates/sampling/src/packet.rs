@@ -520,28 +520,7 @@ impl PacketBvh {
                         let mut tn = [0.0f32; W];
                         // SAFETY: as above; the store writes one whole `[f32; 8]`.
                         unsafe { _mm256_storeu_ps(tn.as_mut_ptr(), t0) };
-                        // Nearest child next; the others on the stack, farthest deepest.
-                        let mut kk = [first; W];
-                        let mut n = 1;
-                        let mut r = rest;
-                        while r != 0 {
-                            kk[n] = r.trailing_zeros() as usize;
-                            r &= r - 1;
-                            n += 1;
-                        }
-                        // Insertion sort by entry distance, nearest last.
-                        for i in 1..n {
-                            let mut j = i;
-                            while j > 0 && tn[kk[j - 1]] < tn[kk[j]] {
-                                kk.swap(j - 1, j);
-                                j -= 1;
-                            }
-                        }
-                        for &c in &kk[..n - 1] {
-                            stack[sp] = (node.child[c], tn[c]);
-                            sp += 1;
-                        }
-                        cur = node.child[kk[n - 1]];
+                        cur = visit_children(node, hits, &tn, stack, &mut sp);
                         continue;
                     }
                 } else {
@@ -617,28 +596,7 @@ impl PacketBvh {
                         cur = node.child[first];
                         continue;
                     }
-                    // Nearest child next; the others on the stack, farthest deepest.
-                    let mut k = [first; W];
-                    let mut n = 1;
-                    let mut r = rest;
-                    while r != 0 {
-                        k[n] = r.trailing_zeros() as usize;
-                        r &= r - 1;
-                        n += 1;
-                    }
-                    // Insertion sort by entry distance, nearest last.
-                    for i in 1..n {
-                        let mut j = i;
-                        while j > 0 && tn[k[j - 1]] < tn[k[j]] {
-                            k.swap(j - 1, j);
-                            j -= 1;
-                        }
-                    }
-                    for &c in &k[..n - 1] {
-                        stack[sp] = (node.child[c], tn[c]);
-                        sp += 1;
-                    }
-                    cur = node.child[k[n - 1]];
+                    cur = visit_children(node, hits, &tn, stack, &mut sp);
                     continue;
                 }
             } else {
@@ -1042,6 +1000,40 @@ unsafe fn range_test_avx(
         }
         _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32
     }
+}
+
+/// The children of `node` that a ray enters (`hits`, at least two; `tn` their entry
+/// distances): pushes all but the nearest onto `stack`, farthest deepest, and returns the
+/// nearest, to visit next.
+#[inline(always)]
+fn visit_children(
+    node: &Node,
+    hits: u32,
+    tn: &[f32; W],
+    stack: &mut [(NodeRef, f32)],
+    sp: &mut usize,
+) -> NodeRef {
+    let mut k = [hits.trailing_zeros() as usize; W];
+    let mut n = 1;
+    let mut r = hits & (hits - 1);
+    while r != 0 {
+        k[n] = r.trailing_zeros() as usize;
+        r &= r - 1;
+        n += 1;
+    }
+    // Insertion sort by entry distance, nearest last.
+    for i in 1..n {
+        let mut j = i;
+        while j > 0 && tn[k[j - 1]] < tn[k[j]] {
+            k.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+    for &c in &k[..n - 1] {
+        stack[*sp] = (node.child[c], tn[c]);
+        *sp += 1;
+    }
+    node.child[k[n - 1]]
 }
 
 /// Slab test of one ray against the child boxes of `node`: entry distances and the mask of
