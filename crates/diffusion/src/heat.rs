@@ -8,10 +8,12 @@
 //! two components split in two), so it never crosses a gap between parts that touch only in
 //! space.
 //!
-//! Discretisation: linear finite elements on the vertices: cotangent Laplacian `L` (stiffness)
-//! and lumped barycentric mass `M`. The propagator `exp(-t M^-1 L)` is approximated by a
+//! Discretisation: linear finite elements on the vertices: cotangent Laplacian `L` (stiffness;
+//! Pinkall and Polthier 1993) and lumped barycentric mass `M` (as in Meyer et al. 2003 and the
+//! heat method of Crane et al. 2013). The propagator `exp(-t M^-1 L)` is approximated by a
 //! polynomial in the resolvent `R = (M + tau L)^-1 M` (a "restricted-denominator" rational
-//! approximation): `exp(-t lambda) ~ p(1 / (1 + tau lambda))`, `p(r) = r q(r)`, `q` of degree
+//! approximation, Moret and Novati 2004): `exp(-t lambda) ~ p(1 / (1 + tau lambda))`,
+//! `p(r) = r q(r)`, `q` of degree
 //! `steps - 1`. Every application of `R` is one solve with the same matrix, so one sparse
 //! Cholesky factorisation of `M + tau L` serves all `steps` solves, exactly like `steps`
 //! backward-Euler steps (which are the special case `p(r) = r^steps`, `tau = t / steps`), but the
@@ -29,8 +31,8 @@
 //! half the mesh (dense hits rule that out at once). The factorisation runs on one thread while
 //! the kernel masses (`kernel_mass`) are found on the others. Release build, 2 shared cores,
 //! a 22-subject VCS recording (hits on 91% and 70% of the faces), 4 steps: 0.6-0.7 s for 269 k
-//! faces, 2.4 s for 1.07 M faces (peak memory 0.7 GiB for the whole process); see
-//! `docs/performance.md`.
+//! faces, 2.4 s for 1.07 M faces (peak memory 0.7 GiB for the whole process) on the faster of
+//! the machines in `docs/performance.md`, about twice that on the slower.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::perm::PermRef;

@@ -110,7 +110,9 @@ impl Sources {
 /// `M_ij = sum_c w_c dx^i dy^j / (i! j!)`, `w_c = m_c exp(-|delta_c|^2 / 2)`. The remainder is at
 /// most `x^(p+1) / (p+1)! * e^x` of the cluster's mass times the kernel at `a`, where
 /// `x = |a| |delta|_max`: for `|a| <= 3.5` and `|delta| <= 0.5` (radius sigma / 2) and `p = 10`,
-/// below 7e-5.
+/// below 7e-5. This is the Taylor factorisation of the improved fast Gauss transform (Yang,
+/// Duraiswami and Gumerov, 2003; after Greengard and Strain's fast Gauss transform, 1991), in
+/// the two tangent dimensions.
 #[derive(Debug, Clone)]
 pub struct TangentExpansion {
     coeffs: Vec<f64>,
