@@ -10,22 +10,40 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
     meshgaze_metrics::cc(a, b).unwrap_or(f64::NAN)
 }
 
-#[test]
-fn heat_and_geodesic_agree_on_real_meshes() {
+/// The meshes `files` of `../shared/meshes` that exist, loaded; none (with a note) when the
+/// folder is absent.
+fn real_meshes<'a>(files: &[&'a str]) -> Vec<(&'a str, PreparedMesh)> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/meshes");
     if !root.is_dir() {
         eprintln!("skipping: ../shared/meshes not found");
-        return;
+        return Vec::new();
     }
-    for file in [
+    files
+        .iter()
+        .filter_map(|&file| {
+            let path = root.join(file);
+            if !path.is_file() {
+                eprintln!("skipping {file}: not found");
+                return None;
+            }
+            Some((
+                file,
+                PreparedMesh::open(&path, &Default::default()).expect(file),
+            ))
+        })
+        .collect()
+}
+
+#[test]
+fn heat_and_geodesic_agree_on_real_meshes() {
+    for (file, p) in real_meshes(&[
         "lt100k/spot/spot.obj",
         "lt100k/lilium.ply",
         "lt100k/armadillo_29k.ply",
         "lt100k/stanford_bunny.ply",
         "100k_200k/ogre.ply",
         "200k_300k/dragon_res2.ply",
-    ] {
-        let p = PreparedMesh::open(&root.join(file), &Default::default()).expect(file);
+    ]) {
         let nf = p.mesh.faces.len();
         // Rays never hit degenerate faces (the caster skips them), so neither do these hits.
         let mut degenerate = vec![false; nf];
@@ -70,22 +88,11 @@ fn heat_and_geodesic_agree_on_real_meshes() {
 #[test]
 fn clustering_error_is_bounded_on_real_meshes() {
     use meshgaze_diffusion::{geodesic::geodesic_diffuse, reference};
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/meshes");
-    if !root.is_dir() {
-        eprintln!("skipping: ../shared/meshes not found");
-        return;
-    }
-    for file in [
+    for (file, p) in real_meshes(&[
         "lt100k/spot/spot.obj",
         "lt100k/lilium.ply",
         "lt100k/armadillo_29k.ply",
-    ] {
-        let path = root.join(file);
-        if !path.is_file() {
-            eprintln!("skipping {file}: not found");
-            continue;
-        }
-        let p = PreparedMesh::open(&path, &Default::default()).expect(file);
+    ]) {
         let (mesh, topo) = (&p.mesh, &p.topology);
         let nf = mesh.faces.len();
         let hits: Vec<f64> = (0..nf as u64)
