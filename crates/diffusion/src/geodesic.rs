@@ -44,7 +44,6 @@ use crate::kernel::{add_parts, Sources};
 
 /// Per-face geometry the searches need, computed once per mesh.
 pub struct FaceGraph<'a> {
-    pub mesh: &'a Mesh,
     pub topology: &'a Topology,
     pub centroids: Vec<DVec3>,
     pub normals: Vec<DVec3>,
@@ -170,7 +169,6 @@ impl<'a> FaceGraph<'a> {
             })
             .collect();
         FaceGraph {
-            mesh,
             topology,
             centroids,
             normals,

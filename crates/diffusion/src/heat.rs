@@ -359,11 +359,8 @@ fn kernel_mass(
     use std::collections::HashMap;
     let nf = mesh.faces.len();
     let flat = std::f64::consts::TAU * sigma * sigma;
-    if topology.face_neighbors.rows() != nf || topology.face_component.len() != nf {
-        return values
-            .iter()
-            .map(|&v| if v != 0.0 { flat } else { 0.0 })
-            .collect();
+    if let Some(z) = flat_kernel_mass(mesh, topology, values, flat) {
+        return z;
     }
     let mut z = vec![0.0; nf];
     let inside = |f: usize| region.is_none_or(|r| r.get(f).copied().unwrap_or(false));
@@ -695,6 +692,23 @@ fn cell_adjacency(topology: &Topology, cell_of: &[u32], nc: usize) -> (Vec<u32>,
     (offsets, pairs.into_iter().map(|p| p.1).collect())
 }
 
+/// Z = `flat` for every hit face, when `topology` does not describe `mesh` and no cells can be
+/// formed: what both kernel masses fall back to.
+fn flat_kernel_mass(
+    mesh: &Mesh,
+    topology: &Topology,
+    values: &[f64],
+    flat: f64,
+) -> Option<Vec<f64>> {
+    let nf = mesh.faces.len();
+    (topology.face_neighbors.rows() != nf || topology.face_component.len() != nf).then(|| {
+        values
+            .iter()
+            .map(|&v| if v != 0.0 { flat } else { 0.0 })
+            .collect()
+    })
+}
+
 /// Z from the kernel's sum over the surface within 3 sigma: rescaled to the whole Gaussian,
 /// capped at the flat plane's `flat = 2 pi sigma^2`, and `flat` where the sum is unusable (zero
 /// or not finite).
@@ -724,11 +738,8 @@ fn kernel_mass_fine(
     use std::collections::HashMap;
     let nf = mesh.faces.len();
     let flat = std::f64::consts::TAU * sigma * sigma;
-    if topology.face_neighbors.rows() != nf || topology.face_component.len() != nf {
-        return values
-            .iter()
-            .map(|&v| if v != 0.0 { flat } else { 0.0 })
-            .collect();
+    if let Some(z) = flat_kernel_mass(mesh, topology, values, flat) {
+        return z;
     }
     let mut z = vec![0.0; nf];
     let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();

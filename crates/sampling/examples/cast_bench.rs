@@ -22,8 +22,8 @@ use meshgaze_export::write_npy;
 use meshgaze_gaze::{Recording, Scene};
 use meshgaze_mesh::PreparedMesh;
 use meshgaze_sampling::{
-    grazing::keep_hit, rng::sample_rng, sample_recording, view_cone::bundle, Caster, CwbvhCaster,
-    SampleRay, SamplingParams,
+    grazing::keep_hit, sample_recording, view_cone::sample_bundle, Caster, CwbvhCaster, SampleRay,
+    SamplingParams,
 };
 use rayon::prelude::*;
 
@@ -86,9 +86,7 @@ fn old_sampling(
             let mut kept = 0u64;
             let mut dirs = Vec::new();
             for s in chunk {
-                let mut rng = sample_rng(params.seed, s.subject, s.index);
-                dirs.clear();
-                bundle(s.ray.direction, params, &mut rng, &mut dirs);
+                sample_bundle(s, params, &mut dirs);
                 for &d in &dirs {
                     if let Some(h) = old.closest_hit(s.ray.origin, d) {
                         let n = normals[h.face as usize].as_dvec3();
@@ -170,9 +168,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         let (differ, ties) = rays
             .par_iter()
             .map(|s| {
-                let mut rng = sample_rng(params.seed, s.subject, s.index);
                 let mut dirs = Vec::new();
-                bundle(s.ray.direction, &params, &mut rng, &mut dirs);
+                sample_bundle(s, &params, &mut dirs);
                 let mut hits = vec![None; dirs.len()];
                 caster.cast_bundle(s.ray.origin, &dirs, &mut hits);
                 let (mut differ, mut ties) = (0u64, 0u64);
@@ -210,9 +207,8 @@ fn dump(
     let bundles: Vec<Vec<_>> = rays
         .par_iter()
         .map(|s| {
-            let mut rng = sample_rng(params.seed, s.subject, s.index);
             let mut dirs = Vec::new();
-            bundle(s.ray.direction, params, &mut rng, &mut dirs);
+            sample_bundle(s, params, &mut dirs);
             dirs
         })
         .collect();
@@ -233,36 +229,16 @@ fn dump(
         "cast_bundle alone (recording order): {secs:.3} s, {:.2} M rays/s",
         total as f64 / secs / 1e6
     );
-    let per_sample: Vec<(Vec<f32>, Vec<u32>, Vec<f32>)> = rays
-        .par_iter()
-        .zip(&bundles)
-        .zip(&all_hits)
-        .map(|((s, dirs), hits)| {
-            let o = s.ray.origin.as_vec3();
-            let ray_data = dirs
-                .iter()
-                .flat_map(|d| {
-                    let d = d.as_vec3();
-                    [o.x, o.y, o.z, d.x, d.y, d.z]
-                })
-                .collect();
-            let faces = hits
-                .iter()
-                .map(|h| h.map_or(u32::MAX, |h| h.face))
-                .collect();
-            let t = hits
-                .iter()
-                .map(|h| h.map_or(f32::INFINITY, |h| h.t))
-                .collect();
-            (ray_data, faces, t)
-        })
-        .collect();
-    let mut ray_data = Vec::new();
-    let (mut faces, mut t) = (Vec::new(), Vec::new());
-    for (r, f, d) in per_sample {
-        ray_data.extend(r);
-        faces.extend(f);
-        t.extend(d);
+    let mut ray_data = Vec::with_capacity(6 * total);
+    let (mut faces, mut t) = (Vec::with_capacity(total), Vec::with_capacity(total));
+    for ((s, dirs), hits) in rays.iter().zip(&bundles).zip(&all_hits) {
+        let o = s.ray.origin.as_vec3();
+        for (d, h) in dirs.iter().zip(hits) {
+            let d = d.as_vec3();
+            ray_data.extend([o.x, o.y, o.z, d.x, d.y, d.z]);
+            faces.push(h.map_or(u32::MAX, |h| h.face));
+            t.push(h.map_or(f32::INFINITY, |h| h.t));
+        }
     }
     write_npy(&dir.join("vertices.npy"), &vertices)?;
     write_npy(&dir.join("triangles.npy"), &triangles)?;

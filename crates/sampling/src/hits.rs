@@ -6,7 +6,7 @@ use meshgaze_mesh::Mesh;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::{grazing::keep_hit, rng::sample_rng, view_cone::bundle, Caster, SamplingParams};
+use crate::{grazing::keep_hit, view_cone::sample_bundle, Caster, SamplingParams};
 
 /// Kept hits of one chunk of samples, bucketed by face range: (face, subject << 1 | parity).
 type FaceBuckets = Vec<Vec<(u32, u32)>>;
@@ -103,9 +103,7 @@ pub fn sample_recording(
                     u32::MAX >> 1
                 };
                 let tag = (subject << 1) | (s.index & 1);
-                let mut rng = sample_rng(params.seed, s.subject, s.index);
-                dirs.clear();
-                bundle(s.ray.direction, params, &mut rng, &mut dirs);
+                sample_bundle(s, params, &mut dirs);
                 cast.clear();
                 cast.resize(dirs.len(), None);
                 caster.cast_bundle(s.ray.origin, &dirs, &mut cast);

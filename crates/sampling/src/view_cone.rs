@@ -5,7 +5,9 @@ use std::f64::consts::TAU;
 use glam::{DQuat, DVec3};
 use rand::Rng;
 
-use crate::{SamplingParams, Spread};
+use meshgaze_gaze::MeshRay;
+
+use crate::{rng::sample_rng, SamplingParams, Spread};
 
 /// A ray's angular offset from the cone axis, in radians.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,6 +70,15 @@ pub fn ray_direction(align: DQuat, offset: ConeOffset) -> DVec3 {
 #[inline]
 pub fn align_to(gaze: DVec3) -> DQuat {
     DQuat::from_rotation_arc(DVec3::Z, gaze)
+}
+
+/// Replaces `out` with the directions of gaze sample `s`: [`bundle`] drawn from the sample's
+/// own random stream ([`sample_rng`] of the seed, subject and sample index), so that they do not
+/// depend on the order or the thread in which samples are cast.
+pub fn sample_bundle(s: &MeshRay, params: &SamplingParams, out: &mut Vec<DVec3>) {
+    out.clear();
+    let mut rng = sample_rng(params.seed, s.subject, s.index);
+    bundle(s.ray.direction, params, &mut rng, out);
 }
 
 /// Appends the `params.rays()` directions of one gaze sample to `out`: the gaze direction
