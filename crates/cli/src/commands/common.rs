@@ -8,7 +8,8 @@ use clap::ValueEnum;
 use meshgaze_export::{write_json, write_npy, write_npz, OutputDir};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_sampling::{FaceHits, SamplingParams, SamplingSummary, Spread, Strategy};
-use serde_json::{json, Value};
+
+use super::records::{MeshRecord, Provenance, SamplingRecord, SamplingTimings, SceneRecord};
 
 /// How to load the mesh.
 #[derive(clap::Args, Debug, Clone)]
@@ -112,42 +113,24 @@ pub fn secs(t: Instant) -> f64 {
 }
 
 /// Writes the hits and `summary.json` of one sampling run into `dir` (already staged).
-pub fn write_hits(
-    dir: &Path,
-    hits: &FaceHits,
-    summary: &SamplingSummary,
-    subjects: &[String],
-    extra: Value,
-) -> Result<()> {
+pub fn write_hits(dir: &Path, hits: &FaceHits, record: &SamplingRecord) -> Result<()> {
     write_npy(&dir.join("face_hits.npy"), &hits.face_hits)?;
     write_npy(&dir.join("face_hits_odd.npy"), &hits.face_hits_odd)?;
     write_npy(&dir.join("face_hits_even.npy"), &hits.face_hits_even)?;
-    let by: Vec<(String, &[u32])> = subjects
+    let by: Vec<(String, &[u32])> = record
+        .subject_names
         .iter()
         .cloned()
         .zip(hits.face_hits_by_subject.iter().map(Vec::as_slice))
         .collect();
     write_npz(&dir.join("face_hits_by_subject.npz"), &by)?;
-    let mut value = serde_json::to_value(summary)?;
-    if let (Value::Object(map), Value::Object(more)) = (&mut value, extra) {
-        map.insert("subject_names".into(), json!(subjects));
-        map.extend(more);
-    }
-    write_json(&dir.join("summary.json"), &value)?;
+    write_json(&dir.join("summary.json"), record)?;
     Ok(())
 }
 
 /// Creates the staging folder for `out`.
 pub fn output_dir(out: &Path) -> Result<OutputDir> {
     OutputDir::new(out).with_context(|| format!("cannot prepare output folder {}", out.display()))
-}
-
-/// The `meshgaze` version and command line, for every summary.
-pub fn provenance() -> Value {
-    json!({
-        "meshgaze_version": env!("CARGO_PKG_VERSION"),
-        "command_line": std::env::args().collect::<Vec<_>>(),
-    })
 }
 
 /// A mesh, a recording and its scene, loaded and checked.
@@ -196,23 +179,39 @@ pub fn cast(
     (hits, summary, secs(t))
 }
 
-/// The provenance and inputs of a sampling run, for its summary.json.
-pub fn sampling_extra(
-    mesh: &Value,
-    gaze: &Value,
-    scene: &meshgaze_gaze::Scene,
-    scene_path: &Value,
-    timings: Value,
-) -> Value {
-    let mut extra = provenance();
-    if let Value::Object(m) = &mut extra {
-        m.insert("mesh".into(), mesh.clone());
-        m.insert("gaze".into(), gaze.clone());
-        m.insert(
-            "scene".into(),
-            json!({ "path": scene_path, "values": scene }),
-        );
-        m.insert("timings_s".into(), timings);
+/// Where a sampling run's inputs came from, for its `summary.json`.
+#[derive(Debug, Clone, Copy)]
+pub struct SamplingSources<'a> {
+    pub mesh: &'a Path,
+    pub gaze: &'a Path,
+    pub scene: Option<&'a Path>,
+}
+
+impl SamplingSources<'_> {
+    /// The `summary.json` of one sampling run over `inputs`.
+    pub fn record<'a>(
+        &'a self,
+        inputs: &'a Inputs,
+        summary: &'a SamplingSummary,
+        bvh_s: f64,
+        cast_s: f64,
+    ) -> SamplingRecord<'a> {
+        SamplingRecord {
+            provenance: Provenance::now(),
+            summary,
+            subject_names: &inputs.recording.subjects,
+            mesh: MeshRecord::new(self.mesh, &inputs.prepared),
+            gaze: self.gaze,
+            scene: SceneRecord {
+                path: self.scene,
+                values: &inputs.scene,
+            },
+            timings_s: SamplingTimings {
+                load: inputs.load_s,
+                bvh_build: bvh_s,
+                cast: cast_s,
+                rays_per_s: summary.rays_cast as f64 / cast_s.max(1e-9),
+            },
+        }
     }
-    extra
 }

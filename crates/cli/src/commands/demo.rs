@@ -1,6 +1,6 @@
 //! `meshgaze demo`: the whole acquisition on a built-in procedural scene, no input needed.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Result;
@@ -10,9 +10,8 @@ use meshgaze_render::RenderParams;
 use meshgaze_sampling::Strategy;
 use meshgaze_study::ablation::MeshMaps;
 use meshgaze_study::figure::qualitative;
-use serde_json::json;
 
-use super::common::{output_dir, provenance, secs, Inputs, SamplingArgs};
+use super::common::{output_dir, secs, Inputs, SamplingArgs, SamplingSources};
 use super::gt::GtArgs;
 use super::run::{compare, compare_table, sample_strategies};
 use super::simulate::{run_simulation, write_simulation, SimulatorArgs};
@@ -71,7 +70,7 @@ pub fn run(args: Args) -> Result<()> {
     let sim = run_simulation(mesh, None, &sim_params)?;
     let sim_s = secs(t_sim);
     let sim_truth = sim.truth.clone();
-    write_simulation(out.path(), &sim, &sim_params, provenance())?;
+    write_simulation(out.path(), &sim, &sim_params, None)?;
 
     let inputs = Inputs {
         prepared,
@@ -79,16 +78,17 @@ pub fn run(args: Args) -> Result<()> {
         scene: sim.scene,
         load_s: 0.0,
     };
-    let mesh_json = json!({ "path": "demo_scene.ply", "report": inputs.prepared.report });
     let t_cast = Instant::now();
     let sampled = sample_strategies(
         out.path(),
         &inputs,
         &args.sampling,
         &[Strategy::Vcs, Strategy::Srs],
-        &mesh_json,
-        &json!("recording.csv"),
-        &json!("scene.toml"),
+        &SamplingSources {
+            mesh: Path::new("demo_scene.ply"),
+            gaze: Path::new("recording.csv"),
+            scene: Some(Path::new("scene.toml")),
+        },
     )?;
     let cast_s = secs(t_cast);
     let t_gt = Instant::now();

@@ -7,7 +7,8 @@ use meshgaze_diffusion::Method;
 use meshgaze_export::read_npy_u32;
 
 use super::common::{output_dir, MeshArgs};
-use super::gt::{ground_truth, gt_summary, write_ground_truth, GtArgs, MethodArg};
+use super::gt::{ground_truth, gt_record, write_ground_truth, GtArgs, MethodArg};
+use super::records::{GtRecord, MeshRecord};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -27,11 +28,13 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    // === Parse
     let diffusion = args.gt.diffusion(args.method.into())?;
     let map = args.gt.map()?;
     let prepared = args.mesh.open()?;
     let hits = read_npy_u32(&args.hits)?;
     let out = output_dir(&args.out)?;
+    // === Diffuse and map
     let (gt, timings) = ground_truth(&prepared, &hits, &diffusion, &map)
         .with_context(|| format!("{} on {}", args.hits.display(), args.mesh.mesh.display()))?;
     if gt.empty {
@@ -40,12 +43,13 @@ pub fn run(args: Args) -> Result<()> {
             args.hits.display()
         );
     }
-    let mut summary = gt_summary(&prepared, &diffusion, &map, &gt, timings);
-    if let serde_json::Value::Object(m) = &mut summary {
-        m.insert("mesh".into(), serde_json::json!(args.mesh.mesh));
-        m.insert("hits".into(), serde_json::json!(args.hits));
-    }
-    write_ground_truth(out.path(), &prepared, &gt, summary)?;
+    // === Write
+    let record = GtRecord {
+        mesh: Some(MeshRecord::new(&args.mesh.mesh, &prepared)),
+        hits: Some(&args.hits),
+        ..gt_record(&prepared, &diffusion, &map, &gt, timings)
+    };
+    write_ground_truth(out.path(), &prepared, &gt, &record)?;
     let dir = out.commit()?;
     let method = match diffusion.method {
         Method::Hcd => format!("HCD ({:?})", diffusion.hcd_mode).to_lowercase(),

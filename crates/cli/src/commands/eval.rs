@@ -9,9 +9,12 @@ use meshgaze_export::{read_array, write_json, Array, ExportError, Values};
 use meshgaze_metrics::{
     derive_fixations, evaluate, shuffled_negatives, FixationRule, MetricsParams, SaucVariant,
 };
-use serde_json::{json, Value};
 
-use super::common::{provenance, MeshArgs};
+use super::common::MeshArgs;
+use super::records::{
+    ArrayRecord, EvalMeshRecord, FixationsRecord, MaskRecord, MetricsRecord, NegativesRecord,
+    Provenance,
+};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -126,16 +129,11 @@ pub fn run(args: Args) -> Result<()> {
                     fraction * 100.0
                 ),
             };
-            let mut info = json!({
-                "source": "derived from truth",
-                "described": described,
-                "count": d.indices.len(),
-            });
-            if let (Value::Object(m), Value::Object(rule)) =
-                (&mut info, serde_json::to_value(d.rule)?)
-            {
-                m.extend(rule);
-            }
+            let info = FixationsRecord::Derived {
+                described,
+                count: d.indices.len(),
+                rule: d.rule,
+            };
             (d.indices, info)
         }
     };
@@ -177,52 +175,44 @@ pub fn run(args: Args) -> Result<()> {
             scores.fixations, unit, unit, params.splits, params.step
         ),
     };
-    let mut summary = provenance();
-    if let Value::Object(m) = &mut summary {
-        m.insert(
-            "mesh".into(),
-            json!({
-                "path": args.mesh.mesh,
-                "vertices": mesh.vertex_count(),
-                "faces": mesh.face_count(),
-                "hash": prepared.report.hash,
+    // === Write
+    let record = MetricsRecord {
+        provenance: Provenance::now(),
+        mesh: EvalMeshRecord {
+            path: &args.mesh.mesh,
+            vertices: mesh.vertex_count(),
+            faces: mesh.face_count(),
+            hash: &prepared.report.hash,
+        },
+        domain,
+        length: n,
+        pred: ArrayRecord {
+            path: &args.pred,
+            length: pred.len(),
+        },
+        truth: ArrayRecord {
+            path: &args.truth,
+            length: truth.len(),
+        },
+        mask: match (&args.mask, &mask) {
+            (Some(path), Some(k)) => Some(MaskRecord {
+                path,
+                length: k.len(),
+                selected: k.iter().filter(|&&b| b).count(),
             }),
-        );
-        m.insert("domain".into(), json!(domain));
-        m.insert("length".into(), json!(n));
-        m.insert(
-            "pred".into(),
-            json!({ "path": args.pred, "length": pred.len() }),
-        );
-        m.insert(
-            "truth".into(),
-            json!({ "path": args.truth, "length": truth.len() }),
-        );
-        m.insert(
-            "mask".into(),
-            match (&args.mask, &mask) {
-                (Some(path), Some(k)) => json!({
-                    "path": path,
-                    "length": k.len(),
-                    "selected": k.iter().filter(|&&b| b).count(),
-                }),
-                _ => Value::Null,
-            },
-        );
-        m.insert("fixations".into(), fixations_info);
-        m.insert(
-            "negatives".into(),
-            negatives.map_or(Value::Null, |(_, info)| info),
-        );
-        m.insert("sauc_negatives".into(), json!(how_negatives));
-        m.insert("params".into(), serde_json::to_value(&params)?);
-        m.insert("metrics".into(), serde_json::to_value(&scores)?);
-    }
+            _ => None,
+        },
+        fixations: fixations_info,
+        negatives: negatives.map(|(_, info)| info),
+        sauc_negatives: how_negatives,
+        params: &params,
+        metrics: &scores,
+    };
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the folder of {}", args.out.display()))?;
     }
-    write_json(&args.out, &summary)?;
+    write_json(&args.out, &record)?;
     println!(
         "CC {:.4}  KL {:.4}  SIM {:.4}  SE {:.4}  NSS {:.4}  AUC-Judd {:.4}  AUC-Borji {:.4}  \
          sAUC {:.4} ({:?})",
@@ -317,7 +307,11 @@ fn indices(path: &Path, what: &str, v: &[i64], n: usize, unit: &str) -> Result<V
 }
 
 /// Fixations from a file: integer indices, or a bool / float map of length `n`.
-fn read_fixations(path: &Path, n: usize, unit: &str) -> Result<(Vec<u32>, Value)> {
+fn read_fixations<'a>(
+    path: &'a Path,
+    n: usize,
+    unit: &str,
+) -> Result<(Vec<u32>, FixationsRecord<'a>)> {
     let a = read(path)?;
     let len = a.one_d(path, "fixations")?;
     let (fix, format) = match &a.values {
@@ -355,24 +349,23 @@ fn read_fixations(path: &Path, n: usize, unit: &str) -> Result<(Vec<u32>, Value)
     let mut unique = fix.clone();
     unique.sort_unstable();
     unique.dedup();
-    let info = json!({
-        "source": "file",
-        "path": path,
-        "format": format,
-        "length": len,
-        "count": unique.len(),
-    });
+    let info = FixationsRecord::File {
+        path,
+        format,
+        length: len,
+        count: unique.len(),
+    };
     Ok((fix, info))
 }
 
 /// Negatives from a file: integer indices, or (k, 3) points snapped to this mesh.
-fn read_negatives(
-    path: &Path,
+fn read_negatives<'a>(
+    path: &'a Path,
     prepared: &meshgaze_mesh::PreparedMesh,
     per_face: bool,
     n: usize,
     unit: &str,
-) -> Result<(Vec<u32>, Value)> {
+) -> Result<(Vec<u32>, NegativesRecord<'a>)> {
     let a = read(path)?;
     match (&a.values, a.shape.as_slice()) {
         (Values::Int(v), [len]) => {
@@ -383,12 +376,12 @@ fn read_negatives(
             let mut unique = ix.clone();
             unique.sort_unstable();
             unique.dedup();
-            let info = json!({
-                "path": path,
-                "format": "indices",
-                "given": len,
-                "unique": unique.len(),
-            });
+            let info = NegativesRecord::Indices {
+                path,
+                format: "indices",
+                given: *len,
+                unique: unique.len(),
+            };
             Ok((ix, info))
         }
         (Values::Float(v), [k, 3]) => {
@@ -414,15 +407,19 @@ fn read_negatives(
             };
             let snapped = shuffled_negatives(&sites, &points)
                 .with_context(|| format!("{}: cannot snap the negatives", path.display()))?;
-            let info = json!({
-                "path": path,
-                "format": "points in the normalized frame, snapped",
-                "given": k,
-                "unique": snapped.indices.len(),
-                "snapped_to": if per_face { "nearest face centroid" } else { "nearest vertex" },
-                "snap_distance_max": snapped.max_distance,
-                "snap_distance_mean": snapped.mean_distance,
-            });
+            let info = NegativesRecord::Points {
+                path,
+                format: "points in the normalized frame, snapped",
+                given: *k,
+                unique: snapped.indices.len(),
+                snapped_to: if per_face {
+                    "nearest face centroid"
+                } else {
+                    "nearest vertex"
+                },
+                snap_distance_max: snapped.max_distance,
+                snap_distance_mean: snapped.mean_distance,
+            };
             Ok((snapped.indices, info))
         }
         (Values::Float(_), shape) => bail!(

@@ -14,7 +14,8 @@ use meshgaze_sampling::FaceHits;
 pub use meshgaze_study::ablation::pipeline_name;
 use meshgaze_study::resample::{random_halves, stream};
 use serde::Serialize;
-use serde_json::{json, Value};
+
+use super::records::{GtRecord, Provenance};
 
 #[derive(ValueEnum, Clone, Copy, Debug)]
 pub enum MethodArg {
@@ -165,7 +166,7 @@ pub fn write_ground_truth(
     dir: &Path,
     prepared: &PreparedMesh,
     gt: &SaliencyMap,
-    summary: Value,
+    record: &GtRecord,
 ) -> Result<()> {
     write_npy(&dir.join("vertex_saliency.npy"), &gt.vertex_saliency)?;
     write_npy(&dir.join("face_saliency.npy"), &gt.face_saliency)?;
@@ -176,7 +177,7 @@ pub fn write_ground_truth(
         Some(&gt.vertex_saliency),
         &["meshgaze saliency: quality = vertex saliency in [0, 1], colour = colormap(quality ^ gamma)".to_string()],
     )?;
-    write_json(&dir.join("summary.json"), &summary)?;
+    write_json(&dir.join("summary.json"), record)?;
     Ok(())
 }
 
@@ -236,30 +237,28 @@ pub fn consistency(
     })
 }
 
-/// The summary of one ground truth: parameters, mesh hash, timings, warnings.
-pub fn gt_summary(
-    prepared: &PreparedMesh,
-    diffusion: &DiffusionParams,
-    map: &MapParams,
+/// The `summary.json` of one ground truth: parameters, mesh hash, timings, warnings. The
+/// caller adds where the mesh and hits came from.
+pub fn gt_record<'a>(
+    prepared: &'a PreparedMesh,
+    diffusion: &'a DiffusionParams,
+    map: &'a MapParams,
     gt: &SaliencyMap,
     timings: GtTimings,
-) -> Value {
-    let mut v = super::common::provenance();
-    if let Value::Object(m) = &mut v {
-        m.insert("faces".into(), json!(prepared.mesh.faces.len()));
-        m.insert("vertices".into(), json!(prepared.mesh.positions.len()));
-        m.insert("mesh_hash".into(), json!(prepared.report.hash));
-        m.insert("diffusion".into(), json!(diffusion));
-        m.insert("map".into(), json!(map));
-        m.insert(
-            "sigma_in_mesh_units".into(),
-            json!(diffusion.sigma * prepared.report.aabb_diagonal as f64),
-        );
-        m.insert("timings_s".into(), json!(timings));
-        m.insert("empty".into(), json!(gt.empty));
-        if gt.empty {
-            m.insert("warning".into(), json!("no hits: the map is all zeros"));
-        }
+) -> GtRecord<'a> {
+    GtRecord {
+        provenance: Provenance::now(),
+        faces: prepared.mesh.faces.len(),
+        vertices: prepared.mesh.positions.len(),
+        mesh_hash: &prepared.report.hash,
+        mesh: None,
+        hits: None,
+        sampling: None,
+        diffusion,
+        map,
+        sigma_in_mesh_units: diffusion.sigma * prepared.report.aabb_diagonal as f64,
+        timings_s: timings,
+        empty: gt.empty,
+        warning: gt.empty.then_some("no hits: the map is all zeros"),
     }
-    v
 }

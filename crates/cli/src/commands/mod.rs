@@ -6,6 +6,7 @@ pub mod diffuse;
 pub mod eval;
 pub mod gt;
 pub mod info;
+pub mod records;
 pub mod render;
 pub mod run;
 pub mod sample;

@@ -10,15 +10,15 @@ use meshgaze_export::write_json;
 use meshgaze_mesh::PreparedMesh;
 use meshgaze_sampling::{Caster, FaceHits, SamplingSummary, Strategy};
 use serde::Serialize;
-use serde_json::{json, Value};
 
 use super::common::{
-    cast, load_inputs, output_dir, sampling_extra, secs, write_hits, Inputs, SamplingArgs,
+    cast, load_inputs, output_dir, secs, write_hits, Inputs, SamplingArgs, SamplingSources,
 };
 use super::gt::{
-    consistency, ground_truth, gt_summary, pipeline_name, write_ground_truth, Consistency, GtArgs,
+    consistency, ground_truth, gt_record, pipeline_name, write_ground_truth, Consistency, GtArgs,
     MethodArg,
 };
+use super::records::{CompareRecord, GtRecord, MeshRecord, Provenance};
 use super::sample;
 
 #[derive(clap::Args)]
@@ -77,12 +77,8 @@ pub fn compare(
             let (gt, timings) = ground_truth(prepared, &s.hits.face_hits, &diffusion, &map)?;
             let sub = dir.join(&name);
             std::fs::create_dir_all(&sub)?;
-            write_ground_truth(
-                &sub,
-                prepared,
-                &gt,
-                gt_summary(prepared, &diffusion, &map, &gt, timings),
-            )?;
+            let record = gt_record(prepared, &diffusion, &map, &gt, timings);
+            write_ground_truth(&sub, prepared, &gt, &record)?;
             let consistency = consistency(prepared, &s.hits, &diffusion, &map, splits, seed)?;
             rows.push(CompareRow {
                 pipeline: name,
@@ -95,10 +91,13 @@ pub fn compare(
             });
         }
     }
-    write_json(
-        &dir.join("compare.json"),
-        &json!({ "splits": splits, "seed": seed, "pipelines": rows }),
-    )?;
+    let record = CompareRecord {
+        provenance: Provenance::now(),
+        splits,
+        seed,
+        pipelines: &rows,
+    };
+    write_json(&dir.join("compare.json"), &record)?;
     meshgaze_export::write_atomic(&dir.join("compare.md"), compare_table(&rows).as_bytes())?;
     Ok(rows)
 }
@@ -128,9 +127,7 @@ pub fn sample_strategies(
     inputs: &Inputs,
     sampling: &SamplingArgs,
     strategies: &[Strategy],
-    mesh_json: &Value,
-    gaze_json: &Value,
-    scene_json: &Value,
+    sources: &SamplingSources,
 ) -> Result<Vec<Sampled>> {
     let t = Instant::now();
     let caster = Caster::new(&inputs.prepared.mesh);
@@ -141,14 +138,8 @@ pub fn sample_strategies(
         let (hits, summary, cast_s) = cast(inputs, &caster, &params);
         let sub = dir.join(format!("hits_{strategy:?}").to_lowercase());
         std::fs::create_dir_all(&sub)?;
-        let extra = sampling_extra(
-            mesh_json,
-            gaze_json,
-            &inputs.scene,
-            scene_json,
-            json!({ "bvh_build": bvh_s, "cast": cast_s }),
-        );
-        write_hits(&sub, &hits, &summary, &inputs.recording.subjects, extra)?;
+        let record = sources.record(inputs, &summary, bvh_s, cast_s);
+        write_hits(&sub, &hits, &record)?;
         println!("{}", sample::describe(&summary));
         out.push(Sampled {
             strategy,
@@ -160,25 +151,24 @@ pub fn sample_strategies(
 }
 
 pub fn run(args: Args) -> Result<()> {
+    // === Parse
     let start = Instant::now();
     let a = &args.sample;
     let inputs = load_inputs(&a.mesh, &a.gaze, a.scene.as_deref())?;
     let out = output_dir(&a.out)?;
-    let mesh_json = json!({ "path": a.mesh.mesh, "report": inputs.prepared.report });
+    let sources = SamplingSources {
+        mesh: &a.mesh.mesh,
+        gaze: &a.gaze,
+        scene: a.scene.as_deref(),
+    };
+    // === Sample
     let strategies: Vec<Strategy> = if args.compare {
         vec![Strategy::Srs, Strategy::Vcs]
     } else {
         vec![a.strategy.into()]
     };
-    let sampled = sample_strategies(
-        out.path(),
-        &inputs,
-        &a.sampling,
-        &strategies,
-        &mesh_json,
-        &json!(a.gaze),
-        &json!(a.scene),
-    )?;
+    let sampled = sample_strategies(out.path(), &inputs, &a.sampling, &strategies, &sources)?;
+    // === Ground truth
     if args.compare {
         let seed = a.sampling.seed.unwrap_or(0);
         let rows = compare(
@@ -201,12 +191,13 @@ pub fn run(args: Args) -> Result<()> {
     if gt.empty {
         eprintln!("warning: no kept hits: the map is all zeros");
     }
-    let mut summary = gt_summary(&inputs.prepared, &diffusion, &map, &gt, timings);
-    if let Value::Object(m) = &mut summary {
-        m.insert("sampling".into(), serde_json::to_value(&s.summary)?);
-        m.insert("mesh".into(), mesh_json);
-    }
-    write_ground_truth(out.path(), &inputs.prepared, &gt, summary)?;
+    // === Write
+    let record = GtRecord {
+        mesh: Some(MeshRecord::new(&a.mesh.mesh, &inputs.prepared)),
+        sampling: Some(&s.summary),
+        ..gt_record(&inputs.prepared, &diffusion, &map, &gt, timings)
+    };
+    write_ground_truth(out.path(), &inputs.prepared, &gt, &record)?;
     let dir: PathBuf = out.commit()?;
     println!(
         "{}: diffusion {:.2} s; wrote {} in {:.1} s",

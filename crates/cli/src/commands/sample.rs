@@ -5,10 +5,9 @@ use std::time::Instant;
 
 use anyhow::Result;
 use meshgaze_sampling::{Caster, SamplingSummary};
-use serde_json::json;
 
 use super::common::{
-    cast, load_inputs, output_dir, sampling_extra, secs, write_hits, MeshArgs, SamplingArgs,
+    cast, load_inputs, output_dir, secs, write_hits, MeshArgs, SamplingArgs, SamplingSources,
     StrategyArg,
 };
 
@@ -53,34 +52,30 @@ pub fn describe(summary: &SamplingSummary) -> String {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    // === Parse
     let params = args.sampling.params(args.strategy.into())?;
     let inputs = load_inputs(&args.mesh, &args.gaze, args.scene.as_deref())?;
     let out = output_dir(&args.out)?;
+    // === Cast
     let t = Instant::now();
     let caster = Caster::new(&inputs.prepared.mesh);
     let bvh_s = secs(t);
     let (hits, summary, cast_s) = cast(&inputs, &caster, &params);
-    let extra = sampling_extra(
-        &json!({ "path": args.mesh.mesh, "report": inputs.prepared.report }),
-        &json!(args.gaze),
-        &inputs.scene,
-        &json!(args.scene),
-        json!({ "load": inputs.load_s, "bvh_build": bvh_s, "cast": cast_s, "rays_per_s": summary.rays_cast as f64 / cast_s.max(1e-9) }),
-    );
-    write_hits(
-        out.path(),
-        &hits,
-        &summary,
-        &inputs.recording.subjects,
-        extra,
-    )?;
+    // === Write
+    let sources = SamplingSources {
+        mesh: &args.mesh.mesh,
+        gaze: &args.gaze,
+        scene: args.scene.as_deref(),
+    };
+    let record = sources.record(&inputs, &summary, bvh_s, cast_s);
+    write_hits(out.path(), &hits, &record)?;
     let dir = out.commit()?;
     println!("{}", describe(&summary));
     println!(
         "BVH {:.3} s, casting {:.3} s ({:.2} M rays/s); wrote {}",
         bvh_s,
         cast_s,
-        summary.rays_cast as f64 / cast_s.max(1e-9) / 1e6,
+        record.timings_s.rays_per_s / 1e6,
         dir.display()
     );
     Ok(())

@@ -10,9 +10,9 @@ use meshgaze_gaze::UpAxis;
 use meshgaze_map::face_to_vertex;
 use meshgaze_mesh::{Mesh, PreparedMesh};
 use meshgaze_simulate::{simulate, Simulation, SimulatorParams};
-use serde_json::json;
 
-use super::common::{output_dir, provenance, secs, MeshArgs};
+use super::common::{output_dir, secs, MeshArgs};
+use super::records::{MeshRecord, Provenance, SimulationRecord};
 use crate::progress;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -136,12 +136,20 @@ pub fn run_simulation(
     Ok(sim)
 }
 
-/// Writes a simulation's files into `dir`.
+/// The inputs of a simulation of a mesh file, for its `simulation.json`.
+#[derive(Debug, Clone, Copy)]
+pub struct SimulationSource<'a> {
+    pub mesh: MeshRecord<'a>,
+    pub truth: Option<&'a Path>,
+    pub elapsed_s: f64,
+}
+
+/// Writes a simulation's files into `dir`; `source` is none for the demo's built-in scene.
 pub fn write_simulation(
     dir: &Path,
     sim: &Simulation,
     params: &SimulatorParams,
-    extra: serde_json::Value,
+    source: Option<SimulationSource>,
 ) -> Result<()> {
     let mut csv = Vec::new();
     sim.recording.write_csv(&mut csv)?;
@@ -170,18 +178,18 @@ pub fn write_simulation(
         );
     }
     write_atomic(&dir.join("fixations.csv"), fx.as_bytes())?;
-    let skipped = sim.recording.skip_counts();
-    let mut summary = json!({
-        "observers": sim.recording.subjects.len(),
-        "samples": sim.recording.samples.len(),
-        "samples_invalid": skipped.total(),
-        "fixations": sim.fixations.len(),
-        "params": params,
-    });
-    if let (serde_json::Value::Object(m), serde_json::Value::Object(e)) = (&mut summary, extra) {
-        m.extend(e);
-    }
-    write_json(&dir.join("simulation.json"), &summary)?;
+    let record = SimulationRecord {
+        provenance: Provenance::now(),
+        observers: sim.recording.subjects.len(),
+        samples: sim.recording.samples.len(),
+        samples_invalid: sim.recording.skip_counts().total(),
+        fixations: sim.fixations.len(),
+        params,
+        mesh: source.map(|s| s.mesh),
+        truth: source.map(|s| s.truth),
+        elapsed_s: source.map(|s| s.elapsed_s),
+    };
+    write_json(&dir.join("simulation.json"), &record)?;
     Ok(())
 }
 
@@ -214,6 +222,7 @@ pub fn truth_per_vertex(
 }
 
 pub fn run(args: Args) -> Result<()> {
+    // === Parse
     let start = Instant::now();
     let params = args.sim.params(args.seed)?;
     let prepared = args.mesh.open()?;
@@ -222,17 +231,15 @@ pub fn run(args: Args) -> Result<()> {
         None => None,
     };
     let out = output_dir(&args.out)?;
+    // === Simulate
     let sim = run_simulation(&prepared.mesh, truth.as_deref(), &params)?;
-    let mut extra = provenance();
-    if let serde_json::Value::Object(m) = &mut extra {
-        m.insert(
-            "mesh".into(),
-            json!({ "path": args.mesh.mesh, "report": prepared.report }),
-        );
-        m.insert("truth".into(), json!(args.truth));
-        m.insert("elapsed_s".into(), json!(secs(start)));
-    }
-    write_simulation(out.path(), &sim, &params, extra)?;
+    // === Write
+    let source = SimulationSource {
+        mesh: MeshRecord::new(&args.mesh.mesh, &prepared),
+        truth: args.truth.as_deref(),
+        elapsed_s: secs(start),
+    };
+    write_simulation(out.path(), &sim, &params, Some(source))?;
     let dir = out.commit()?;
     println!(
         "simulated {} observers x {} samples ({} fixations) in {:.2} s; wrote {}",

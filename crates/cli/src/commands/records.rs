@@ -1,0 +1,232 @@
+//! The JSON files the commands write, one struct each, so that the schema of
+//! docs/formats.md reads off the code: `summary.json` of a sampling run ([`SamplingRecord`])
+//! and of a ground truth ([`GtRecord`]), `compare.json` ([`CompareRecord`]), `metrics.json`
+//! ([`MetricsRecord`]) and `simulation.json` ([`SimulationRecord`]). Every record starts with
+//! its [`Provenance`].
+
+use std::path::Path;
+
+use meshgaze_diffusion::DiffusionParams;
+use meshgaze_gaze::Scene;
+use meshgaze_map::MapParams;
+use meshgaze_mesh::{MeshReport, PreparedMesh};
+use meshgaze_metrics::{FixationRule, MetricsParams, Scores};
+use meshgaze_sampling::SamplingSummary;
+use meshgaze_simulate::SimulatorParams;
+use serde::Serialize;
+
+use super::gt::GtTimings;
+use super::run::CompareRow;
+
+/// Which meshgaze wrote a file, and how it was called.
+#[derive(Debug, Clone, Serialize)]
+pub struct Provenance {
+    pub meshgaze_version: &'static str,
+    pub command_line: Vec<String>,
+}
+
+impl Provenance {
+    /// The running binary's version and command line.
+    pub fn now() -> Provenance {
+        Provenance {
+            meshgaze_version: env!("CARGO_PKG_VERSION"),
+            command_line: std::env::args().collect(),
+        }
+    }
+}
+
+/// A mesh input: its path and its load, topology and orientation report (with content hash).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct MeshRecord<'a> {
+    pub path: &'a Path,
+    pub report: &'a MeshReport,
+}
+
+impl<'a> MeshRecord<'a> {
+    pub fn new(path: &'a Path, prepared: &'a PreparedMesh) -> MeshRecord<'a> {
+        MeshRecord {
+            path,
+            report: &prepared.report,
+        }
+    }
+}
+
+/// The scene a recording was cast in: its file (none: the default scene) and its values.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct SceneRecord<'a> {
+    pub path: Option<&'a Path>,
+    pub values: &'a Scene,
+}
+
+/// Seconds spent in each stage of a sampling run.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct SamplingTimings {
+    pub load: f64,
+    pub bvh_build: f64,
+    pub cast: f64,
+    pub rays_per_s: f64,
+}
+
+/// `summary.json` of `meshgaze sample` (and of `hits_<strategy>/` in `run` and `demo`).
+#[derive(Debug, Clone, Serialize)]
+pub struct SamplingRecord<'a> {
+    #[serde(flatten)]
+    pub provenance: Provenance,
+    #[serde(flatten)]
+    pub summary: &'a SamplingSummary,
+    pub subject_names: &'a [String],
+    pub mesh: MeshRecord<'a>,
+    pub gaze: &'a Path,
+    pub scene: SceneRecord<'a>,
+    pub timings_s: SamplingTimings,
+}
+
+/// `summary.json` of a ground truth (`meshgaze diffuse`, `run`, and each pipeline folder of
+/// `run --compare` and `demo`).
+#[derive(Debug, Clone, Serialize)]
+pub struct GtRecord<'a> {
+    #[serde(flatten)]
+    pub provenance: Provenance,
+    pub faces: usize,
+    pub vertices: usize,
+    pub mesh_hash: &'a str,
+    /// The mesh file; none where the folder sits inside a run that records it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<MeshRecord<'a>>,
+    /// The per-face hits diffused, where they came from a file (`diffuse --hits`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hits: Option<&'a Path>,
+    /// The sampling run the hits came from (`run`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sampling: Option<&'a SamplingSummary>,
+    pub diffusion: &'a DiffusionParams,
+    pub map: &'a MapParams,
+    /// sigma_2 of Eq. 9 in the mesh's own units.
+    pub sigma_in_mesh_units: f64,
+    pub timings_s: GtTimings,
+    /// True when there were no hits: the map is all zeros.
+    pub empty: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warning: Option<&'static str>,
+}
+
+/// `compare.json` of `run --compare` and `demo`: one row per pipeline.
+#[derive(Debug, Clone, Serialize)]
+pub struct CompareRecord<'a> {
+    #[serde(flatten)]
+    pub provenance: Provenance,
+    pub splits: usize,
+    pub seed: u64,
+    pub pipelines: &'a [CompareRow],
+}
+
+/// An input array of `meshgaze eval`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ArrayRecord<'a> {
+    pub path: &'a Path,
+    pub length: usize,
+}
+
+/// The mesh of `meshgaze eval`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct EvalMeshRecord<'a> {
+    pub path: &'a Path,
+    pub vertices: usize,
+    pub faces: usize,
+    pub hash: &'a str,
+}
+
+/// The evaluation mask of `meshgaze eval`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct MaskRecord<'a> {
+    pub path: &'a Path,
+    pub length: usize,
+    /// Locations inside the mask.
+    pub selected: usize,
+}
+
+/// Where the fixated locations of `meshgaze eval` came from.
+#[derive(Debug, Clone, Serialize)]
+#[serde(tag = "source")]
+pub enum FixationsRecord<'a> {
+    /// Read from `--fixations`.
+    #[serde(rename = "file")]
+    File {
+        path: &'a Path,
+        /// `indices`, `bool map` or `map (> 0)`.
+        format: &'static str,
+        length: usize,
+        /// Distinct fixated locations.
+        count: usize,
+    },
+    /// Derived from the truth by [`FixationRule`].
+    #[serde(rename = "derived from truth")]
+    Derived {
+        described: String,
+        count: usize,
+        #[serde(flatten)]
+        rule: FixationRule,
+    },
+}
+
+/// How the shuffled-AUC negatives given to `meshgaze eval` were read.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum NegativesRecord<'a> {
+    Indices {
+        path: &'a Path,
+        format: &'static str,
+        given: usize,
+        unique: usize,
+    },
+    Points {
+        path: &'a Path,
+        format: &'static str,
+        given: usize,
+        unique: usize,
+        snapped_to: &'static str,
+        snap_distance_max: f64,
+        snap_distance_mean: f64,
+    },
+}
+
+/// `metrics.json` of `meshgaze eval`.
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricsRecord<'a> {
+    #[serde(flatten)]
+    pub provenance: Provenance,
+    pub mesh: EvalMeshRecord<'a>,
+    /// `vertex` or `face`.
+    pub domain: &'static str,
+    pub length: usize,
+    pub pred: ArrayRecord<'a>,
+    pub truth: ArrayRecord<'a>,
+    pub mask: Option<MaskRecord<'a>>,
+    pub fixations: FixationsRecord<'a>,
+    pub negatives: Option<NegativesRecord<'a>>,
+    /// How the negatives of the sAUC were drawn, in words.
+    pub sauc_negatives: String,
+    pub params: &'a MetricsParams,
+    pub metrics: &'a Scores,
+}
+
+/// `simulation.json` of `meshgaze simulate` (and `demo`).
+#[derive(Debug, Clone, Serialize)]
+pub struct SimulationRecord<'a> {
+    #[serde(flatten)]
+    pub provenance: Provenance,
+    pub observers: usize,
+    pub samples: usize,
+    /// Samples the simulated tracker flagged invalid (blinks, lost tracking).
+    pub samples_invalid: u64,
+    pub fixations: usize,
+    pub params: &'a SimulatorParams,
+    /// The mesh file; none for the demo's built-in scene.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<MeshRecord<'a>>,
+    /// The truth file; null for the built-in hotspots.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth: Option<Option<&'a Path>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub elapsed_s: Option<f64>,
+}
