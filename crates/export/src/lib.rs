@@ -2,9 +2,9 @@
 //! ([`OutputDir`]); arrays are NumPy `.npy` / `.npz` for NumPy and PyTorch users; summaries
 //! are pretty-printed JSON.
 
-pub mod npy;
-pub mod output;
-pub mod ply;
+mod npy;
+mod output;
+mod ply;
 
 pub use npy::{
     read_array, read_npy_f32, read_npy_u32, read_npz_u32, read_values, write_npy, write_npz, Array,

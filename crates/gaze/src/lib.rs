@@ -2,10 +2,10 @@
 //! tracker sample) and a [`Scene`] (TOML: how the mesh was shown) give, for every valid sample,
 //! the gaze ray in the mesh's own frame ([`Scene::ray_in_mesh_frame`]).
 
-pub mod error;
-pub mod frames;
-pub mod recording;
-pub mod scene;
+mod error;
+mod frames;
+mod recording;
+mod scene;
 
 pub use error::GazeError;
 pub use frames::{Handedness, Units};

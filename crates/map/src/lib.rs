@@ -2,9 +2,9 @@
 //! per-vertex saliency map: face-to-vertex mean (Eq. 10), Laplacian smoothing (Eq. 11), min-max
 //! normalization, and gamma + colormap for display (METHOD step 6).
 
-pub mod colormap;
-pub mod params;
-pub mod smooth;
+mod colormap;
+mod params;
+mod smooth;
 
 pub use colormap::Colormap;
 pub use params::MapParams;

@@ -380,12 +380,10 @@ pub(crate) fn select_indices(
     Ok(outside)
 }
 
-/// SplitMix64 finalizer, to derive independent streams from one seed.
-fn mix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+/// SplitMix64 started at `z`, first output, to derive independent streams from one seed.
+fn mix64(z: u64) -> u64 {
+    use rand::{RngCore, SeedableRng};
+    rand_xoshiro::SplitMix64::seed_from_u64(z).next_u64()
 }
 
 /// What a random stream is for: each metric has its own, so that one metric's draws never

@@ -21,9 +21,9 @@
 //! # }
 //! ```
 
-pub mod camera;
-pub mod layout;
-pub mod params;
+mod camera;
+mod layout;
+mod params;
 mod raster;
 mod text;
 
@@ -33,7 +33,7 @@ use image::ImageEncoder;
 use meshgaze_mesh::Mesh;
 use rayon::prelude::*;
 
-pub use camera::{BoundingSphere, Camera, Orbit};
+pub use camera::{orbit_axes, BoundingSphere, Camera, Orbit};
 pub use image::{Rgb, RgbImage};
 pub use layout::{Layout, Rect};
 pub use meshgaze_gaze::UpAxis;

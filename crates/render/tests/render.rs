@@ -136,7 +136,7 @@ fn plus_x_half_is_on_the_right_in_the_front_view() {
         assert!(reddish(right), "{up:?}: right {right:?}");
         assert!(bluish(left), "{up:?}: left {left:?}");
         // Up is up: the top of the image is the up axis side (a map on +up shows at the top).
-        let (u, _, _) = meshgaze_render::camera::orbit_axes(up);
+        let (u, _, _) = meshgaze_render::orbit_axes(up);
         let up_map = half_map(&sphere, u);
         let img = &Renderer::new(&sphere)
             .unwrap()

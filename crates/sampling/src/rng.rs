@@ -1,15 +1,14 @@
 //! Per-sample random streams, so that results are bit-identical whatever the thread count.
 
-use rand::SeedableRng;
+use rand::{RngCore, SeedableRng};
 use rand_pcg::Pcg64Mcg;
+use rand_xoshiro::SplitMix64;
 
-/// SplitMix64 finalizer: a bijective mix of 64 bits.
+/// SplitMix64 (Steele, Lea and Flood 2014) started at `z`, first output: a bijective mix of
+/// 64 bits that derives independent stream keys from one seed.
 #[inline]
-pub fn mix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+pub fn mix64(z: u64) -> u64 {
+    SplitMix64::seed_from_u64(z).next_u64()
 }
 
 /// The random stream of sample `index` of `subject` under `seed`.
@@ -22,6 +21,13 @@ pub fn sample_rng(seed: u64, subject: u32, index: u32) -> Pcg64Mcg {
 mod tests {
     use super::*;
     use rand::Rng;
+
+    /// The first outputs of the reference `splitmix64.c` from states 0 and 1.
+    #[test]
+    fn mix64_is_splitmix64() {
+        assert_eq!(mix64(0), 0xe220_a839_7b1d_cdaf);
+        assert_eq!(mix64(0x9e37_79b9_7f4a_7c15), 0x6e78_9e6a_a1b9_65f4);
+    }
 
     #[test]
     fn streams_differ_by_every_key_part() {

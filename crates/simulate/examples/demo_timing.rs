@@ -6,7 +6,7 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-use meshgaze_gaze::scene::UpAxis;
+use meshgaze_gaze::UpAxis;
 use meshgaze_mesh::procedural;
 use meshgaze_simulate::{simulate, SimulatorParams, TargetSource};
 

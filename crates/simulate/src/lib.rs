@@ -11,7 +11,7 @@
 #![warn(missing_docs)]
 
 mod observer;
-pub mod params;
+mod params;
 mod rng;
 mod truth;
 

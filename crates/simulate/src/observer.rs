@@ -4,7 +4,7 @@
 use std::f64::consts::TAU;
 
 use glam::{DMat3, DQuat, DVec3, EulerRot};
-use meshgaze_gaze::scene::MeshPose;
+use meshgaze_gaze::MeshPose;
 use meshgaze_gaze::{GazeSample, SampleGaze, Scene};
 use meshgaze_mesh::Mesh;
 use meshgaze_sampling::caster::Caster;

@@ -1,7 +1,7 @@
 //! The simulator's parameters, defaulting to the paper's acquisition protocol (METHOD,
 //! "Acquisition protocol"). Every field is described, with its rationale, in docs/simulator.md.
 
-use meshgaze_gaze::scene::UpAxis;
+use meshgaze_gaze::UpAxis;
 use serde::{Deserialize, Serialize};
 
 use crate::SimulateError;

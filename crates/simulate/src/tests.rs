@@ -3,8 +3,8 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::DVec3;
-use meshgaze_gaze::scene::UpAxis;
 use meshgaze_gaze::SampleGaze;
+use meshgaze_gaze::UpAxis;
 use meshgaze_mesh::{procedural, Mesh};
 use meshgaze_sampling::caster::Caster;
 

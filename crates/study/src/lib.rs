@@ -5,20 +5,23 @@
 //! seeded and resume after an interruption. See docs/results.md.
 
 pub mod ablation;
-pub mod acquire;
+mod acquire;
 pub mod coverage;
-pub mod fields;
-pub mod figure;
-pub mod params;
-pub mod report;
-pub mod resample;
-pub mod runner;
-pub mod score;
-pub mod truth;
+mod fields;
+mod figure;
+mod params;
+mod report;
+mod resample;
+mod runner;
+mod score;
+mod truth;
 
 pub use ablation::{discover, StudyMesh};
+pub use figure::qualitative;
 pub use params::{AblationParams, CoverageParams};
-pub use runner::{run_ablation, run_coverage, Progress, Silent};
+pub use report::table2_markdown;
+pub use resample::{random_halves, stream};
+pub use runner::{run_ablation, run_coverage, FigureFn, Progress, Silent};
 
 /// Why a study could not run.
 #[derive(Debug, thiserror::Error)]

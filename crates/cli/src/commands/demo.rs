@@ -9,7 +9,7 @@ use meshgaze_mesh::{procedural, LoadReport, PreparedMesh};
 use meshgaze_render::RenderParams;
 use meshgaze_sampling::Strategy;
 use meshgaze_study::ablation::MeshMaps;
-use meshgaze_study::figure::qualitative;
+use meshgaze_study::qualitative;
 
 use super::common::{output_dir, secs, Inputs, SamplingArgs, SamplingSources};
 use super::gt::GtArgs;

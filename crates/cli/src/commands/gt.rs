@@ -12,7 +12,7 @@ use meshgaze_map::{build_map, Colormap, MapParams, SaliencyMap};
 use meshgaze_mesh::PreparedMesh;
 use meshgaze_sampling::FaceHits;
 pub use meshgaze_study::ablation::pipeline_name;
-use meshgaze_study::resample::{random_halves, stream};
+use meshgaze_study::{random_halves, stream};
 use serde::Serialize;
 
 use super::records::{GtRecord, Provenance};

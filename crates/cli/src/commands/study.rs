@@ -151,13 +151,13 @@ fn ablation(a: AblationArgs) -> Result<()> {
     let figure = |m: &meshgaze_study::ablation::LoadedMesh,
                   maps: &meshgaze_study::ablation::MeshMaps,
                   png: &std::path::Path| {
-        meshgaze_study::figure::qualitative(&m.prepared.mesh, maps, &render, png)
+        meshgaze_study::qualitative(&m.prepared.mesh, maps, &render, png)
     };
     let results = meshgaze_study::run_ablation(
         &meshes,
         &a.out,
         &params,
-        (!a.no_figures).then_some(&figure as meshgaze_study::runner::FigureFn),
+        (!a.no_figures).then_some(&figure as meshgaze_study::FigureFn),
         &bar,
     )
     .with_context(|| format!("study into {}", a.out.display()))?;
@@ -195,7 +195,7 @@ fn coverage(a: CoverageArgs) -> Result<()> {
     let rows = meshgaze_study::run_coverage(&meshes, &a.out, &params, &bar)
         .with_context(|| format!("study into {}", a.out.display()))?;
     bar.0.finish_and_clear();
-    println!("\n{}", meshgaze_study::report::table2_markdown(&rows));
+    println!("\n{}", meshgaze_study::table2_markdown(&rows));
     println!("wrote {} in {:.1} s", a.out.display(), secs(start));
     Ok(())
 }
