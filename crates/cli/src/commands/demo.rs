@@ -13,7 +13,7 @@ use meshgaze_study::qualitative;
 
 use super::common::{output_dir, secs, Inputs, SamplingArgs, SamplingSources};
 use super::gt::GtArgs;
-use super::run::{compare, compare_table, sample_strategies};
+use super::run::{compare, compare_table, sample_strategies, CompareRow, Sampled};
 use super::simulate::{run_simulation, write_simulation, SimulatorArgs};
 
 #[derive(clap::Args)]
@@ -34,6 +34,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    // === Scene
     let start = Instant::now();
     let mut sim_params = args.sim.params(args.sampling.seed)?;
     if args.sim.up_axis.is_none() {
@@ -66,6 +67,7 @@ pub fn run(args: Args) -> Result<()> {
         &["meshgaze built-in demo scene (z up)".to_string()],
     )?;
 
+    // === Simulate, sample, build the ground truths and the figure
     let t_sim = Instant::now();
     let sim = run_simulation(mesh, None, &sim_params)?;
     let sim_s = secs(t_sim);
@@ -113,7 +115,27 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     let fig_s = secs(t_fig);
     let dir = out.commit()?;
+    print_report(
+        &sim_params,
+        &sampled,
+        &rows,
+        &dir,
+        [sim_s, cast_s, gt_s, fig_s],
+    );
+    println!("\nwrote {} in {:.1} s", dir.display(), secs(start));
+    Ok(())
+}
 
+/// The demo's terminal report: stage times, the sampling table, the comparison, the outputs.
+/// `times` holds the seconds spent simulating, casting, building the maps and rendering.
+fn print_report(
+    sim_params: &meshgaze_simulate::SimulatorParams,
+    sampled: &[Sampled],
+    rows: &[CompareRow],
+    dir: &Path,
+    times: [f64; 4],
+) {
+    let [sim_s, cast_s, gt_s, fig_s] = times;
     println!(
         "\nsimulated {} observers x {} s at {} Hz in {:.2} s; sampled both strategies in {:.2} s; built six ground truths with their consistency in {:.1} s\n",
         sim_params.observers, sim_params.duration_s, sim_params.rate_hz, sim_s, cast_s, gt_s
@@ -132,7 +154,7 @@ pub fn run(args: Args) -> Result<()> {
             100.0 * s.coverage,
         );
     }
-    if let [vcs, srs] = &sampled[..] {
+    if let [vcs, srs] = sampled {
         if srs.summary.coverage > 0.0 {
             println!(
                 "\nVCS / SRS coverage ratio: {:.2}x\n",
@@ -140,7 +162,7 @@ pub fn run(args: Args) -> Result<()> {
             );
         }
     }
-    print!("{}", compare_table(&rows));
+    print!("{}", compare_table(rows));
     println!(
         "\nground truths: {0}/vcs_hcd/saliency.ply (VCS + HCD), {0}/srs_euclidean/saliency.ply (SRS + Euclidean)",
         dir.display()
@@ -149,8 +171,6 @@ pub fn run(args: Args) -> Result<()> {
         "figure: {}/figure.png (truth, SRS + Euclidean, VCS + HCD; rendered in {fig_s:.1} s)",
         dir.display()
     );
-    println!("\nwrote {} in {:.1} s", dir.display(), secs(start));
-    Ok(())
 }
 
 /// The paper-style figure of the demo: the simulator's truth, SRS + Euclidean and VCS + HCD,

@@ -8,6 +8,7 @@ use anyhow::{bail, Context, Result};
 use meshgaze_export::{read_array, write_json, Array, ExportError, Values};
 use meshgaze_metrics::{
     derive_fixations, evaluate, shuffled_negatives, FixationRule, MetricsParams, SaucVariant,
+    Scores,
 };
 
 use super::common::MeshArgs;
@@ -74,68 +75,15 @@ pub fn run(args: Args) -> Result<()> {
         ..MetricsParams::default()
     };
     params.check()?;
+    // === Parse
     let prepared = args.mesh.open()?;
     let mesh = &prepared.mesh;
-    let (n, domain, unit) = if args.per_face {
-        (mesh.face_count(), "face", "faces")
-    } else {
-        (mesh.vertex_count(), "vertex", "vertices")
-    };
-    let hint = if args.per_face {
-        "per-vertex maps need no --per-face"
-    } else {
-        "per-face maps need --per-face"
-    };
-    let check_len = |path: &Path, what: &str, len: usize| -> Result<()> {
-        if len != n {
-            bail!(
-                "{}: {what} has {len} values, but the mesh has {n} {unit} ({hint})",
-                path.display()
-            );
-        }
-        Ok(())
-    };
-
-    let pred = read_map(&args.pred, "pred")?;
-    check_len(&args.pred, "pred", pred.len())?;
-    let truth = read_map(&args.truth, "truth")?;
-    check_len(&args.truth, "truth", truth.len())?;
-    let mask = match &args.mask {
-        Some(path) => {
-            let m = read_mask(path)?;
-            check_len(path, "mask", m.len())?;
-            Some(m)
-        }
-        None => None,
-    };
-    check_finite(&args.pred, "pred", &pred, mask.as_deref())?;
-    check_finite(&args.truth, "truth", &truth, mask.as_deref())?;
-
+    let domain = Domain::of(mesh, args.per_face);
+    let (n, unit) = (domain.n, domain.unit);
+    let (pred, truth, mask) = read_maps(&args, &domain)?;
     let (fixations, fixations_info) = match &args.fixations {
         Some(path) => read_fixations(path, n, unit)?,
-        None => {
-            let d = derive_fixations(&truth, mask.as_deref()).with_context(|| {
-                format!(
-                    "{}: cannot derive fixations from the truth (give --fixations)",
-                    args.truth.display()
-                )
-            })?;
-            let described = match d.rule {
-                FixationRule::NonZero => {
-                    "the non-zero locations of the truth (fewer than half are non-zero)".to_string()
-                }
-                FixationRule::TopFraction { fraction } => format!(
-                    "the top {}% of the truth by value (at least half are non-zero, or none)",
-                    fraction * 100.0
-                ),
-            };
-            let info = FixationsRecord::Derived {
-                described,
-                count: d.indices.len(),
-                rule: d.rule,
-            };
-            (d.indices, info)
-        }
+        None => fixations_of_truth(&args.truth, &truth, mask.as_deref())?,
     };
 
     let negatives = match &args.negatives {
@@ -143,6 +91,7 @@ pub fn run(args: Args) -> Result<()> {
         None => None,
     };
 
+    // === Evaluate
     let scores = evaluate(
         &pred,
         &truth,
@@ -159,22 +108,6 @@ pub fn run(args: Args) -> Result<()> {
         )
     })?;
 
-    let how_negatives = match scores.sauc_variant {
-        SaucVariant::Shuffled => format!(
-            "shuffled: per split, min(fixations, negatives) = {} of the {} distinct negative {} \
-             (other meshes' fixations) drawn without replacement, {} splits, threshold step {}",
-            scores.fixations.min(scores.negatives),
-            scores.negatives,
-            unit,
-            params.splits,
-            params.step
-        ),
-        SaucVariant::Borji => format!(
-            "borji: no negatives given, so sauc is AUC-Borji: per split, {} {} drawn uniformly \
-             with replacement from all evaluated {}, {} splits, threshold step {}",
-            scores.fixations, unit, unit, params.splits, params.step
-        ),
-    };
     // === Write
     let record = MetricsRecord {
         provenance: Provenance::now(),
@@ -184,7 +117,7 @@ pub fn run(args: Args) -> Result<()> {
             faces: mesh.face_count(),
             hash: &prepared.report.hash,
         },
-        domain,
+        domain: domain.name,
         length: n,
         pred: ArrayRecord {
             path: &args.pred,
@@ -204,7 +137,7 @@ pub fn run(args: Args) -> Result<()> {
         },
         fixations: fixations_info,
         negatives: negatives.map(|(_, info)| info),
-        sauc_negatives: how_negatives,
+        sauc_negatives: describe_negatives(&scores, &params, unit),
         params: &params,
         metrics: &scores,
     };
@@ -234,6 +167,119 @@ pub fn run(args: Args) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// What the maps of `meshgaze eval` are laid over: the vertices, or the faces (`--per-face`).
+struct Domain {
+    n: usize,
+    name: &'static str,
+    unit: &'static str,
+}
+
+impl Domain {
+    fn of(mesh: &meshgaze_mesh::Mesh, per_face: bool) -> Domain {
+        if per_face {
+            Domain {
+                n: mesh.face_count(),
+                name: "face",
+                unit: "faces",
+            }
+        } else {
+            Domain {
+                n: mesh.vertex_count(),
+                name: "vertex",
+                unit: "vertices",
+            }
+        }
+    }
+
+    /// Errors unless an input of `len` values has one per location.
+    fn check_len(&self, path: &Path, what: &str, len: usize) -> Result<()> {
+        let hint = if self.name == "face" {
+            "per-vertex maps need no --per-face"
+        } else {
+            "per-face maps need --per-face"
+        };
+        if len != self.n {
+            bail!(
+                "{}: {what} has {len} values, but the mesh has {} {} ({hint})",
+                path.display(),
+                self.n,
+                self.unit
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The prediction, the truth and the mask, of the domain's length and finite where evaluated.
+type Maps = (Vec<f64>, Vec<f64>, Option<Vec<bool>>);
+
+fn read_maps(args: &Args, domain: &Domain) -> Result<Maps> {
+    let pred = read_map(&args.pred, "pred")?;
+    domain.check_len(&args.pred, "pred", pred.len())?;
+    let truth = read_map(&args.truth, "truth")?;
+    domain.check_len(&args.truth, "truth", truth.len())?;
+    let mask = match &args.mask {
+        Some(path) => {
+            let m = read_mask(path)?;
+            domain.check_len(path, "mask", m.len())?;
+            Some(m)
+        }
+        None => None,
+    };
+    check_finite(&args.pred, "pred", &pred, mask.as_deref())?;
+    check_finite(&args.truth, "truth", &truth, mask.as_deref())?;
+    Ok((pred, truth, mask))
+}
+
+/// The fixations derived from the truth at `path` when none are given, and how.
+fn fixations_of_truth<'a>(
+    path: &Path,
+    truth: &[f64],
+    mask: Option<&[bool]>,
+) -> Result<(Vec<u32>, FixationsRecord<'a>)> {
+    let d = derive_fixations(truth, mask).with_context(|| {
+        format!(
+            "{}: cannot derive fixations from the truth (give --fixations)",
+            path.display()
+        )
+    })?;
+    let described = match d.rule {
+        FixationRule::NonZero => {
+            "the non-zero locations of the truth (fewer than half are non-zero)".to_string()
+        }
+        FixationRule::TopFraction { fraction } => format!(
+            "the top {}% of the truth by value (at least half are non-zero, or none)",
+            fraction * 100.0
+        ),
+    };
+    let info = FixationsRecord::Derived {
+        described,
+        count: d.indices.len(),
+        rule: d.rule,
+    };
+    Ok((d.indices, info))
+}
+
+/// One sentence on how the negatives of the sAUC were drawn.
+fn describe_negatives(scores: &Scores, params: &MetricsParams, unit: &str) -> String {
+    match scores.sauc_variant {
+        SaucVariant::Shuffled => format!(
+            "shuffled: per split, min(fixations, negatives) = {} of the {} distinct negative {} \
+             (other meshes' fixations) drawn without replacement, {} splits, threshold step {}",
+            scores.fixations.min(scores.negatives),
+            scores.negatives,
+            unit,
+            params.splits,
+            params.step
+        ),
+        SaucVariant::Borji => format!(
+            "borji: no negatives given, so sauc is AUC-Borji: per split, {} {} drawn uniformly \
+             with replacement from all evaluated {}, {} splits, threshold step {}",
+            scores.fixations, unit, unit, params.splits, params.step
+        ),
+    }
 }
 
 /// A 1-D numeric map as `f64` (checked for finiteness by [`check_finite`] once the mask is
