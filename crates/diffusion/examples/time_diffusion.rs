@@ -9,7 +9,7 @@
 //! fraction of the reference's peak, and Pearson's CC), plus the peak memory of the process.
 use std::time::Instant;
 
-use meshgaze_diffusion::{heat, reference, DiffusionParams, HcdMode, Method};
+use meshgaze_diffusion::{reference, DiffusionParams, HcdMode, Method};
 use meshgaze_mesh::PreparedMesh;
 
 /// The one-minute load average (Linux).
@@ -29,10 +29,6 @@ fn peak_mib() -> f64 {
             line.split_whitespace().nth(1)?.parse::<f64>().ok()
         })
         .map_or(f64::NAN, |kb| kb / 1024.0)
-}
-
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    meshgaze_metrics::cc(a, b).unwrap_or(f64::NAN)
 }
 
 /// CPU time (user + system) of the process so far (Linux), in seconds.
@@ -114,7 +110,13 @@ fn main() {
                     "geodesic" => reference::geodesic_diffuse_reference(
                         mesh, topo, &raw, sigma, cutoff, merge,
                     ),
-                    _ => heat::heat_diffuse_reference(mesh, topo, &raw, sigma, params.heat_steps),
+                    _ => reference::heat_diffuse_reference(
+                        mesh,
+                        topo,
+                        &raw,
+                        sigma,
+                        params.heat_steps,
+                    ),
                 });
                 let peak = old.iter().copied().fold(0.0, f64::max);
                 let diff = new
@@ -126,7 +128,7 @@ fn main() {
                     "; reference {old_secs:.3} s, cpu {old_cpu:.2} s (load {old_l}); max \
                      difference {:.2e} of the peak, CC {:.6}",
                     diff / peak,
-                    pearson(&new, &old)
+                    meshgaze_metrics::cc(&new, &old).unwrap_or(f64::NAN)
                 );
             }
             println!(", peak memory {:.0} MiB", peak_mib());

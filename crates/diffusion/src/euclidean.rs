@@ -30,7 +30,7 @@ const LANES: usize = 16;
 /// `S_diff(f) = sum_c S_raw(c) exp(-|x_c - x_f|^2 / (2 sigma^2))` over `|x_c - x_f| <= cutoff`,
 /// `x` the face centroids and `c` the faces with `S_raw(c) > 0`. The result does not depend on
 /// the number of threads or on the CPU's instruction set.
-pub fn euclidean_diffuse(mesh: &Mesh, values: &[f64], sigma: f64, cutoff: f64) -> Vec<f64> {
+pub(crate) fn euclidean_diffuse(mesh: &Mesh, values: &[f64], sigma: f64, cutoff: f64) -> Vec<f64> {
     let nf = values.len();
     let mut out = vec![0.0; nf];
     if !(sigma > 0.0 && cutoff >= 0.0 && cutoff.is_finite()) || nf == 0 {

@@ -40,13 +40,13 @@ use glam::{DVec2, DVec3};
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
-use crate::kernel::{add_parts, Sources};
+use crate::kernel::{add_parts, Sources, REACH_SIGMAS};
 
 /// Per-face geometry the searches need, computed once per mesh.
-pub struct FaceGraph<'a> {
-    pub topology: &'a Topology,
-    pub centroids: Vec<DVec3>,
-    pub normals: Vec<DVec3>,
+pub(crate) struct FaceGraph<'a> {
+    pub(crate) topology: &'a Topology,
+    pub(crate) centroids: Vec<DVec3>,
+    pub(crate) normals: Vec<DVec3>,
     /// Per entry of `topology.face_neighbors.items`: how a search steps across that edge.
     links: Vec<Link>,
 }
@@ -81,7 +81,7 @@ struct Link {
 }
 
 impl<'a> FaceGraph<'a> {
-    pub fn new(mesh: &'a Mesh, topology: &'a Topology) -> Self {
+    pub(crate) fn new(mesh: &'a Mesh, topology: &'a Topology) -> Self {
         let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
         let normals: Vec<DVec3> = mesh.face_normals().iter().map(|n| n.as_dvec3()).collect();
         let point = |i: u32| {
@@ -188,17 +188,17 @@ impl<'a> FaceGraph<'a> {
 /// (m the edge midpoint, the METHOD's floor). Exact on planes and developable surfaces;
 /// first-order accurate on curved ones (tested on a sphere). Faces without a normal are
 /// crossed by graph lengths only.
-pub struct FaceDijkstra<'g, 'a> {
+pub(crate) struct FaceDijkstra<'g, 'a> {
     graph: &'g FaceGraph<'a>,
     /// Per face: distance and virtual source.
     node: Vec<Node>,
     /// Faces settled by the last search, in order of distance.
-    pub reached: Vec<u32>,
+    pub(crate) reached: Vec<u32>,
     heap: BinaryHeap<Reverse<(u64, u32)>>,
 }
 
 impl<'g, 'a> FaceDijkstra<'g, 'a> {
-    pub fn new(graph: &'g FaceGraph<'a>) -> Self {
+    pub(crate) fn new(graph: &'g FaceGraph<'a>) -> Self {
         let n = graph.centroids.len();
         FaceDijkstra {
             graph,
@@ -210,7 +210,7 @@ impl<'g, 'a> FaceDijkstra<'g, 'a> {
 
     /// Distance of `f` in the last search (infinite if not reached).
     #[inline]
-    pub fn distance(&self, f: u32) -> f64 {
+    pub(crate) fn distance(&self, f: u32) -> f64 {
         self.node[f as usize].dist
     }
 
@@ -260,7 +260,7 @@ impl<'g, 'a> FaceDijkstra<'g, 'a> {
     }
 
     /// Distances from `source` to every face within `radius`; results in [`Self::reached`].
-    pub fn run(&mut self, source: u32, radius: f64) {
+    pub(crate) fn run(&mut self, source: u32, radius: f64) {
         for &f in &self.reached {
             self.node[f as usize] = Node::UNREACHED;
         }
@@ -327,7 +327,7 @@ impl Node {
 
 /// Largest remainder of the tangent-plane Taylor expansion used for clusters, as a fraction of
 /// the cluster's mass (see [`expansion_order`]).
-pub const EXPANSION_TOLERANCE: f64 = 5.3e-6;
+pub(crate) const EXPANSION_TOLERANCE: f64 = 5.3e-6;
 
 /// The degree of the tangent-plane Taylor expansion of a cluster whose members lie within
 /// `delta` sigma of its seed: the smallest whose remainder, evaluated within 3 sigma of the
@@ -335,7 +335,7 @@ pub const EXPANSION_TOLERANCE: f64 = 5.3e-6;
 /// at most `(a delta)^(p+1) / (p+1)! exp(a delta - a^2 / 2)` of the mass (see
 /// [`crate::kernel::TangentExpansion`]); for `delta = 1/2` the bound's maximum over `a <= 3` is
 /// 5.3e-6 at degree 8.
-pub fn expansion_order(delta: f64) -> usize {
+pub(crate) fn expansion_order(delta: f64) -> usize {
     (1..=MAX_EXPANSION_ORDER)
         .find(|&p| expansion_bound(p, delta) <= EXPANSION_TOLERANCE * (1.0 + 1e-9))
         .unwrap_or(MAX_EXPANSION_ORDER)
@@ -397,7 +397,7 @@ impl ExpansionOrders {
 }
 
 /// Clusters with more members than this use the expansion.
-pub const EXPANSION_MIN_MEMBERS: usize = 16;
+pub(crate) const EXPANSION_MIN_MEMBERS: usize = 16;
 
 /// A cluster of hit faces sharing one search.
 #[derive(Debug, Clone)]
@@ -620,7 +620,7 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluste
 /// `d_G <= cutoff`, with `sigma` and `cutoff` in mesh units and clusters of radius `merge_radius`.
 /// Clusters that use the expansion cut the kernel where the seed's distance passes `cutoff`,
 /// smaller ones where each member's does. The result does not depend on the number of threads.
-pub fn geodesic_diffuse(
+pub(crate) fn geodesic_diffuse(
     mesh: &Mesh,
     topology: &Topology,
     values: &[f64],
@@ -643,8 +643,8 @@ pub fn geodesic_diffuse(
     let evaluate = |cl: &Cluster, search: &mut FaceDijkstra| -> Vec<(u32, f64)> {
         // The degrees of [`expansion_order`] hold for targets within 3 sigma of the seed (the
         // paper's cut-off); with a longer cut-off every cluster is summed member by member.
-        let expand =
-            cl.members.len() > EXPANSION_MIN_MEMBERS && cutoff <= 3.0 * sigma * (1.0 + 1e-9);
+        let expand = cl.members.len() > EXPANSION_MIN_MEMBERS
+            && cutoff <= REACH_SIGMAS * sigma * (1.0 + 1e-9);
         // The expansion is cut where the seed's distance passes the cut-off; member by member,
         // members up to `2 merge_radius` from the seed reach that much farther.
         search.run(
@@ -834,5 +834,55 @@ mod tests {
         assert_eq!(morton(0, 0, 1), 4);
         assert_eq!(morton(3, 0, 0), 9);
         assert_eq!(morton((1 << 21) - 1, 0, 0) >> 60, 1);
+    }
+
+    #[test]
+    fn sphere_graph_distances_follow_great_circles() {
+        let m = procedural::icosphere(1.0, 5);
+        let t = Topology::build(&m);
+        let g = FaceGraph::new(&m, &t);
+        let mut s = FaceDijkstra::new(&g);
+        s.run(0, 0.5);
+        let c = m.face_centroids();
+        let c0 = c[0].as_dvec3().normalize();
+        let mut worst: f64 = 0.0;
+        for &f in &s.reached {
+            let g = c0
+                .dot(c[f as usize].as_dvec3().normalize())
+                .clamp(-1.0, 1.0)
+                .acos();
+            if g > 0.1 {
+                worst = worst.max((s.distance(f) / g - 1.0).abs());
+            }
+        }
+        // Stated tolerance: within 2% of the great-circle distance beyond a few faces.
+        assert!(worst < 0.02, "{worst}");
+    }
+
+    #[test]
+    fn clustering_error_is_bounded_on_a_sphere() {
+        // Dense hits (every face of a cap) on a sphere of diameter 2 (sigma = 0.02 * diag ~ 0.07,
+        // so the curvature is strong at the kernel's scale): clusters of 0.5 sigma vs one search per
+        // hit face.
+        let m = procedural::icosphere(1.0, 5);
+        let t = Topology::build(&m);
+        let c = m.face_centroids();
+        let hits: Vec<f64> = c
+            .iter()
+            .enumerate()
+            .map(|(f, p)| if p.z > 0.8 { 1.0 + (f % 3) as f64 } else { 0.0 })
+            .collect();
+        let sigma = 0.02 * m.aabb_diagonal() as f64;
+        let exact = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.0);
+        let fast = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.5 * sigma);
+        let peak = exact.iter().cloned().fold(0.0, f64::max);
+        let worst = exact
+            .iter()
+            .zip(&fast)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+            / peak;
+        assert!(worst < 0.03, "max error {worst} of the peak");
+        assert!(meshgaze_metrics::cc(&exact, &fast).unwrap_or(f64::NAN) > 0.999);
     }
 }

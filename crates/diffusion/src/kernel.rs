@@ -1,11 +1,15 @@
 //! The Gaussian kernel of Eq. 9 summed over the sources of one cluster.
 
+/// Eq. 9's cut-off in sigma: the kernel reaches `d_max = 3 sigma_2`, where the Gaussian is
+/// `exp(-4.5)`, 1.1 % of its peak.
+pub(crate) const REACH_SIGMAS: f64 = 3.0;
+
 /// The highest degree of a [`TangentExpansion`] (the evaluation tables hold 32 rows).
-pub const MAX_TANGENT_ORDER: usize = 31;
+pub(crate) const MAX_TANGENT_ORDER: usize = 31;
 
 /// Adds sparse per-cluster results `(face, value)` into `out` in the given order, so a sum
 /// computed in parallel is the same for any number of threads.
-pub fn add_parts(out: &mut [f64], parts: Vec<Vec<(u32, f64)>>) {
+pub(crate) fn add_parts(out: &mut [f64], parts: Vec<Vec<(u32, f64)>>) {
     for part in parts {
         for (f, v) in part {
             out[f as usize] += v;
@@ -15,27 +19,27 @@ pub fn add_parts(out: &mut [f64], parts: Vec<Vec<(u32, f64)>>) {
 
 /// Sources of one cluster: positions (or tangent offsets) and masses.
 #[derive(Debug, Clone, Default)]
-pub struct Sources {
+pub(crate) struct Sources {
     points: Vec<[f64; 3]>,
     masses: Vec<f64>,
 }
 
 impl Sources {
-    pub fn push(&mut self, p: [f64; 3], mass: f64) {
+    pub(crate) fn push(&mut self, p: [f64; 3], mass: f64) {
         self.points.push(p);
         self.masses.push(mass);
     }
 
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.masses.len()
     }
 
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.masses.is_empty()
     }
 
     /// The largest distance of a source from the origin.
-    pub fn radius(&self) -> f64 {
+    pub(crate) fn radius(&self) -> f64 {
         self.points
             .iter()
             .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
@@ -45,7 +49,7 @@ impl Sources {
     /// The truncated Taylor expansion of this cluster's kernel sum in the tangent plane spanned
     /// by the unit vectors `e1`, `e2`, for offsets measured in units of `sigma` (see
     /// [`TangentExpansion`]). Degrees up to [`MAX_TANGENT_ORDER`].
-    pub fn tangent_expansion(
+    pub(crate) fn tangent_expansion(
         &self,
         e1: [f64; 3],
         e2: [f64; 3],
@@ -91,7 +95,7 @@ impl Sources {
 
     /// `sum_c m_c exp(-|p - x_c|^2 * inv2s2)` over sources with `|p - x_c|^2 <= cut2`.
     #[inline]
-    pub fn kernel_sum(&self, p: [f64; 3], inv2s2: f64, cut2: f64) -> f64 {
+    pub(crate) fn kernel_sum(&self, p: [f64; 3], inv2s2: f64, cut2: f64) -> f64 {
         let mut total = 0.0;
         for (x, &m) in self.points.iter().zip(&self.masses) {
             let (dx, dy, dz) = (p[0] - x[0], p[1] - x[1], p[2] - x[2]);
@@ -114,7 +118,7 @@ impl Sources {
 /// Duraiswami and Gumerov, 2003; after Greengard and Strain's fast Gauss transform, 1991), in
 /// the two tangent dimensions.
 #[derive(Debug, Clone)]
-pub struct TangentExpansion {
+pub(crate) struct TangentExpansion {
     coeffs: Vec<f64>,
     order: usize,
     e1: [f64; 3],
@@ -125,7 +129,7 @@ pub struct TangentExpansion {
 impl TangentExpansion {
     /// The kernel sum at tangent offset `u` (mesh units, 3-D, in the plane of `e1`, `e2`).
     #[inline]
-    pub fn eval(&self, u: [f64; 3]) -> f64 {
+    pub(crate) fn eval(&self, u: [f64; 3]) -> f64 {
         let ax = (u[0] * self.e1[0] + u[1] * self.e1[1] + u[2] * self.e1[2]) / self.sigma;
         let ay = (u[0] * self.e2[0] + u[1] * self.e2[1] + u[2] * self.e2[2]) / self.sigma;
         let p = self.order;
@@ -150,7 +154,7 @@ impl TangentExpansion {
     /// [`Self::eval`] at many tangent offsets, given as coordinates along `e1` and `e2` (mesh
     /// units), into `out`; several offsets at a time with SIMD where the CPU has it. Agrees with
     /// `eval` to rounding (about 1e-13 relative), and gives the same bits on any machine.
-    pub fn eval_many(&self, offsets: &[glam::DVec2], out: &mut [f64]) {
+    pub(crate) fn eval_many(&self, offsets: &[glam::DVec2], out: &mut [f64]) {
         crate::lanes::dispatch(
             #[inline(always)]
             || self.eval_many_lanes(offsets, out),

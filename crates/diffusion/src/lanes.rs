@@ -10,7 +10,7 @@
 /// as plain code otherwise. `f` should be `#[inline(always)]` so that it is compiled into each
 /// variant.
 #[inline(always)]
-pub fn dispatch<R>(f: impl FnOnce() -> R) -> R {
+pub(crate) fn dispatch<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     {
         use std::sync::atomic::{AtomicU8, Ordering};
@@ -52,7 +52,7 @@ pub fn dispatch<R>(f: impl FnOnce() -> R) -> R {
 
 /// `exp(x)` for `x` in [-700, 0] to about 2e-13 relative error (`exp(-700)` below -700).
 #[inline(always)]
-pub fn exp_neg_f64(x: f64) -> f64 {
+pub(crate) fn exp_neg_f64(x: f64) -> f64 {
     const LN2_HI: f64 = 0.693_147_180_369_123_8;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const INV_LN2: f64 = std::f64::consts::LOG2_E;
@@ -88,7 +88,7 @@ pub fn exp_neg_f64(x: f64) -> f64 {
 #[inline(always)]
 // The linear coefficient is fitted, close to but not ln 2.
 #[allow(clippy::approx_constant)]
-pub fn exp2_f32(y: f32) -> f32 {
+pub(crate) fn exp2_f32(y: f32) -> f32 {
     // Rounds to the nearest integer for |v| < 2^22.
     const MAGIC: f32 = 12_582_912.0;
     let y = if y < -126.0 { -126.0 } else { y };

@@ -2,14 +2,19 @@
 //! over the surface by a Gaussian kernel (Eq. 9): along the surface for HCD ([`geodesic`] or
 //! [`heat`]), through space for the Euclidean baseline ([`euclidean`]), or not at all (Direct).
 
-pub mod euclidean;
-pub mod geodesic;
-pub mod heat;
-pub mod kernel;
+#[doc(hidden)]
+pub mod bench;
+mod euclidean;
+mod geodesic;
+mod heat;
+mod kernel;
 mod lanes;
-pub mod params;
+mod params;
 #[doc(hidden)]
 pub mod reference;
+mod sparse;
+#[cfg(test)]
+mod test_support;
 
 pub use params::{DiffusionParams, HcdMode, Method};
 

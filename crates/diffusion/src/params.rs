@@ -52,7 +52,7 @@ impl Default for DiffusionParams {
             method: Method::Hcd,
             hcd_mode: HcdMode::Geodesic,
             sigma: 0.02,
-            cutoff_sigmas: 3.0,
+            cutoff_sigmas: crate::kernel::REACH_SIGMAS,
             merge_radius_sigmas: 0.5,
             heat_steps: 4,
         }

@@ -10,7 +10,13 @@ use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
-use crate::kernel::{add_parts, Sources};
+use rustc_hash::FxHashMap;
+
+use crate::heat::{
+    cell_adjacency, diffuse_with_mass, flat_kernel_mass, kernel_mass_of_sum, Integrator,
+    KernelMassFn, MAX_STEPS,
+};
+use crate::kernel::{add_parts, Sources, REACH_SIGMAS};
 
 /// Per-face geometry the searches need, computed once per mesh.
 struct FaceGraph<'a> {
@@ -334,6 +340,157 @@ pub fn euclidean_diffuse_reference(
         add_parts(&mut out, parts);
     }
     out
+}
+
+pub fn heat_diffuse_reference(
+    mesh: &Mesh,
+    topology: &Topology,
+    face_values: &[f64],
+    sigma_abs: f64,
+    steps: u32,
+) -> Vec<f64> {
+    let mass: KernelMassFn = kernel_mass_fine;
+    diffuse_with_mass(
+        mesh,
+        topology,
+        true,
+        face_values,
+        sigma_abs,
+        Integrator::Fitted((steps as usize).clamp(1, MAX_STEPS)),
+        mass,
+        None,
+    )
+}
+
+/// Side of the cells that [`kernel_mass_fine`] lumps faces into, in sigma.
+const KERNEL_FINE_CELL_SIGMAS: f64 = 0.25;
+
+/// The previous kernel mass of the heat mode: faces lumped into cells of side sigma / 4 per component (area,
+/// area-weighted centroid), the hits of one cell sharing its Z, each cell counted by its area at
+/// its centroid. Kept as the reference for the current one in the tests and for
+/// [`heat_diffuse_reference`].
+pub(crate) fn kernel_mass_fine(
+    mesh: &Mesh,
+    topology: &Topology,
+    values: &[f64],
+    sigma: f64,
+    region: Option<&[bool]>,
+) -> Vec<f64> {
+    let nf = mesh.faces.len();
+    let flat = std::f64::consts::TAU * sigma * sigma;
+    if let Some(z) = flat_kernel_mass(mesh, topology, values, flat) {
+        return z;
+    }
+    let mut z = vec![0.0; nf];
+    let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
+    let areas = mesh.face_areas();
+    // Cells: id per face, area and area-weighted centroid per cell.
+    let side = KERNEL_FINE_CELL_SIGMAS * sigma;
+    let mut ids: FxHashMap<(u32, i64, i64, i64), u32> = FxHashMap::default();
+    let mut cell_of = Vec::with_capacity(nf);
+    let mut cell_area: Vec<f64> = Vec::new();
+    let mut cell_moment: Vec<DVec3> = Vec::new();
+    for f in 0..nf {
+        if region.is_some_and(|r| !r.get(f).copied().unwrap_or(false)) {
+            cell_of.push(u32::MAX);
+            continue;
+        }
+        let q = (centroids[f] / side).floor();
+        let key = (
+            topology.face_component[f],
+            q.x as i64,
+            q.y as i64,
+            q.z as i64,
+        );
+        let id = *ids.entry(key).or_insert_with(|| {
+            cell_area.push(0.0);
+            cell_moment.push(DVec3::ZERO);
+            cell_area.len() as u32 - 1
+        });
+        cell_of.push(id);
+        let a = if areas[f].is_finite() { areas[f] } else { 0.0 };
+        cell_area[id as usize] += a;
+        cell_moment[id as usize] += centroids[f] * a;
+    }
+    drop(ids);
+    let nc = cell_area.len();
+    let cell_centre: Vec<DVec3> = (0..nc)
+        .map(|c| {
+            if cell_area[c] > 0.0 {
+                cell_moment[c] / cell_area[c]
+            } else {
+                DVec3::ZERO
+            }
+        })
+        .collect();
+    drop(cell_moment);
+    let (offsets, adjacency) = cell_adjacency(topology, &cell_of, nc);
+    let adjacent = |c: u32| {
+        adjacency[offsets[c as usize] as usize..offsets[c as usize + 1] as usize]
+            .iter()
+            .copied()
+    };
+    // Hit groups: the hits of one cell, at their weighted mean centroid.
+    let mut groups: FxHashMap<u32, (f64, DVec3)> = FxHashMap::default();
+    for (f, &v) in values.iter().enumerate() {
+        if v != 0.0 && cell_of[f] != u32::MAX {
+            let e = groups.entry(cell_of[f]).or_insert((0.0, DVec3::ZERO));
+            e.0 += v.abs();
+            e.1 += centroids[f] * v.abs();
+        }
+    }
+    let groups: Vec<(u32, DVec3)> = groups
+        .into_iter()
+        .map(|(c, (w, m))| {
+            (
+                c,
+                if w > 0.0 {
+                    m / w
+                } else {
+                    cell_centre[c as usize]
+                },
+            )
+        })
+        .collect();
+    let reach2 = (REACH_SIGMAS * sigma).powi(2);
+    let inv2s2 = 1.0 / (2.0 * sigma * sigma);
+    let per_cell: Vec<(u32, f64)> = groups
+        .par_iter()
+        .map_init(
+            || (vec![u32::MAX; nc], Vec::new()),
+            |(stamp, queue), &(start, p)| {
+                queue.clear();
+                stamp[start as usize] = start;
+                queue.push(start);
+                let mut sum = 0.0;
+                let mut head = 0;
+                while let Some(&c) = queue.get(head) {
+                    head += 1;
+                    let d2 = cell_centre[c as usize].distance_squared(p);
+                    sum += cell_area[c as usize] * (-d2 * inv2s2).exp();
+                    for g in adjacent(c) {
+                        if stamp[g as usize] != start
+                            && cell_centre[g as usize].distance_squared(p) <= reach2
+                        {
+                            stamp[g as usize] = start;
+                            queue.push(g);
+                        }
+                    }
+                }
+                (start, kernel_mass_of_sum(sum, flat))
+            },
+        )
+        .collect();
+    let mut z_of_cell = vec![0.0; nc];
+    for (c, zc) in per_cell {
+        z_of_cell[c as usize] = zc;
+    }
+    for ((zf, &v), &c) in z.iter_mut().zip(values).zip(&cell_of) {
+        if v != 0.0 {
+            *zf = z_of_cell.get(c as usize).copied().unwrap_or(flat);
+        }
+    }
+    z
 }
 
 #[cfg(test)]

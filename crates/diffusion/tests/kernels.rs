@@ -1,16 +1,8 @@
 //! Eq. 9 on analytic cases: a plane, two plates with a gap, a folded strip, a sphere.
 
 use glam::DVec3;
-use meshgaze_diffusion::{
-    diffuse,
-    geodesic::{geodesic_diffuse, FaceDijkstra, FaceGraph},
-    DiffusionParams, HcdMode, Method,
-};
+use meshgaze_diffusion::{diffuse, DiffusionParams, HcdMode, Method};
 use meshgaze_mesh::{procedural, Mesh, Topology};
-
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    meshgaze_metrics::cc(a, b).unwrap_or(f64::NAN)
-}
 
 fn params(method: Method, mode: HcdMode) -> DiffusionParams {
     DiffusionParams {
@@ -50,7 +42,7 @@ fn flat_square_matches_the_analytic_gaussian_and_is_zero_beyond_3_sigma() {
         let near: Vec<usize> = (0..d.len()).filter(|&f| d[f] < 4.0 * sigma).collect();
         let a: Vec<f64> = near.iter().map(|&f| analytic[f]).collect();
         let b: Vec<f64> = near.iter().map(|&f| s[f]).collect();
-        let cc = pearson(&a, &b);
+        let cc = meshgaze_metrics::cc(&a, &b).unwrap_or(f64::NAN);
         assert!(cc > 0.99, "{method:?}/{mode:?}: CC = {cc}");
         if mode == HcdMode::Geodesic {
             // Graph distances are never shorter than straight lines: nothing past 3 sigma.
@@ -116,56 +108,6 @@ fn folded_strip_arms_stay_apart() {
     }
     let e = diffuse(&m, &t, &hits, &params(Method::Euclidean, HcdMode::Geodesic));
     assert!(lower(&e) > 0.2, "Euclidean leaks: {}", lower(&e));
-}
-
-#[test]
-fn sphere_graph_distances_follow_great_circles() {
-    let m = procedural::icosphere(1.0, 5);
-    let t = Topology::build(&m);
-    let g = FaceGraph::new(&m, &t);
-    let mut s = FaceDijkstra::new(&g);
-    s.run(0, 0.5);
-    let c = m.face_centroids();
-    let c0 = c[0].as_dvec3().normalize();
-    let mut worst: f64 = 0.0;
-    for &f in &s.reached {
-        let g = c0
-            .dot(c[f as usize].as_dvec3().normalize())
-            .clamp(-1.0, 1.0)
-            .acos();
-        if g > 0.1 {
-            worst = worst.max((s.distance(f) / g - 1.0).abs());
-        }
-    }
-    // Stated tolerance: within 2% of the great-circle distance beyond a few faces.
-    assert!(worst < 0.02, "{worst}");
-}
-
-#[test]
-fn clustering_error_is_bounded_on_a_sphere() {
-    // Dense hits (every face of a cap) on a sphere of diameter 2 (sigma = 0.02 * diag ~ 0.07,
-    // so the curvature is strong at the kernel's scale): clusters of 0.5 sigma vs one search per
-    // hit face.
-    let m = procedural::icosphere(1.0, 5);
-    let t = Topology::build(&m);
-    let c = m.face_centroids();
-    let hits: Vec<f64> = c
-        .iter()
-        .enumerate()
-        .map(|(f, p)| if p.z > 0.8 { 1.0 + (f % 3) as f64 } else { 0.0 })
-        .collect();
-    let sigma = 0.02 * m.aabb_diagonal() as f64;
-    let exact = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.0);
-    let fast = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.5 * sigma);
-    let peak = exact.iter().cloned().fold(0.0, f64::max);
-    let worst = exact
-        .iter()
-        .zip(&fast)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max)
-        / peak;
-    assert!(worst < 0.03, "max error {worst} of the peak");
-    assert!(pearson(&exact, &fast) > 0.999);
 }
 
 #[test]

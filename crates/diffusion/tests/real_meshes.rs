@@ -6,10 +6,6 @@ use std::path::Path;
 use meshgaze_diffusion::{diffuse, DiffusionParams, HcdMode, Method};
 use meshgaze_mesh::PreparedMesh;
 
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    meshgaze_metrics::cc(a, b).unwrap_or(f64::NAN)
-}
-
 /// The meshes `files` of `../shared/meshes` that exist, loaded; none (with a note) when the
 /// folder is absent.
 fn real_meshes<'a>(files: &[&'a str]) -> Vec<(&'a str, PreparedMesh)> {
@@ -75,7 +71,7 @@ fn heat_and_geodesic_agree_on_real_meshes() {
         };
         let (g, h) = (run(HcdMode::Geodesic), run(HcdMode::Heat));
         assert!(g.iter().chain(&h).all(|v| v.is_finite()), "{file}");
-        let cc = pearson(&g, &h);
+        let cc = meshgaze_metrics::cc(&g, &h).unwrap_or(f64::NAN);
         eprintln!("{file}: CC(heat, geodesic) = {cc:.4}");
         assert!(cc > 0.98, "{file}: CC = {cc}");
     }
@@ -87,7 +83,7 @@ fn heat_and_geodesic_agree_on_real_meshes() {
 /// clustering's (`reference::geodesic_diffuse_reference`) on the same input.
 #[test]
 fn clustering_error_is_bounded_on_real_meshes() {
-    use meshgaze_diffusion::{geodesic::geodesic_diffuse, reference};
+    use meshgaze_diffusion::reference;
     for (file, p) in real_meshes(&[
         "lt100k/spot/spot.obj",
         "lt100k/lilium.ply",
@@ -107,7 +103,22 @@ fn clustering_error_is_bounded_on_real_meshes() {
             .collect();
         let sigma = 0.02 * mesh.aabb_diagonal() as f64;
         let (cut, r) = (3.0 * sigma, 0.5 * sigma);
-        let exact = geodesic_diffuse(mesh, topo, &hits, sigma, cut, 0.0);
+        // `diffuse` with these parameters is Eq. 9 with sigma = 0.02 diag, cut-off 3 sigma and
+        // clusters of merge_radius_sigmas * sigma.
+        let geodesic = |merge_radius_sigmas| {
+            diffuse(
+                mesh,
+                topo,
+                &hits,
+                &DiffusionParams {
+                    method: Method::Hcd,
+                    hcd_mode: HcdMode::Geodesic,
+                    merge_radius_sigmas,
+                    ..Default::default()
+                },
+            )
+        };
+        let exact = geodesic(0.0);
         let peak = exact.iter().copied().fold(0.0, f64::max);
         let errors = |s: &[f64]| {
             let d: Vec<f64> = s
@@ -120,7 +131,7 @@ fn clustering_error_is_bounded_on_real_meshes() {
                 d.iter().sum::<f64>() / nf as f64,
             )
         };
-        let (max, mean) = errors(&geodesic_diffuse(mesh, topo, &hits, sigma, cut, r));
+        let (max, mean) = errors(&geodesic(0.5));
         let (old_max, old_mean) = errors(&reference::geodesic_diffuse_reference(
             mesh, topo, &hits, sigma, cut, r,
         ));

@@ -1,0 +1,94 @@
+//! Hooks for the benchmarks in `examples/`: the heat mode with the time of each of its phases.
+//! Not part of the stable interface.
+
+use std::time::Instant;
+
+use meshgaze_mesh::{Mesh, Topology};
+
+use crate::heat::{diffuse_with_mass, Integrator, KernelMassFn, MAX_STEPS};
+
+/// One phase of a run: its name, wall time and the process's CPU time (all threads) in it.
+#[derive(Debug, Clone)]
+pub struct Phase {
+    pub name: &'static str,
+    pub wall_s: f64,
+    pub cpu_s: f64,
+}
+
+/// `heat_diffuse` (the heat mode of [`crate::diffuse`], same arguments and result) with the
+/// time of each phase.
+pub fn heat_diffuse_phases(
+    mesh: &Mesh,
+    topology: &Topology,
+    face_values: &[f64],
+    sigma_abs: f64,
+    steps: u32,
+) -> (Vec<f64>, Vec<Phase>) {
+    let mut phases = Vec::new();
+    let mass: KernelMassFn = crate::heat::kernel_mass;
+    let out = diffuse_with_mass(
+        mesh,
+        topology,
+        true,
+        face_values,
+        sigma_abs,
+        Integrator::Fitted((steps as usize).clamp(1, MAX_STEPS)),
+        mass,
+        Some(&mut phases),
+    );
+    (out, phases)
+}
+
+/// CPU time (user + system, all threads) of the process so far, in seconds; NaN where
+/// `/proc/self/stat` cannot be read (not Linux).
+pub fn process_cpu_secs() -> f64 {
+    /// The kernel's clock ticks per second (`USER_HZ`, 100 on Linux).
+    const TICKS_PER_SECOND: f64 = 100.0;
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            // After the command name (in parentheses): utime and stime are the 12th and 13th.
+            let rest = &s[s.rfind(')')? + 2..];
+            let mut fields = rest.split_whitespace().skip(11);
+            let user: f64 = fields.next()?.parse().ok()?;
+            let system: f64 = fields.next()?.parse().ok()?;
+            Some((user + system) / TICKS_PER_SECOND)
+        })
+        .unwrap_or(f64::NAN)
+}
+
+/// Records phases into a list when there is one, and does nothing otherwise.
+pub(crate) struct Stopwatch<'a> {
+    phases: Option<&'a mut Vec<Phase>>,
+    wall: Instant,
+    cpu: f64,
+}
+
+impl<'a> Stopwatch<'a> {
+    pub(crate) fn new(phases: Option<&'a mut Vec<Phase>>) -> Self {
+        let cpu = if phases.is_some() {
+            process_cpu_secs()
+        } else {
+            0.0
+        };
+        Stopwatch {
+            phases,
+            wall: Instant::now(),
+            cpu,
+        }
+    }
+
+    /// Ends the phase `name` (begun at the previous lap) and begins the next.
+    pub(crate) fn lap(&mut self, name: &'static str) {
+        if let Some(phases) = self.phases.as_deref_mut() {
+            let cpu = process_cpu_secs();
+            phases.push(Phase {
+                name,
+                wall_s: self.wall.elapsed().as_secs_f64(),
+                cpu_s: cpu - self.cpu,
+            });
+            self.wall = Instant::now();
+            self.cpu = cpu;
+        }
+    }
+}

@@ -1,0 +1,242 @@
+//! HCD in heat mode: the Gaussian of geodesic distance of Eq. 9 realised as the surface heat
+//! kernel. On a surface, heat diffusing for time t from a point spreads as
+//! `exp(-d^2 / (4 t)) / (4 pi t)` to leading order in the geodesic distance d, so with
+//! t = sigma^2 / 2 it is Eq. 9's Gaussian divided by its 2-D integral 2 pi sigma^2 on a flat
+//! surface; near boundaries, on thin or small parts the Gaussian's mass is smaller while heat's
+//! stays 1, and each hit's heat is scaled by its own kernel mass ([`kernel_mass`]). Heat flows
+//! only along the surface (through the cotangent Laplacian's entries, with a vertex shared by
+//! two components split in two), so it never crosses a gap between parts that touch only in
+//! space.
+//!
+//! The steps, one module each:
+//! - [`laplacian`]: linear finite elements on the vertices, the cotangent Laplacian `L`
+//!   (Pinkall and Polthier 1993) and the lumped mass `M` (Meyer et al. 2003, as in the heat
+//!   method of Crane et al. 2013);
+//! - [`resolvent`]: `exp(-t M^-1 L)` as a fitted polynomial in the resolvent
+//!   `R = (M + tau L)^-1 M` (Moret and Novati 2004). Every application of `R` is one solve with
+//!   the same matrix, so one sparse Cholesky factorisation of `M + tau L`
+//!   ([`crate::sparse::cholesky`], in the order of [`crate::sparse::nested_dissection`]) serves
+//!   all `steps` solves, like `steps` backward-Euler steps (the special case `p(r) = r^steps`,
+//!   `tau = t / steps`) but far more accurately for the same cost;
+//! - [`kernel_mass`]: each hit's Gaussian mass on the surface, which puts heat on Eq. 9's scale;
+//! - [`support`]: the faces within reach of a hit, the only ones solved for when they are few.
+
+mod kernel_mass;
+mod laplacian;
+mod resolvent;
+mod support;
+#[cfg(test)]
+mod tests;
+
+use meshgaze_mesh::{Mesh, Topology};
+use rayon::prelude::*;
+
+pub(crate) use kernel_mass::{cell_adjacency, flat_kernel_mass, kernel_mass, kernel_mass_of_sum};
+
+use crate::bench::{Phase, Stopwatch};
+use crate::sparse::nested_dissection::nested_dissection;
+use crate::sparse::Solver;
+use laplacian::CotanLaplacian;
+use resolvent::{apply_polynomial, resolvent_polynomial};
+use support::{support, SUPPORT_SIGMAS};
+
+/// More solves than this buy nothing: the fit is then far below the mesh's own error.
+pub(crate) const MAX_STEPS: usize = 32;
+
+/// A kernel mass: Z per face from the mesh, S_raw, sigma and the support (see
+/// [`kernel_mass`]).
+pub(crate) type KernelMassFn = fn(&Mesh, &Topology, &[f64], f64, Option<&[bool]>) -> Vec<f64>;
+
+/// Eq. 9 with the Gaussian of geodesic distance realised as the surface heat kernel,
+/// t = sigma^2/2.
+///
+/// `face_values` is S_raw per face (Eq. 8, hit counts as f64; missing or non-finite entries count
+/// as 0) and `sigma_abs` sigma_2 in mesh units (`params.sigma * aabb_diagonal`). The result is
+/// per-face S_diff on Eq. 9's scale, `sum_c S_raw(c) exp(-d^2 / (2 sigma^2))`: the heat from
+/// each hit carries the Gaussian's mass around it ([`kernel_mass`]; on a flat surface its 2-D
+/// integral 2 pi sigma^2), so that one hit peaks at about 1 on its own face, on open surfaces
+/// and also at boundaries, on thin tubes and on parts smaller than the kernel. On a flat
+/// surface the total `sum_f S_diff(f) area(f)` is `2 pi sigma^2 * sum_c S_raw(c)`. Unlike Eq. 9
+/// the kernel is not cut at 3 sigma (heat has no hard front; beyond it the Gaussian is below
+/// 1.1 % of its peak).
+///
+/// Each face's S_raw goes to its three vertices (1/3 each), diffuses for t = sigma^2 / 2 with
+/// `steps` solves (1 to 32; 4 is a good default, 6 is more accurate for 50 % more solve time)
+/// of one Cholesky factorisation (see the module doc), and each face reads the mean of its
+/// three vertex values. Degenerate faces carry no area or stiffness; they read their vertices
+/// like any other face (0 where they form a component of their own), and mass put on a vertex
+/// with no area is dropped. Values are clamped at 0: from 5 steps on the fit rings slightly
+/// below 0 in the far tail (-3e-4 of the peak).
+pub(crate) fn heat_diffuse(
+    mesh: &Mesh,
+    topology: &Topology,
+    face_values: &[f64],
+    sigma_abs: f64,
+    steps: u32,
+) -> Vec<f64> {
+    diffuse_with(
+        mesh,
+        topology,
+        true,
+        face_values,
+        sigma_abs,
+        Integrator::Fitted((steps as usize).clamp(1, MAX_STEPS)),
+    )
+}
+
+/// [`heat_diffuse`] with a choice of integrator and of restricting the solve to the hits'
+/// [`support`] (`restrict`) or not.
+pub(crate) fn diffuse_with(
+    mesh: &Mesh,
+    topology: &Topology,
+    restrict: bool,
+    face_values: &[f64],
+    sigma_abs: f64,
+    integrator: Integrator,
+) -> Vec<f64> {
+    let mass: KernelMassFn = kernel_mass;
+    diffuse_with_mass(
+        mesh,
+        topology,
+        restrict,
+        face_values,
+        sigma_abs,
+        integrator,
+        mass,
+        None,
+    )
+}
+
+/// How `exp(-t M^-1 L)` is approximated; both use `n` solves of one factorisation.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Integrator {
+    /// The fitted resolvent polynomial of [`resolvent_polynomial`].
+    Fitted(usize),
+    /// `n` backward-Euler steps of `t / n` (kept for comparison in the tests).
+    #[cfg_attr(not(test), allow(dead_code))]
+    BackwardEuler(usize),
+}
+
+/// [`heat_diffuse`] with a choice of integrator, of restricting the solve to the hits'
+/// [`support`] (`restrict`) or not, and of kernel mass; with `phases`, the wall and CPU time of
+/// each phase are appended there.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn diffuse_with_mass(
+    mesh: &Mesh,
+    topology: &Topology,
+    restrict: bool,
+    face_values: &[f64],
+    sigma_abs: f64,
+    integrator: Integrator,
+    mass: KernelMassFn,
+    phases: Option<&mut Vec<Phase>>,
+) -> Vec<f64> {
+    let mut clock = Stopwatch::new(phases);
+    let nf = mesh.faces.len();
+    let value = |f: usize| {
+        let v = face_values.get(f).copied().unwrap_or(0.0);
+        if v.is_finite() {
+            v
+        } else {
+            0.0
+        }
+    };
+    if !(sigma_abs.is_finite() && sigma_abs > 0.0) {
+        // sigma -> 0: the kernel is a delta, S_diff = S_raw.
+        return (0..nf).map(value).collect();
+    }
+    let values: Vec<f64> = (0..nf).map(value).collect();
+    if values.iter().all(|&v| v == 0.0) {
+        return vec![0.0; nf];
+    }
+    // === Support and operators
+    let region = if restrict {
+        support(mesh, &values, SUPPORT_SIGMAS * sigma_abs)
+    } else {
+        None
+    };
+    clock.lap("support");
+    let laplacian = CotanLaplacian::assemble(mesh, &topology.face_component, region.as_deref());
+    clock.lap("cotan Laplacian, lumped mass");
+    let t = 0.5 * sigma_abs * sigma_abs;
+    // The resolvent's shift and the polynomial's coefficients (backward Euler: n steps of t / n).
+    let (tau, coeffs) = match integrator {
+        Integrator::Fitted(m) => {
+            let (a, coeffs) = resolvent_polynomial(m);
+            (t / a, coeffs)
+        }
+        Integrator::BackwardEuler(n) => (t / n.max(1) as f64, Vec::new()),
+    };
+    // === Kernel masses, beside the ordering and the symbolic analysis (partly sequential)
+    let (z, analysed) = rayon::join(
+        || mass(mesh, topology, &values, sigma_abs, region.as_deref()),
+        || {
+            let positions: Vec<glam::Vec3> = laplacian
+                .vertex
+                .iter()
+                .map(|&v| mesh.positions[v as usize])
+                .collect();
+            let matrix = laplacian.shifted(tau);
+            let (offsets, adjacency) = matrix.graph();
+            let order = nested_dissection(&offsets, &adjacency, &positions);
+            Solver::analyse(matrix, &order)
+        },
+    );
+    clock.lap("kernel masses | ordering, symbolic analysis");
+    // === Numeric factorisation
+    let solver = analysed.factorize();
+    clock.lap("numeric factorisation");
+    // === Solves
+    let rhs = heat_sources(&laplacian, &values, &z);
+    let density = match integrator {
+        Integrator::Fitted(_) => apply_polynomial(&solver, &laplacian.lumped_mass, rhs, &coeffs),
+        Integrator::BackwardEuler(n) => {
+            let mut u = rhs;
+            solver.solve(&mut u);
+            for _ in 1..n.max(1) {
+                u.iter_mut()
+                    .zip(&laplacian.lumped_mass)
+                    .for_each(|(x, m)| *x *= m);
+                solver.solve(&mut u);
+            }
+            u
+        }
+    };
+    drop(solver);
+    clock.lap("solves");
+    // === Faces read their corners
+    let out = laplacian
+        .corners
+        .par_iter()
+        .map(|corners| {
+            let s: f64 = corners
+                .iter()
+                .map(|&l| density.get(l as usize).copied().unwrap_or(0.0))
+                .sum();
+            (s / 3.0).max(0.0)
+        })
+        .collect();
+    clock.lap("face values");
+    out
+}
+
+/// The right-hand side `M u0`: each hit's mass, S_raw times its kernel mass Z, onto the face's
+/// vertices, a third each. Vertices without area cannot hold a density.
+fn heat_sources(laplacian: &CotanLaplacian, values: &[f64], z: &[f64]) -> Vec<f64> {
+    let mut rhs = vec![0.0; laplacian.lumped_mass.len()];
+    for ((corners, &v), &zf) in laplacian.corners.iter().zip(values).zip(z) {
+        if v != 0.0 {
+            for &l in corners {
+                if let Some(b) = rhs.get_mut(l as usize) {
+                    *b += v * zf / 3.0;
+                }
+            }
+        }
+    }
+    for (b, &m) in rhs.iter_mut().zip(&laplacian.lumped_mass) {
+        if m <= 0.0 {
+            *b = 0.0;
+        }
+    }
+    rhs
+}

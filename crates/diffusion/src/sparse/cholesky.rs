@@ -1,0 +1,478 @@
+//! Sparse Cholesky factorisation `P A P^T = L L^T`: faer's symbolic analysis (supernodes and
+//! their row patterns) and triangular solves, with the numeric factorisation done here by
+//! left-looking supernodes (Ng and Peyton 1993) over the supernodal elimination tree, whose
+//! disjoint subtrees are independent and run in parallel (Liu 1990). Every supernode is
+//! computed by the same operations in the same order whatever the schedule (its descendants'
+//! updates in increasing order, dense kernels on one thread), so the factor does not depend on
+//! the number of threads.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
+use faer::linalg::matmul::matmul;
+use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+use faer::perm::PermRef;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymbolicCholeskyRaw, SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::SymbolicSparseColMatRef;
+use faer::{Accum, Conj, MatMut, MatRef, Par, Side};
+use rayon::prelude::*;
+
+use super::LowerCsc;
+
+/// Dense kernels run on one thread: the parallelism is over the elimination tree, and faer's
+/// parallel kernels round differently with the number of threads.
+const DENSE_PAR: Par = Par::Seq;
+
+/// Subtrees of less work than this (in multiply-adds, see [`Tree::work`]) are factorised as
+/// one task, in increasing supernode order.
+const TASK_MIN_WORK: f64 = 4e6;
+
+/// A numeric sparse `L L^T` factor in faer's supernodal layout, and its symbolic structure.
+pub(crate) struct Cholesky {
+    symbolic: SymbolicCholesky<u32>,
+    values: Vec<f64>,
+}
+
+/// The symbolic factorisation of a matrix in a given order, and the matrix in that order.
+pub(crate) struct Analysis {
+    symbolic: SymbolicCholesky<u32>,
+    permuted: LowerCsc,
+}
+
+impl Analysis {
+    /// The analysis of `matrix` with the elimination order `order` (position -> index); `None`
+    /// when the order is not a permutation or memory runs out.
+    pub(crate) fn new(matrix: &LowerCsc, order: &[u32]) -> Option<Self> {
+        let n = matrix.n();
+        let inverse = inverse_permutation(order, n)?;
+        let pattern =
+            SymbolicSparseColMatRef::new_checked(n, n, &matrix.col_ptr, None, &matrix.row_idx);
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        };
+        let symbolic = factorize_symbolic_cholesky(
+            pattern,
+            Side::Lower,
+            SymmetricOrdering::Custom(PermRef::new_checked(order, &inverse, n)),
+            params,
+        )
+        .ok()?;
+        let permuted = permuted_lower(matrix, &inverse);
+        Some(Analysis { symbolic, permuted })
+    }
+
+    /// The numeric factorisation; `None` on a non-positive pivot or when memory runs out.
+    pub(crate) fn factorize(self) -> Option<Cholesky> {
+        let SymbolicCholeskyRaw::Supernodal(supernodal) = self.symbolic.raw() else {
+            return None;
+        };
+        let values = factorize_numeric(supernodal, &self.permuted)?;
+        Some(Cholesky {
+            symbolic: self.symbolic,
+            values,
+        })
+    }
+}
+
+impl Cholesky {
+    /// Factorises `matrix` with the elimination order `order` (position -> index).
+    #[cfg(test)]
+    pub(crate) fn factorize(matrix: &LowerCsc, order: &[u32]) -> Option<Self> {
+        Analysis::new(matrix, order)?.factorize()
+    }
+
+    /// Solves `A x = b` in place (`b` of length n).
+    pub(crate) fn solve_in_place(&self, b: &mut [f64]) {
+        let n = b.len();
+        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, DENSE_PAR));
+        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(b, n, 1),
+            DENSE_PAR,
+            MemStack::new(&mut mem),
+        );
+    }
+}
+
+/// The inverse of `order` when it is a permutation of `0..n`.
+fn inverse_permutation(order: &[u32], n: usize) -> Option<Vec<u32>> {
+    let mut inverse = vec![u32::MAX; n];
+    for (i, &v) in order.iter().enumerate() {
+        let slot = inverse.get_mut(v as usize)?;
+        if *slot != u32::MAX {
+            return None;
+        }
+        *slot = i as u32;
+    }
+    (order.len() == n).then_some(inverse)
+}
+
+/// The lower triangle of `P A P^T` (`inverse[i]` the new index of `i`), rows unsorted.
+fn permuted_lower(a: &LowerCsc, inverse: &[u32]) -> LowerCsc {
+    let n = a.n();
+    let entries = || {
+        (0..n).flat_map(move |j| {
+            let range = a.col_ptr[j] as usize..a.col_ptr[j + 1] as usize;
+            a.row_idx[range.clone()]
+                .iter()
+                .zip(&a.val[range])
+                .map(move |(&i, &v)| {
+                    let (pi, pj) = (inverse[i as usize], inverse[j]);
+                    (pi.min(pj), pi.max(pj), v)
+                })
+        })
+    };
+    let mut col_ptr = vec![0u32; n + 1];
+    for (col, _, _) in entries() {
+        col_ptr[col as usize + 1] += 1;
+    }
+    for j in 0..n {
+        col_ptr[j + 1] += col_ptr[j];
+    }
+    let nnz = col_ptr[n] as usize;
+    let mut next = col_ptr.clone();
+    let (mut row_idx, mut val) = (vec![0u32; nnz], vec![0.0; nnz]);
+    for (col, row, v) in entries() {
+        let slot = &mut next[col as usize];
+        row_idx[*slot as usize] = row;
+        val[*slot as usize] = v;
+        *slot += 1;
+    }
+    LowerCsc {
+        col_ptr,
+        row_idx,
+        val,
+    }
+}
+
+/// The supernodal elimination tree and what each supernode's factorisation reads.
+struct Tree {
+    /// Children of each supernode (CSR), and the roots.
+    child_ptr: Vec<usize>,
+    children: Vec<u32>,
+    roots: Vec<u32>,
+    /// The descendants whose rows reach each supernode's columns (CSR), increasing.
+    desc_ptr: Vec<usize>,
+    descendants: Vec<u32>,
+    /// Multiply-adds of each subtree's factorisation, about `cols * rows^2` per supernode.
+    work: Vec<f64>,
+}
+
+impl Tree {
+    fn of(sym: &SymbolicSupernodalCholesky<u32>) -> Self {
+        let ns = sym.n_supernodes();
+        let n = sym.nrows();
+        let mut supernode_of = vec![0u32; n];
+        for s in 0..ns {
+            let (b, e) = (
+                sym.supernode_begin()[s] as usize,
+                sym.supernode_end()[s] as usize,
+            );
+            supernode_of[b..e].fill(s as u32);
+        }
+        // (ancestor, descendant) pairs, one per ancestor whose columns a pattern reaches.
+        let mut desc_ptr = vec![0usize; ns + 1];
+        let mut parent = vec![u32::MAX; ns];
+        let mut work = vec![0.0; ns];
+        let supernode_of = &supernode_of;
+        let reached = |d: usize| {
+            let pattern = sym.supernode(d).pattern();
+            let mut last = u32::MAX;
+            pattern.iter().filter_map(move |&r| {
+                let s = supernode_of[r as usize];
+                (s != last).then(|| {
+                    last = s;
+                    s
+                })
+            })
+        };
+        for d in 0..ns {
+            for s in reached(d) {
+                desc_ptr[s as usize + 1] += 1;
+            }
+            parent[d] = sym
+                .supernode(d)
+                .pattern()
+                .first()
+                .map_or(u32::MAX, |&r| supernode_of[r as usize]);
+            let cols = (sym.supernode_end()[d] - sym.supernode_begin()[d]) as f64;
+            let rows = cols + sym.supernode(d).pattern().len() as f64;
+            work[d] += cols * rows * rows;
+        }
+        for s in 0..ns {
+            desc_ptr[s + 1] += desc_ptr[s];
+        }
+        let mut next = desc_ptr.clone();
+        let mut descendants = vec![0u32; desc_ptr[ns]];
+        for d in 0..ns {
+            for s in reached(d) {
+                descendants[next[s as usize]] = d as u32;
+                next[s as usize] += 1;
+            }
+        }
+        // Children (parents come after their children) and subtree work.
+        let mut child_ptr = vec![0usize; ns + 1];
+        let mut roots = Vec::new();
+        for (s, &p) in parent.iter().enumerate() {
+            if p == u32::MAX {
+                roots.push(s as u32);
+            } else {
+                child_ptr[p as usize + 1] += 1;
+                work[p as usize] += work[s];
+            }
+        }
+        for s in 0..ns {
+            child_ptr[s + 1] += child_ptr[s];
+        }
+        let mut next = child_ptr.clone();
+        let mut children = vec![0u32; child_ptr[ns]];
+        for (s, &p) in parent.iter().enumerate() {
+            if p != u32::MAX {
+                children[next[p as usize]] = s as u32;
+                next[p as usize] += 1;
+            }
+        }
+        Tree {
+            child_ptr,
+            children,
+            roots,
+            desc_ptr,
+            descendants,
+            work,
+        }
+    }
+
+    fn children(&self, s: u32) -> &[u32] {
+        &self.children[self.child_ptr[s as usize]..self.child_ptr[s as usize + 1]]
+    }
+
+    fn descendants(&self, s: usize) -> &[u32] {
+        &self.descendants[self.desc_ptr[s]..self.desc_ptr[s + 1]]
+    }
+}
+
+/// What the numeric factorisation shares between its tasks: each supernode's block of the
+/// factor (column-major, its columns' rows then its pattern's), written by its own task and
+/// read, once written, by its ancestors'.
+struct Factorisation<'a> {
+    sym: &'a SymbolicSupernodalCholesky<u32>,
+    a: &'a LowerCsc,
+    tree: Tree,
+    blocks: Vec<Mutex<&'a mut [f64]>>,
+    failed: AtomicBool,
+    /// Scratch of tasks that have finished, for the next ones.
+    pool: Mutex<Vec<Scratch>>,
+    /// The most columns of a supernode.
+    widest: usize,
+}
+
+/// Per-task scratch: row positions within the current supernode, the update buffer and the
+/// dense Cholesky's workspace.
+struct Scratch {
+    local: Vec<u32>,
+    update: Vec<f64>,
+    dense: MemBuffer,
+}
+
+/// The numeric factor in faer's supernodal layout, or `None` on a non-positive pivot or when
+/// memory runs out.
+fn factorize_numeric(sym: &SymbolicSupernodalCholesky<u32>, a: &LowerCsc) -> Option<Vec<f64>> {
+    let ns = sym.n_supernodes();
+    // Fail (and fall back to conjugate gradients) rather than abort when the factor does not
+    // fit; then take zeroed memory from the allocator, whose pages the tasks that write a
+    // block touch first, in parallel.
+    Vec::<f64>::new().try_reserve_exact(sym.len_val()).ok()?;
+    let mut values = vec![0.0f64; sym.len_val()];
+    let mut blocks = Vec::with_capacity(ns);
+    let mut rest = values.as_mut_slice();
+    for s in 0..ns {
+        let len = (sym.col_ptr_for_val()[s + 1] - sym.col_ptr_for_val()[s]) as usize;
+        let (block, tail) = rest.split_at_mut(len);
+        blocks.push(Mutex::new(block));
+        rest = tail;
+    }
+    let widest = (0..ns)
+        .map(|s| (sym.supernode_end()[s] - sym.supernode_begin()[s]) as usize)
+        .max()
+        .unwrap_or(0);
+    let run = Factorisation {
+        sym,
+        a,
+        tree: Tree::of(sym),
+        blocks,
+        failed: AtomicBool::new(false),
+        pool: Mutex::new(Vec::new()),
+        widest,
+    };
+    run.forest(&run.tree.roots);
+    let failed = run.failed.load(Ordering::Relaxed);
+    drop(run);
+    (!failed).then_some(values)
+}
+
+impl Factorisation<'_> {
+    /// Runs `f` with a scratch from the pool (or a new one), then returns it there.
+    fn with_scratch(&self, f: impl FnOnce(&mut Scratch)) {
+        let pooled = self.pool.lock().ok().and_then(|mut p| p.pop());
+        let scratch = pooled.or_else(|| {
+            let req = cholesky_in_place_scratch::<f64>(self.widest, DENSE_PAR, Default::default());
+            Some(Scratch {
+                local: vec![0; self.sym.nrows()],
+                update: Vec::new(),
+                dense: MemBuffer::try_new(req).ok()?,
+            })
+        });
+        let Some(mut scratch) = scratch else {
+            self.failed.store(true, Ordering::Relaxed);
+            return;
+        };
+        f(&mut scratch);
+        if let Ok(mut p) = self.pool.lock() {
+            p.push(scratch);
+        }
+    }
+
+    /// Factorises the subtrees under `roots`, in parallel.
+    fn forest(&self, roots: &[u32]) {
+        roots
+            .par_iter()
+            .with_max_len(1)
+            .for_each(|&r| self.subtree(r));
+    }
+
+    /// Factorises the subtree under `root`: light ones as one task, heavy ones by their
+    /// branches in parallel, then the chain of supernodes above the branching.
+    fn subtree(&self, root: u32) {
+        let mut chain = vec![root];
+        let mut last = root;
+        while let [only] = self.tree.children(last) {
+            chain.push(*only);
+            last = *only;
+        }
+        if self.tree.work[root as usize] < TASK_MIN_WORK {
+            // The whole subtree in increasing order (children before parents).
+            let mut members = Vec::new();
+            let mut stack = vec![root];
+            while let Some(s) = stack.pop() {
+                members.push(s);
+                stack.extend_from_slice(self.tree.children(s));
+            }
+            members.sort_unstable();
+            self.with_scratch(|scratch| {
+                for s in members {
+                    self.supernode(s as usize, scratch);
+                }
+            });
+            return;
+        }
+        self.forest(self.tree.children(last));
+        self.with_scratch(|scratch| {
+            for &s in chain.iter().rev() {
+                self.supernode(s as usize, scratch);
+            }
+        });
+    }
+
+    /// Factorises supernode `s` once its descendants are: its columns of `A`, less the
+    /// updates `L_d L_d^T` of the descendants that reach them, then the dense Cholesky of its
+    /// diagonal block and the triangular solve of the rows below.
+    fn supernode(&self, s: usize, scratch: &mut Scratch) {
+        if self.failed.load(Ordering::Relaxed) {
+            return;
+        }
+        let sym = self.sym;
+        let (s_start, s_end) = (
+            sym.supernode_begin()[s] as usize,
+            sym.supernode_end()[s] as usize,
+        );
+        let s_pattern = sym.supernode(s).pattern();
+        let s_ncols = s_end - s_start;
+        let s_nrows = s_ncols + s_pattern.len();
+        for (i, &r) in s_pattern.iter().enumerate() {
+            scratch.local[r as usize] = (s_ncols + i) as u32;
+        }
+        let Ok(mut guard) = self.blocks[s].lock() else {
+            self.failed.store(true, Ordering::Relaxed);
+            return;
+        };
+        let ls: &mut [f64] = &mut guard;
+        // === A's columns
+        for j in s_start..s_end {
+            let range = self.a.col_ptr[j] as usize..self.a.col_ptr[j + 1] as usize;
+            for (&i, &v) in self.a.row_idx[range.clone()].iter().zip(&self.a.val[range]) {
+                let i = i as usize;
+                let row = if i < s_end {
+                    i - s_start
+                } else {
+                    scratch.local[i] as usize
+                };
+                ls[(j - s_start) * s_nrows + row] += v;
+            }
+        }
+        // === Updates from the descendants, in increasing order
+        for &d in self.tree.descendants(s) {
+            let d = d as usize;
+            let Ok(ld) = self.blocks[d].lock() else {
+                self.failed.store(true, Ordering::Relaxed);
+                return;
+            };
+            let d_pattern = sym.supernode(d).pattern();
+            let d_ncols = (sym.supernode_end()[d] - sym.supernode_begin()[d]) as usize;
+            let d_nrows = d_ncols + d_pattern.len();
+            let first = d_pattern.partition_point(|&r| (r as usize) < s_start);
+            let mid = d_pattern[first..].partition_point(|&r| (r as usize) < s_end);
+            let rows = &d_pattern[first..];
+            let m = rows.len();
+            let ld = MatRef::from_column_major_slice(&ld[..], d_nrows, d_ncols);
+            let below = ld.subrows(d_ncols + first, m);
+            let across = ld.subrows(d_ncols + first, mid);
+            scratch.update.clear();
+            scratch.update.resize(m * mid, 0.0);
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut scratch.update, m, mid),
+                Accum::Replace,
+                below,
+                across.transpose(),
+                1.0,
+                DENSE_PAR,
+            );
+            for (j, &cj) in rows[..mid].iter().enumerate() {
+                let col = &mut ls[(cj as usize - s_start) * s_nrows..][..s_nrows];
+                let upd = &scratch.update[j * m..][..m];
+                for (i, &ri) in rows.iter().enumerate().skip(j) {
+                    let row = if i < mid {
+                        ri as usize - s_start
+                    } else {
+                        scratch.local[ri as usize] as usize
+                    };
+                    col[row] -= upd[i];
+                }
+            }
+        }
+        // === Dense factorisation of the supernode
+        let block = MatMut::from_column_major_slice_mut(ls, s_nrows, s_ncols);
+        let (mut top, bottom) = block.split_at_row_mut(s_ncols);
+        let ok = cholesky_in_place(
+            top.rb_mut(),
+            Default::default(),
+            DENSE_PAR,
+            MemStack::new(&mut scratch.dense),
+            Default::default(),
+        )
+        .is_ok();
+        if !ok {
+            self.failed.store(true, Ordering::Relaxed);
+            return;
+        }
+        solve_lower_triangular_in_place(top.rb(), bottom.transpose_mut(), DENSE_PAR);
+    }
+}
