@@ -10,6 +10,8 @@
 //!   largest x (where the copies coincide, as pial and white surfaces do at the medial wall),
 //!   and 30,000 random faces of the outer copy hit 1 + Poisson(3) times (seeded); heat on it is
 //!   compared with geodesic and with heat on the outer surface alone;
+//! - `--write DIR` (with `--nested`): also write the case as `DIR/nested.ply` and
+//!   `DIR/face_hits.npy`, for `meshgaze diffuse` and `time_diffusion`;
 //! - `--geodesic`: also time the geodesic mode on the same hits;
 //! - `--steps S` (default 4), `--repeat K` (default 1).
 //!
@@ -18,7 +20,7 @@
 
 use std::time::Instant;
 
-use meshgaze_diffusion::bench::{heat_diffuse_phases, process_cpu_secs};
+use meshgaze_diffusion::bench::{heat_diffuse_phases, peak_mib, process_cpu_secs};
 use meshgaze_diffusion::{diffuse, DiffusionParams, HcdMode, Method};
 use meshgaze_mesh::{Mesh, PreparedMesh, Topology};
 use rand::seq::index::sample;
@@ -33,17 +35,6 @@ const NESTED_COINCIDENT_SHARE: f64 = 0.1;
 const NESTED_HIT_FACES: usize = 30_000;
 const NESTED_EXTRA_HITS_MEAN: f64 = 3.0;
 const NESTED_SEED: u64 = 1;
-
-/// Peak resident memory so far (Linux), in MiB.
-fn peak_mib() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?.to_owned();
-            line.split_whitespace().nth(1)?.parse::<f64>().ok()
-        })
-        .map_or(f64::NAN, |kb| kb / 1024.0)
-}
 
 /// FNV-1a over the bits of `out`: equal hashes, equal results.
 fn hash(out: &[f64]) -> u64 {
@@ -63,6 +54,47 @@ fn read_u32_npy(bytes: &[u8]) -> Result<Vec<u32>, String> {
         .chunks_exact(4)
         .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect())
+}
+
+/// Writes `mesh` as binary PLY and `hits` as a uint32 .npy into `dir`.
+fn write_case(dir: &std::path::Path, mesh: &Mesh, hits: &[f64]) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let mut ply = format!(
+        "ply\nformat binary_little_endian 1.0\nelement vertex {}\nproperty float x\n\
+         property float y\nproperty float z\nelement face {}\n\
+         property list uchar int vertex_indices\nend_header\n",
+        mesh.positions.len(),
+        mesh.faces.len()
+    )
+    .into_bytes();
+    for p in &mesh.positions {
+        for c in p.to_array() {
+            ply.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for f in &mesh.faces {
+        ply.push(3);
+        for &i in f {
+            ply.extend_from_slice(&(i as i32).to_le_bytes());
+        }
+    }
+    std::fs::write(dir.join("nested.ply"), ply)?;
+    let mut header = format!(
+        "{{'descr': '<u4', 'fortran_order': False, 'shape': ({},), }}",
+        hits.len()
+    );
+    // The header (with the 10-byte preamble) is padded to a multiple of 64 bytes.
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut npy = b"\x93NUMPY\x01\x00".to_vec();
+    npy.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    npy.extend_from_slice(header.as_bytes());
+    for &h in hits {
+        npy.extend_from_slice(&(h as u32).to_le_bytes());
+    }
+    std::fs::write(dir.join("face_hits.npy"), npy)
 }
 
 /// Heat on `mesh` with per-phase timings printed; returns (wall, CPU, hash, result).
@@ -185,6 +217,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut raw = vec![0.0; mesh.faces.len()];
         for f in sample(&mut rng, nf, NESTED_HIT_FACES.min(nf)) {
             raw[f] = 1.0 + poisson.sample(&mut rng);
+        }
+        if let Some(dir) = option("--write") {
+            write_case(dir.as_ref(), &mesh, &raw)?;
         }
         println!(
             "nested: {} faces, {} components, {} hit faces, {} hits",

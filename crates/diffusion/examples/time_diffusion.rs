@@ -9,6 +9,7 @@
 //! fraction of the reference's peak, and Pearson's CC), plus the peak memory of the process.
 use std::time::Instant;
 
+use meshgaze_diffusion::bench::{peak_mib, process_cpu_secs};
 use meshgaze_diffusion::{reference, DiffusionParams, HcdMode, Method};
 use meshgaze_mesh::PreparedMesh;
 
@@ -20,36 +21,12 @@ fn load() -> String {
         .unwrap_or_else(|| "?".into())
 }
 
-/// Peak resident memory so far (Linux), in MiB.
-fn peak_mib() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?.to_owned();
-            line.split_whitespace().nth(1)?.parse::<f64>().ok()
-        })
-        .map_or(f64::NAN, |kb| kb / 1024.0)
-}
-
-/// CPU time (user + system) of the process so far (Linux), in seconds.
-fn cpu_secs() -> f64 {
-    std::fs::read_to_string("/proc/self/stat")
-        .ok()
-        .and_then(|s| {
-            // Fields after the command name (which is in parentheses): utime is the 12th.
-            let rest = &s[s.rfind(')')? + 2..];
-            let f: Vec<&str> = rest.split_whitespace().collect();
-            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
-        })
-        .unwrap_or(f64::NAN)
-}
-
 /// Runs `f`: its result, wall time, CPU time and the load average before it.
 fn timed(f: impl FnOnce() -> Vec<f64>) -> (Vec<f64>, f64, f64, String) {
     let l = load();
-    let (t, c) = (Instant::now(), cpu_secs());
+    let (t, c) = (Instant::now(), process_cpu_secs());
     let out = f();
-    (out, t.elapsed().as_secs_f64(), cpu_secs() - c, l)
+    (out, t.elapsed().as_secs_f64(), process_cpu_secs() - c, l)
 }
 
 fn main() {

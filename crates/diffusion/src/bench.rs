@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use meshgaze_mesh::{Mesh, Topology};
 
-use crate::heat::{diffuse_with_mass, Integrator, KernelMassFn, MAX_STEPS};
+use crate::heat::{diffuse_with_options, HeatOptions};
 
 /// One phase of a run: its name, wall time and the process's CPU time (all threads) in it.
 #[derive(Debug, Clone)]
@@ -25,18 +25,27 @@ pub fn heat_diffuse_phases(
     steps: u32,
 ) -> (Vec<f64>, Vec<Phase>) {
     let mut phases = Vec::new();
-    let mass: KernelMassFn = crate::heat::kernel_mass;
-    let out = diffuse_with_mass(
+    let options = HeatOptions::fitted(steps);
+    let out = diffuse_with_options(
         mesh,
         topology,
-        true,
         face_values,
         sigma_abs,
-        Integrator::Fitted((steps as usize).clamp(1, MAX_STEPS)),
-        mass,
+        options,
         Some(&mut phases),
     );
     (out, phases)
+}
+
+/// Peak resident memory of the process so far (Linux), in MiB; NaN elsewhere.
+pub fn peak_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?.to_owned();
+            line.split_whitespace().nth(1)?.parse::<f64>().ok()
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
 /// CPU time (user + system, all threads) of the process so far, in seconds; NaN where

@@ -16,14 +16,11 @@
 //! apart (greedily along a Morton curve through the hit faces, then one step of Lloyd's
 //! relaxation) and every hit face joins its nearest seed if within `2 r` and on the seed's side
 //! of any crease (normals within 37 degrees); the rest form clusters of radius `r` as they
-//! come. On igea with VCS hits this makes 4.7 k clusters where letting each seed claim the hit
-//! faces within `r` of it as they come made 6.7 k. Against one search per hit face, igea's mean
-//! error is 0.047% of the peak (0.036% with the previous tiling), its largest 1.0% (0.8%), CC
-//! 0.99999 for both; on spot, lilium, armadillo, bunny and ogre the errors are smaller than
-//! with the previous tiling. Clusters with more than [`EXPANSION_MIN_MEMBERS`] members sum their kernel
-//! through a Taylor expansion in the seed's tangent plane ([`crate::kernel::TangentExpansion`],
-//! evaluated several faces at a time with SIMD), of the degree [`expansion_order`] gives for the
-//! cluster's radius: at most [`EXPANSION_TOLERANCE`] (5.3e-6) of the cluster's mass off, and
+//! come (fewer clusters than letting each seed claim the hit faces within `r` of it as they
+//! come; the measurements are in `docs/performance.md`). Clusters with more than
+//! [`EXPANSION_MIN_MEMBERS`] members sum their kernel through a Taylor expansion in the seed's
+//! tangent plane ([`crate::kernel::TangentExpansion`], evaluated several faces at a time with
+//! SIMD), of the degree [`expansion_order`] gives for the cluster's radius: at most [`EXPANSION_TOLERANCE`] (5.3e-6) of the cluster's mass off, and
 //! cut where the seed's distance passes the cut-off; smaller clusters sum member by member, each
 //! member cut at its own distance.
 //!
@@ -530,12 +527,8 @@ fn nearest_seeds(graph: &FaceGraph, seeds: &[u32], limit: f64) -> (Vec<u32>, Vec
 /// plane is at most its distance; each cluster's largest sets its expansion's degree. The hit
 /// faces left over form clusters greedily as in [`clusters_greedy`].
 fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluster> {
-    /// Spacing of the seeds, in units of `r`: 1.2 makes 30% fewer clusters than the greedy
-    /// tiling (4.7 k against 6.7 k on igea with VCS hits). Against one search per hit face that
-    /// costs igea a mean error of 0.047% of the peak instead of 0.036% (largest 1.0% instead
-    /// of 0.8%), while the meshes of `clustering_error_is_bounded_on_real_meshes` come out
-    /// more accurate than with the greedy tiling; `merge_radius_sigmas = 0.42` (seeds as far
-    /// apart as the greedy tiling's) gives igea 0.039% (largest 1.2%) at 1.5 times the time.
+    /// Spacing of the seeds, in units of `r`: about 30% fewer clusters than the greedy tiling
+    /// at a similar error (see `docs/performance.md`).
     const SPACING: f64 = 1.2;
     /// Relaxation steps.
     const STEPS: usize = 1;

@@ -6,6 +6,68 @@
 //! library calls), so that the scalar, SSE2, AVX2 and AVX-512 builds of a kernel give the same
 //! bits: results do not depend on the machine.
 
+/// Proof that the CPU has AVX2: zero-sized, and only [`Avx2::detect`] creates one.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+pub(crate) struct Avx2(());
+
+/// Proof that the CPU has AVX-512F and AVX2: zero-sized, and only [`Avx512::detect`] creates
+/// one.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+pub(crate) struct Avx512(());
+
+#[cfg(target_arch = "x86_64")]
+impl Avx2 {
+    fn detect() -> Option<Self> {
+        std::arch::is_x86_feature_detected!("avx2").then_some(Avx2(()))
+    }
+
+    /// Runs `f` compiled with AVX2 enabled.
+    #[inline(always)]
+    fn run<R>(self, f: impl FnOnce() -> R) -> R {
+        /// # Safety
+        /// The CPU must support AVX2.
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2<R>(f: impl FnOnce() -> R) -> R {
+            f()
+        }
+        // SAFETY: `self` exists only where the CPU has AVX2 (see `detect`).
+        unsafe { avx2(f) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Avx512 {
+    fn detect() -> Option<Self> {
+        (std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx2"))
+        .then_some(Avx512(()))
+    }
+
+    /// Runs `f` compiled with AVX-512F and AVX2 enabled.
+    #[inline(always)]
+    fn run<R>(self, f: impl FnOnce() -> R) -> R {
+        /// # Safety
+        /// The CPU must support AVX-512F and AVX2.
+        #[target_feature(enable = "avx512f,avx2")]
+        unsafe fn avx512<R>(f: impl FnOnce() -> R) -> R {
+            f()
+        }
+        // SAFETY: `self` exists only where the CPU has AVX-512F and AVX2 (see `detect`).
+        unsafe { avx512(f) }
+    }
+}
+
+/// The widest instruction set found, as the token that proves it.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+enum Level {
+    Avx512(Avx512),
+    Avx2(Avx2),
+    Plain,
+}
+
 /// Runs `f` compiled for AVX-512 or AVX2 when the CPU has them (checked once, then cached), or
 /// as plain code otherwise. `f` should be `#[inline(always)]` so that it is compiled into each
 /// variant.
@@ -13,35 +75,20 @@
 pub(crate) fn dispatch<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     {
-        use std::sync::atomic::{AtomicU8, Ordering};
-        // 0 unknown, 1 plain, 2 AVX2, 3 AVX-512.
-        static LEVEL: AtomicU8 = AtomicU8::new(0);
-        let mut level = LEVEL.load(Ordering::Relaxed);
-        if level == 0 {
-            level = if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx2")
-            {
-                3
-            } else if std::arch::is_x86_feature_detected!("avx2") {
-                2
+        static LEVEL: std::sync::OnceLock<Level> = std::sync::OnceLock::new();
+        let level = *LEVEL.get_or_init(|| {
+            if let Some(t) = Avx512::detect() {
+                Level::Avx512(t)
+            } else if let Some(t) = Avx2::detect() {
+                Level::Avx2(t)
             } else {
-                1
-            };
-            LEVEL.store(level, Ordering::Relaxed);
-        }
-        #[target_feature(enable = "avx512f,avx2")]
-        unsafe fn avx512<R>(f: impl FnOnce() -> R) -> R {
-            f()
-        }
-        #[target_feature(enable = "avx2")]
-        unsafe fn avx2<R>(f: impl FnOnce() -> R) -> R {
-            f()
-        }
+                Level::Plain
+            }
+        });
         match level {
-            // SAFETY: the CPU supports the features (checked above).
-            3 => unsafe { avx512(f) },
-            2 => unsafe { avx2(f) },
-            _ => f(),
+            Level::Avx512(t) => t.run(f),
+            Level::Avx2(t) => t.run(f),
+            Level::Plain => f(),
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

@@ -12,10 +12,7 @@ use rayon::prelude::*;
 
 use rustc_hash::FxHashMap;
 
-use crate::heat::{
-    cell_adjacency, diffuse_with_mass, flat_kernel_mass, kernel_mass_of_sum, Integrator,
-    KernelMassFn, MAX_STEPS,
-};
+use crate::heat::{cell_adjacency, diffuse_with_options, kernel_mass_of_sum, HeatOptions, Hits};
 use crate::kernel::{add_parts, Sources, REACH_SIGMAS};
 
 /// Per-face geometry the searches need, computed once per mesh.
@@ -342,6 +339,9 @@ pub fn euclidean_diffuse_reference(
     out
 }
 
+/// The heat mode ([`crate::diffuse`] with `HcdMode::Heat`) with the previous kernel mass
+/// ([`kernel_mass_fine`]: cells of side sigma / 4, 16 times the work with dense hits): the
+/// reference for benchmarks and tests.
 pub fn heat_diffuse_reference(
     mesh: &Mesh,
     topology: &Topology,
@@ -349,38 +349,30 @@ pub fn heat_diffuse_reference(
     sigma_abs: f64,
     steps: u32,
 ) -> Vec<f64> {
-    let mass: KernelMassFn = kernel_mass_fine;
-    diffuse_with_mass(
-        mesh,
-        topology,
-        true,
-        face_values,
-        sigma_abs,
-        Integrator::Fitted((steps as usize).clamp(1, MAX_STEPS)),
-        mass,
-        None,
-    )
+    let options = HeatOptions {
+        mass: kernel_mass_fine,
+        ..HeatOptions::fitted(steps)
+    };
+    diffuse_with_options(mesh, topology, face_values, sigma_abs, options, None)
 }
 
 /// Side of the cells that [`kernel_mass_fine`] lumps faces into, in sigma.
 const KERNEL_FINE_CELL_SIGMAS: f64 = 0.25;
 
-/// The previous kernel mass of the heat mode: faces lumped into cells of side sigma / 4 per component (area,
-/// area-weighted centroid), the hits of one cell sharing its Z, each cell counted by its area at
-/// its centroid. Kept as the reference for the current one in the tests and for
+/// The previous kernel mass of the heat mode: faces lumped into cells of side sigma / 4 per
+/// component (area, area-weighted centroid), the hits of one cell sharing its Z, each cell
+/// counted by its area at its centroid. Kept as the reference for the current one in the tests and for
 /// [`heat_diffuse_reference`].
-pub(crate) fn kernel_mass_fine(
-    mesh: &Mesh,
-    topology: &Topology,
-    values: &[f64],
-    sigma: f64,
-    region: Option<&[bool]>,
-) -> Vec<f64> {
+pub(crate) fn kernel_mass_fine(hits: &Hits) -> Vec<f64> {
+    let Hits {
+        mesh,
+        topology,
+        values,
+        sigma,
+        region,
+    } = *hits;
     let nf = mesh.faces.len();
     let flat = std::f64::consts::TAU * sigma * sigma;
-    if let Some(z) = flat_kernel_mass(mesh, topology, values, flat) {
-        return z;
-    }
     let mut z = vec![0.0; nf];
     let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
     let areas = mesh.face_areas();

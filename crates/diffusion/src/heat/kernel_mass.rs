@@ -47,17 +47,15 @@ const KERNEL_SUM_CELL_SIGMAS: f64 = 0.5;
 /// [`crate::reference::kernel_mass_fine`] is the same sum over cells of side sigma / 4 without the second-moment
 /// term, one search per group (16 times the work with dense hits); the two agree within 1% of
 /// `2 pi sigma^2` (test `heat_kernel_mass_matches_the_fine_sum`).
-pub(crate) fn kernel_mass(
-    mesh: &Mesh,
-    topology: &Topology,
-    values: &[f64],
-    sigma: f64,
-    region: Option<&[bool]>,
-) -> Vec<f64> {
+pub(crate) fn kernel_mass(hits: &Hits) -> Vec<f64> {
+    let Hits {
+        mesh,
+        topology,
+        values,
+        sigma,
+        region,
+    } = *hits;
     let flat = std::f64::consts::TAU * sigma * sigma;
-    if let Some(z) = flat_kernel_mass(mesh, topology, values, flat) {
-        return z;
-    }
     // === Cells and hit groups
     let lumped = lump(mesh, topology, values, sigma, region);
     // === The Gaussian's Taylor terms per cell
@@ -367,7 +365,7 @@ impl ReachedCells {
         }
         let pad = (REACHED_LANES - self.x.len() % REACHED_LANES) % REACHED_LANES;
         for _ in 0..pad {
-            self.x.push(1e30);
+            self.x.push(FAR_AWAY);
             self.y.push(0.0);
             self.z.push(0.0);
             self.a.push(0.0);
@@ -408,6 +406,9 @@ impl ReachedCells {
     }
 }
 
+/// Where padding cells sit (beyond any reach, their Gaussian underflows to 0).
+const FAR_AWAY: f64 = 1e30;
+
 /// Lanes of [`ReachedCells::sum`]; the arrays are padded to a multiple with empty cells far away.
 const REACHED_LANES: usize = 8;
 
@@ -443,8 +444,19 @@ pub(crate) fn cell_adjacency(
     (offsets, pairs.into_iter().map(|p| p.1).collect())
 }
 
+/// What a kernel mass is found from: the mesh, S_raw per face, sigma and the support (`None`:
+/// the whole mesh).
+#[derive(Clone, Copy)]
+pub(crate) struct Hits<'a> {
+    pub(crate) mesh: &'a Mesh,
+    pub(crate) topology: &'a Topology,
+    pub(crate) values: &'a [f64],
+    pub(crate) sigma: f64,
+    pub(crate) region: Option<&'a [bool]>,
+}
+
 /// Z = `flat` for every hit face, when `topology` does not describe `mesh` and no cells can be
-/// formed: what both kernel masses fall back to.
+/// formed: what the driver falls back to whatever the kernel mass.
 pub(crate) fn flat_kernel_mass(
     mesh: &Mesh,
     topology: &Topology,

@@ -31,7 +31,9 @@ mod tests;
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
-pub(crate) use kernel_mass::{cell_adjacency, flat_kernel_mass, kernel_mass, kernel_mass_of_sum};
+pub(crate) use kernel_mass::{cell_adjacency, kernel_mass, kernel_mass_of_sum, Hits};
+
+use kernel_mass::flat_kernel_mass;
 
 use crate::bench::{Phase, Stopwatch};
 use crate::sparse::nested_dissection::nested_dissection;
@@ -43,9 +45,8 @@ use support::{support, SUPPORT_SIGMAS};
 /// More solves than this buy nothing: the fit is then far below the mesh's own error.
 pub(crate) const MAX_STEPS: usize = 32;
 
-/// A kernel mass: Z per face from the mesh, S_raw, sigma and the support (see
-/// [`kernel_mass`]).
-pub(crate) type KernelMassFn = fn(&Mesh, &Topology, &[f64], f64, Option<&[bool]>) -> Vec<f64>;
+/// A kernel mass: Z per face (see [`kernel_mass`]).
+pub(crate) type KernelMassFn = fn(&Hits) -> Vec<f64>;
 
 /// Eq. 9 with the Gaussian of geodesic distance realised as the surface heat kernel,
 /// t = sigma^2/2.
@@ -74,37 +75,35 @@ pub(crate) fn heat_diffuse(
     sigma_abs: f64,
     steps: u32,
 ) -> Vec<f64> {
-    diffuse_with(
+    diffuse_with_options(
         mesh,
         topology,
-        true,
         face_values,
         sigma_abs,
-        Integrator::Fitted((steps as usize).clamp(1, MAX_STEPS)),
+        HeatOptions::fitted(steps),
+        None,
     )
 }
 
-/// [`heat_diffuse`] with a choice of integrator and of restricting the solve to the hits'
-/// [`support`] (`restrict`) or not.
-pub(crate) fn diffuse_with(
-    mesh: &Mesh,
-    topology: &Topology,
-    restrict: bool,
-    face_values: &[f64],
-    sigma_abs: f64,
-    integrator: Integrator,
-) -> Vec<f64> {
-    let mass: KernelMassFn = kernel_mass;
-    diffuse_with_mass(
-        mesh,
-        topology,
-        restrict,
-        face_values,
-        sigma_abs,
-        integrator,
-        mass,
-        None,
-    )
+/// How [`diffuse_with_options`] runs: restricted to the hits' [`support`] or not, the
+/// integrator and the kernel mass.
+#[derive(Clone, Copy)]
+pub(crate) struct HeatOptions {
+    pub(crate) restrict: bool,
+    pub(crate) integrator: Integrator,
+    pub(crate) mass: KernelMassFn,
+}
+
+impl HeatOptions {
+    /// [`heat_diffuse`]'s: the support, the fitted polynomial with `steps` solves (1 to
+    /// [`MAX_STEPS`]) and [`kernel_mass`].
+    pub(crate) fn fitted(steps: u32) -> Self {
+        HeatOptions {
+            restrict: true,
+            integrator: Integrator::Fitted((steps as usize).clamp(1, MAX_STEPS)),
+            mass: kernel_mass,
+        }
+    }
 }
 
 /// How `exp(-t M^-1 L)` is approximated; both use `n` solves of one factorisation.
@@ -117,20 +116,21 @@ pub(crate) enum Integrator {
     BackwardEuler(usize),
 }
 
-/// [`heat_diffuse`] with a choice of integrator, of restricting the solve to the hits'
-/// [`support`] (`restrict`) or not, and of kernel mass; with `phases`, the wall and CPU time of
-/// each phase are appended there.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn diffuse_with_mass(
+/// [`heat_diffuse`] run as `options` say; with `phases`, the wall and CPU time of each phase
+/// are appended there.
+pub(crate) fn diffuse_with_options(
     mesh: &Mesh,
     topology: &Topology,
-    restrict: bool,
     face_values: &[f64],
     sigma_abs: f64,
-    integrator: Integrator,
-    mass: KernelMassFn,
+    options: HeatOptions,
     phases: Option<&mut Vec<Phase>>,
 ) -> Vec<f64> {
+    let HeatOptions {
+        restrict,
+        integrator,
+        mass,
+    } = options;
     let mut clock = Stopwatch::new(phases);
     let nf = mesh.faces.len();
     let value = |f: usize| {
@@ -169,7 +169,18 @@ pub(crate) fn diffuse_with_mass(
     };
     // === Kernel masses, beside the ordering and the symbolic analysis (partly sequential)
     let (z, analysed) = rayon::join(
-        || mass(mesh, topology, &values, sigma_abs, region.as_deref()),
+        || {
+            let flat = std::f64::consts::TAU * sigma_abs * sigma_abs;
+            flat_kernel_mass(mesh, topology, &values, flat).unwrap_or_else(|| {
+                mass(&Hits {
+                    mesh,
+                    topology,
+                    values: &values,
+                    sigma: sigma_abs,
+                    region: region.as_deref(),
+                })
+            })
+        },
         || {
             let positions: Vec<glam::Vec3> = laplacian
                 .vertex

@@ -5,6 +5,25 @@
 
 use crate::sparse::Solver;
 
+/// Gauss-Legendre nodes of the fit's L2 norm: at least this many, and at least
+/// [`NODES_PER_DEGREE`] per coefficient (the integrand `exp(-a (1/r - 1)) / r` is smooth on
+/// (0, 1], so this resolves it far below the fit's own residual).
+const MIN_NODES: usize = 200;
+const NODES_PER_DEGREE: usize = 4;
+
+/// The shift `a` is scanned on a grid of this step (a in `(0, 8 m]`, at least `(0, 4]`),
+/// then refined by golden-section search around the best point for this many iterations
+/// (the bracket shrinks to `0.5 * 0.618^40`, about 2e-9).
+const SCAN_STEP: f64 = 0.25;
+const SCAN_STEPS_PER_DEGREE: usize = 8;
+const SCAN_MIN_STEPS: usize = 16;
+const GOLDEN_ITERATIONS: usize = 40;
+
+/// Newton's iteration for the Legendre nodes: at most this many steps, stopping below this
+/// step (about the spacing of doubles near 1).
+const NEWTON_MAX_STEPS: usize = 100;
+const NEWTON_TOLERANCE: f64 = 1e-15;
+
 /// The shift `a` (tau = t / a) and Legendre coefficients `c_0..c_{m-1}` of
 /// `p(r) = r sum_k c_k P_k(2r - 1)` approximating `exp(-t lambda)` at `r = 1 / (1 + tau lambda)`,
 /// i.e. `f(r) = exp(-a (1/r - 1))` on (0, 1].
@@ -19,7 +38,7 @@ pub(crate) fn resolvent_polynomial(m: usize) -> (f64, Vec<f64>) {
     if m <= 1 {
         return (1.0, vec![1.0]);
     }
-    let (x, w) = gauss_legendre_01(200.max(4 * m));
+    let (x, w) = gauss_legendre_01(MIN_NODES.max(NODES_PER_DEGREE * m));
     // Legendre values at the nodes, row per node.
     let legendre: Vec<Vec<f64>> = x
         .iter()
@@ -61,18 +80,19 @@ pub(crate) fn resolvent_polynomial(m: usize) -> (f64, Vec<f64>) {
         (err, c)
     };
     // Coarse scan of a, then golden-section refinement around the best.
-    let step = 0.25;
+    let step = SCAN_STEP;
     let mut best = (f64::INFINITY, 1.0);
-    for i in 1..=(8 * m).max(16) {
+    for i in 1..=(SCAN_STEPS_PER_DEGREE * m).max(SCAN_MIN_STEPS) {
         let a = i as f64 * step;
         let e = fit(a).0;
         if e < best.0 {
             best = (e, a);
         }
     }
+    // The bracket around the best grid point; `a` stays positive.
     let (mut lo, mut hi) = ((best.1 - step).max(1e-3), best.1 + step);
     let phi = 0.5 * (5f64.sqrt() - 1.0);
-    for _ in 0..40 {
+    for _ in 0..GOLDEN_ITERATIONS {
         let (m1, m2) = (hi - phi * (hi - lo), lo + phi * (hi - lo));
         if fit(m1).0 < fit(m2).0 {
             hi = m2;
@@ -112,12 +132,13 @@ fn gauss_legendre_01(n: usize) -> (Vec<f64>, Vec<f64>) {
         (p1, dp)
     };
     for i in 0..n {
+        // Tricomi's initial guess for the i-th root of P_n.
         let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-        for _ in 0..100 {
+        for _ in 0..NEWTON_MAX_STEPS {
             let (p, dp) = eval(z);
             let dz = p / dp;
             z -= dz;
-            if dz.abs() < 1e-15 {
+            if dz.abs() < NEWTON_TOLERANCE {
                 break;
             }
         }

@@ -12,6 +12,10 @@ use rustc_hash::FxHashSet;
 /// like a Gaussian, so a much tighter cut would show).
 pub(crate) const SUPPORT_SIGMAS: f64 = 6.0;
 
+/// The hits are grouped by cells of side `radius / SUPPORT_FINE_CELLS`: the support is exact
+/// to half such a cell's diagonal.
+const SUPPORT_FINE_CELLS: f64 = 8.0;
+
 /// A support larger than this fraction of the faces is not worth finding: solve everywhere.
 const SUPPORT_MAX_FRACTION: f64 = 0.5;
 
@@ -37,7 +41,7 @@ pub(crate) fn support(mesh: &Mesh, values: &[f64], radius: f64) -> Option<Vec<bo
     // Cheap bound first: faces within `radius` of a hit lie in the 27 cells of side `radius`
     // around the hit's cell. Too many faces there: give up at once.
     let mut occupied: FxHashSet<(i64, i64, i64)> = FxHashSet::default();
-    let fine_side = radius / 8.0;
+    let fine_side = radius / SUPPORT_FINE_CELLS;
     let mut fine: FxHashSet<(i64, i64, i64)> = FxHashSet::default();
     for (c, &v) in centroids.iter().zip(values) {
         if v != 0.0 {

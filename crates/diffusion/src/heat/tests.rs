@@ -1,11 +1,27 @@
 //! Tests of the heat mode: analytic cases, the kernel mass, the integrators, the support, the
 //! solvers and independence of the thread count.
 
-use super::kernel_mass::kernel_mass;
 use super::*;
 use crate::reference::kernel_mass_fine;
 use crate::sparse::cholesky::Cholesky;
 use crate::test_support::{nearest_face, Rng};
+
+/// The heat mode with a choice of restricting to the support and of integrator.
+fn diffuse_with(
+    m: &Mesh,
+    t: &Topology,
+    restrict: bool,
+    v: &[f64],
+    s: f64,
+    i: Integrator,
+) -> Vec<f64> {
+    let options = HeatOptions {
+        restrict,
+        integrator: i,
+        mass: kernel_mass,
+    };
+    diffuse_with_options(m, t, v, s, options, None)
+}
 use glam::Vec3;
 use meshgaze_mesh::procedural::{demo_scene, grid_plane, icosphere, parallel_plates, u_strip};
 use std::path::Path;
@@ -95,8 +111,15 @@ fn heat_kernel_mass_matches_the_fine_sum() {
                 }
             })
             .collect();
-        let coarse = kernel_mass(mesh, &topo, &raw, sigma, None);
-        let fine = kernel_mass_fine(mesh, &topo, &raw, sigma, None);
+        let hits = Hits {
+            mesh,
+            topology: &topo,
+            values: &raw,
+            sigma,
+            region: None,
+        };
+        let coarse = kernel_mass(&hits);
+        let fine = kernel_mass_fine(&hits);
         let flat = std::f64::consts::TAU * sigma * sigma;
         let (mut worst, mut sum, mut n) = (0.0f64, 0.0, 0);
         for f in 0..nf {

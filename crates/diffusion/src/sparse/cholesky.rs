@@ -90,7 +90,7 @@ impl Cholesky {
         Analysis::new(matrix, order)?.factorize()
     }
 
-    /// Solves `A x = b` in place (`b` of length n).
+    /// Solves `A x = b` in place (`b` of length n), with faer's supernodal triangular solves.
     pub(crate) fn solve_in_place(&self, b: &mut [f64]) {
         let n = b.len();
         let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, DENSE_PAR));
@@ -251,6 +251,30 @@ impl Tree {
         }
     }
 
+    /// The chain of single children from `root` down, and its last supernode (the first
+    /// with no child or several).
+    fn chain(&self, root: u32) -> (Vec<u32>, u32) {
+        let mut chain = vec![root];
+        let mut last = root;
+        while let [only] = self.children(last) {
+            chain.push(*only);
+            last = *only;
+        }
+        (chain, last)
+    }
+
+    /// The subtree under `root`, in increasing order (children before parents).
+    fn members(&self, root: u32) -> Vec<u32> {
+        let mut members = Vec::new();
+        let mut stack = vec![root];
+        while let Some(s) = stack.pop() {
+            members.push(s);
+            stack.extend_from_slice(self.children(s));
+        }
+        members.sort_unstable();
+        members
+    }
+
     fn children(&self, s: u32) -> &[u32] {
         &self.children[self.child_ptr[s as usize]..self.child_ptr[s as usize + 1]]
     }
@@ -352,21 +376,9 @@ impl Factorisation<'_> {
     /// Factorises the subtree under `root`: light ones as one task, heavy ones by their
     /// branches in parallel, then the chain of supernodes above the branching.
     fn subtree(&self, root: u32) {
-        let mut chain = vec![root];
-        let mut last = root;
-        while let [only] = self.tree.children(last) {
-            chain.push(*only);
-            last = *only;
-        }
+        let (chain, last) = self.tree.chain(root);
         if self.tree.work[root as usize] < TASK_MIN_WORK {
-            // The whole subtree in increasing order (children before parents).
-            let mut members = Vec::new();
-            let mut stack = vec![root];
-            while let Some(s) = stack.pop() {
-                members.push(s);
-                stack.extend_from_slice(self.tree.children(s));
-            }
-            members.sort_unstable();
+            let members = self.tree.members(root);
             self.with_scratch(|scratch| {
                 for s in members {
                     self.supernode(s as usize, scratch);
@@ -474,5 +486,141 @@ impl Factorisation<'_> {
             return;
         }
         solve_lower_triangular_in_place(top.rb(), bottom.transpose_mut(), DENSE_PAR);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sparse::nested_dissection::nested_dissection;
+    use faer::sparse::SparseColMatRef;
+
+    /// `I + tau K` with `K` the 5-point Laplacian of a `k x k` grid (lower CSC), and the grid's
+    /// points.
+    fn grid(k: usize, tau: f64) -> (LowerCsc, Vec<glam::Vec3>) {
+        let n = k * k;
+        let (mut col_ptr, mut row_idx, mut val) = (vec![0u32], Vec::new(), Vec::new());
+        for j in 0..n {
+            let (x, y) = (j % k, j / k);
+            let degree = [x > 0, x + 1 < k, y > 0, y + 1 < k]
+                .iter()
+                .filter(|&&b| b)
+                .count();
+            row_idx.push(j as u32);
+            val.push(1.0 + tau * degree as f64);
+            for (ok, i) in [(x + 1 < k, j + 1), (y + 1 < k, j + k)] {
+                if ok {
+                    row_idx.push(i as u32);
+                    val.push(-tau);
+                }
+            }
+            col_ptr.push(row_idx.len() as u32);
+        }
+        let points = (0..n)
+            .map(|j| glam::Vec3::new((j % k) as f32, (j / k) as f32, 0.0))
+            .collect();
+        (
+            LowerCsc {
+                col_ptr,
+                row_idx,
+                val,
+            },
+            points,
+        )
+    }
+
+    fn order(a: &LowerCsc, points: &[glam::Vec3]) -> Vec<u32> {
+        let (offsets, adjacency) = a.graph();
+        nested_dissection(&offsets, &adjacency, points)
+    }
+
+    /// faer's own numeric factorisation and solve on the same symbolic structure: the
+    /// independent reference.
+    fn faer_solve(a: &LowerCsc, order: &[u32], b: &mut [f64]) {
+        let Some(analysis) = Analysis::new(a, order) else {
+            panic!("no analysis");
+        };
+        let n = a.n();
+        let sym = &analysis.symbolic;
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &a.col_ptr, None, &a.row_idx);
+        let mut values = vec![0.0; sym.len_val()];
+        let mut mem =
+            MemBuffer::new(sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
+        let Ok(llt) = sym.factorize_numeric_llt(
+            &mut values,
+            SparseColMatRef::new(pattern, &a.val),
+            Side::Lower,
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut mem),
+            Default::default(),
+        ) else {
+            panic!("faer did not factorise");
+        };
+        let mut mem = MemBuffer::new(sym.solve_in_place_scratch::<f64>(1, Par::Seq));
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(b, n, 1),
+            Par::Seq,
+            MemStack::new(&mut mem),
+        );
+    }
+
+    #[test]
+    fn cholesky_matches_faer_and_does_not_depend_on_the_thread_count() {
+        let (a, points) = grid(150, 0.7);
+        let order = order(&a, &points);
+        let b: Vec<f64> = (0..a.n())
+            .map(|i| ((i * 7919) % 1000) as f64 / 1000.0)
+            .collect();
+        let run = |threads: usize| {
+            let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
+                panic!("no thread pool");
+            };
+            pool.install(|| {
+                let Some(llt) = Cholesky::factorize(&a, &order) else {
+                    panic!("the SPD matrix did not factorise");
+                };
+                let mut x = b.clone();
+                llt.solve_in_place(&mut x);
+                (llt.values, x)
+            })
+        };
+        let (values, x) = run(1);
+        for threads in [2, 3] {
+            let (v, y) = run(threads);
+            assert!(v == values && y == x, "{threads} threads differ");
+        }
+        let mut reference = b.clone();
+        faer_solve(&a, &order, &mut reference);
+        let scale = reference.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let err = x
+            .iter()
+            .zip(&reference)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max);
+        assert!(err <= 1e-13 * scale, "{err} of {scale}");
+        let mut ax = vec![0.0; a.n()];
+        a.mul(&x, &mut ax);
+        let res = ax
+            .iter()
+            .zip(&b)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max);
+        assert!(res < 1e-12, "residual {res}");
+    }
+
+    #[test]
+    fn cholesky_refuses_indefinite_matrices_and_bad_orders() {
+        let (mut a, points) = grid(40, 0.5);
+        let order = order(&a, &points);
+        let mut twice = order.clone();
+        twice[1] = twice[0];
+        assert!(Cholesky::factorize(&a, &twice).is_none());
+        assert!(Cholesky::factorize(&a, &order[1..]).is_none());
+        // A negative diagonal entry: not positive definite.
+        let j = 40 * 20 + 20;
+        a.val[a.col_ptr[j] as usize] = -1.0;
+        assert!(Cholesky::factorize(&a, &order).is_none());
     }
 }
