@@ -105,9 +105,12 @@ fn time_heat(
     raw: &[f64],
     steps: u32,
 ) -> (f64, f64, u64, Vec<f64>) {
-    let sigma = DiffusionParams::default().sigma * mesh.aabb_diagonal() as f64;
+    let params = DiffusionParams {
+        heat_steps: steps,
+        ..Default::default()
+    };
     let (wall, cpu) = (Instant::now(), process_cpu_secs());
-    let (out, phases) = heat_diffuse_phases(mesh, topology, raw, sigma, steps);
+    let (out, phases) = heat_diffuse_phases(mesh, topology, raw, &params);
     let (wall, cpu) = (wall.elapsed().as_secs_f64(), process_cpu_secs() - cpu);
     for p in &phases {
         println!(

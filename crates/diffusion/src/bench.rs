@@ -6,6 +6,7 @@ use std::time::Instant;
 use meshgaze_mesh::{Mesh, Topology};
 
 use crate::heat::{diffuse_with_options, HeatOptions};
+use crate::DiffusionParams;
 
 /// One phase of a run: its name, wall time and the process's CPU time (all threads) in it.
 #[derive(Debug, Clone)]
@@ -15,25 +16,18 @@ pub struct Phase {
     pub cpu_s: f64,
 }
 
-/// `heat_diffuse` (the heat mode of [`crate::diffuse`], same arguments and result) with the
-/// time of each phase.
+/// The heat mode of [`crate::diffuse`] (same arguments and result, `params.method` and
+/// `params.hcd_mode` aside) with the time of each phase.
 pub fn heat_diffuse_phases(
     mesh: &Mesh,
     topology: &Topology,
-    face_values: &[f64],
-    sigma_abs: f64,
-    steps: u32,
+    face_hits: &[f64],
+    params: &DiffusionParams,
 ) -> (Vec<f64>, Vec<Phase>) {
     let mut phases = Vec::new();
-    let options = HeatOptions::fitted(steps);
-    let out = diffuse_with_options(
-        mesh,
-        topology,
-        face_values,
-        sigma_abs,
-        options,
-        Some(&mut phases),
-    );
+    let sigma = params.sigma * mesh.aabb_diagonal() as f64;
+    let options = HeatOptions::fitted(params.heat_steps);
+    let out = diffuse_with_options(mesh, topology, face_hits, sigma, options, Some(&mut phases));
     (out, phases)
 }
 

@@ -6,58 +6,50 @@
 //! library calls), so that the scalar, SSE2, AVX2 and AVX-512 builds of a kernel give the same
 //! bits: results do not depend on the machine.
 
-/// Proof that the CPU has AVX2: zero-sized, and only [`Avx2::detect`] creates one.
-#[cfg(target_arch = "x86_64")]
-#[derive(Clone, Copy)]
-pub(crate) struct Avx2(());
+/// A zero-sized proof that the CPU has the features `$features` (all of `$detect`): only its
+/// `detect` creates one, and its `run` executes a closure compiled with them enabled.
+macro_rules! feature_token {
+    ($(#[$doc:meta])* $name:ident, $features:literal, $($detect:tt),+) => {
+        $(#[$doc])*
+        #[cfg(target_arch = "x86_64")]
+        #[derive(Clone, Copy)]
+        pub(crate) struct $name(());
 
-/// Proof that the CPU has AVX-512F and AVX2: zero-sized, and only [`Avx512::detect`] creates
-/// one.
-#[cfg(target_arch = "x86_64")]
-#[derive(Clone, Copy)]
-pub(crate) struct Avx512(());
+        #[cfg(target_arch = "x86_64")]
+        impl $name {
+            fn detect() -> Option<Self> {
+                ($(std::arch::is_x86_feature_detected!($detect))&&+).then_some($name(()))
+            }
 
-#[cfg(target_arch = "x86_64")]
-impl Avx2 {
-    fn detect() -> Option<Self> {
-        std::arch::is_x86_feature_detected!("avx2").then_some(Avx2(()))
-    }
-
-    /// Runs `f` compiled with AVX2 enabled.
-    #[inline(always)]
-    fn run<R>(self, f: impl FnOnce() -> R) -> R {
-        /// # Safety
-        /// The CPU must support AVX2.
-        #[target_feature(enable = "avx2")]
-        unsafe fn avx2<R>(f: impl FnOnce() -> R) -> R {
-            f()
+            /// Runs `f` compiled with the features enabled.
+            #[inline(always)]
+            fn run<R>(self, f: impl FnOnce() -> R) -> R {
+                /// # Safety
+                /// The CPU must support the features.
+                #[target_feature(enable = $features)]
+                unsafe fn enabled<R>(f: impl FnOnce() -> R) -> R {
+                    f()
+                }
+                // SAFETY: `self` exists only where the CPU has the features (see `detect`).
+                unsafe { enabled(f) }
+            }
         }
-        // SAFETY: `self` exists only where the CPU has AVX2 (see `detect`).
-        unsafe { avx2(f) }
-    }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-impl Avx512 {
-    fn detect() -> Option<Self> {
-        (std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx2"))
-        .then_some(Avx512(()))
-    }
-
-    /// Runs `f` compiled with AVX-512F and AVX2 enabled.
-    #[inline(always)]
-    fn run<R>(self, f: impl FnOnce() -> R) -> R {
-        /// # Safety
-        /// The CPU must support AVX-512F and AVX2.
-        #[target_feature(enable = "avx512f,avx2")]
-        unsafe fn avx512<R>(f: impl FnOnce() -> R) -> R {
-            f()
-        }
-        // SAFETY: `self` exists only where the CPU has AVX-512F and AVX2 (see `detect`).
-        unsafe { avx512(f) }
-    }
-}
+feature_token!(
+    /// Proof that the CPU has AVX2.
+    Avx2,
+    "avx2",
+    "avx2"
+);
+feature_token!(
+    /// Proof that the CPU has AVX-512F and AVX2.
+    Avx512,
+    "avx512f,avx2",
+    "avx512f",
+    "avx2"
+);
 
 /// The widest instruction set found, as the token that proves it.
 #[cfg(target_arch = "x86_64")]

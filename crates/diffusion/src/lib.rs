@@ -44,7 +44,8 @@ pub fn diffuse(
                 params.merge_radius_sigmas * sigma,
             ),
             HcdMode::Heat => {
-                heat::heat_diffuse(mesh, topology, face_hits, sigma, params.heat_steps)
+                let options = heat::HeatOptions::fitted(params.heat_steps);
+                heat::diffuse_with_options(mesh, topology, face_hits, sigma, options, None)
             }
         },
     }

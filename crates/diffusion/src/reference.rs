@@ -364,13 +364,8 @@ const KERNEL_FINE_CELL_SIGMAS: f64 = 0.25;
 /// counted by its area at its centroid. Kept as the reference for the current one in the tests and for
 /// [`heat_diffuse_reference`].
 pub(crate) fn kernel_mass_fine(hits: &Hits) -> Vec<f64> {
-    let Hits {
-        mesh,
-        topology,
-        values,
-        sigma,
-        region,
-    } = *hits;
+    let (mesh, topology, values) = (hits.mesh, hits.topology, hits.values);
+    let (sigma, region) = (hits.sigma, hits.region);
     let nf = mesh.faces.len();
     let flat = std::f64::consts::TAU * sigma * sigma;
     let mut z = vec![0.0; nf];

@@ -28,3 +28,11 @@ pub(crate) fn nearest_face(mesh: &Mesh, p: Vec3) -> usize {
         .min_by(|&a, &b| c[a].distance(p).total_cmp(&c[b].distance(p)))
         .unwrap_or(0)
 }
+
+/// The largest `|a_i - b_i|`.
+pub(crate) fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}

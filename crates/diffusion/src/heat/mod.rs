@@ -48,43 +48,6 @@ pub(crate) const MAX_STEPS: usize = 32;
 /// A kernel mass: Z per face (see [`kernel_mass`]).
 pub(crate) type KernelMassFn = fn(&Hits) -> Vec<f64>;
 
-/// Eq. 9 with the Gaussian of geodesic distance realised as the surface heat kernel,
-/// t = sigma^2/2.
-///
-/// `face_values` is S_raw per face (Eq. 8, hit counts as f64; missing or non-finite entries count
-/// as 0) and `sigma_abs` sigma_2 in mesh units (`params.sigma * aabb_diagonal`). The result is
-/// per-face S_diff on Eq. 9's scale, `sum_c S_raw(c) exp(-d^2 / (2 sigma^2))`: the heat from
-/// each hit carries the Gaussian's mass around it ([`kernel_mass`]; on a flat surface its 2-D
-/// integral 2 pi sigma^2), so that one hit peaks at about 1 on its own face, on open surfaces
-/// and also at boundaries, on thin tubes and on parts smaller than the kernel. On a flat
-/// surface the total `sum_f S_diff(f) area(f)` is `2 pi sigma^2 * sum_c S_raw(c)`. Unlike Eq. 9
-/// the kernel is not cut at 3 sigma (heat has no hard front; beyond it the Gaussian is below
-/// 1.1 % of its peak).
-///
-/// Each face's S_raw goes to its three vertices (1/3 each), diffuses for t = sigma^2 / 2 with
-/// `steps` solves (1 to 32; 4 is a good default, 6 is more accurate for 50 % more solve time)
-/// of one Cholesky factorisation (see the module doc), and each face reads the mean of its
-/// three vertex values. Degenerate faces carry no area or stiffness; they read their vertices
-/// like any other face (0 where they form a component of their own), and mass put on a vertex
-/// with no area is dropped. Values are clamped at 0: from 5 steps on the fit rings slightly
-/// below 0 in the far tail (-3e-4 of the peak).
-pub(crate) fn heat_diffuse(
-    mesh: &Mesh,
-    topology: &Topology,
-    face_values: &[f64],
-    sigma_abs: f64,
-    steps: u32,
-) -> Vec<f64> {
-    diffuse_with_options(
-        mesh,
-        topology,
-        face_values,
-        sigma_abs,
-        HeatOptions::fitted(steps),
-        None,
-    )
-}
-
 /// How [`diffuse_with_options`] runs: restricted to the hits' [`support`] or not, the
 /// integrator and the kernel mass.
 #[derive(Clone, Copy)]
@@ -95,7 +58,7 @@ pub(crate) struct HeatOptions {
 }
 
 impl HeatOptions {
-    /// [`heat_diffuse`]'s: the support, the fitted polynomial with `steps` solves (1 to
+    /// The heat mode's: the support, the fitted polynomial with `steps` solves (1 to
     /// [`MAX_STEPS`]) and [`kernel_mass`].
     pub(crate) fn fitted(steps: u32) -> Self {
         HeatOptions {
@@ -116,8 +79,29 @@ pub(crate) enum Integrator {
     BackwardEuler(usize),
 }
 
-/// [`heat_diffuse`] run as `options` say; with `phases`, the wall and CPU time of each phase
-/// are appended there.
+/// Eq. 9 with the Gaussian of geodesic distance realised as the surface heat kernel,
+/// t = sigma^2/2.
+///
+/// `face_values` is S_raw per face (Eq. 8, hit counts as f64; missing or non-finite entries count
+/// as 0) and `sigma_abs` sigma_2 in mesh units (`params.sigma * aabb_diagonal`). The result is
+/// per-face S_diff on Eq. 9's scale, `sum_c S_raw(c) exp(-d^2 / (2 sigma^2))`: the heat from
+/// each hit carries the Gaussian's mass around it ([`kernel_mass`]; on a flat surface its 2-D
+/// integral 2 pi sigma^2), so that one hit peaks at about 1 on its own face, on open surfaces
+/// and also at boundaries, on thin tubes and on parts smaller than the kernel. On a flat
+/// surface the total `sum_f S_diff(f) area(f)` is `2 pi sigma^2 * sum_c S_raw(c)`. Unlike Eq. 9
+/// the kernel is not cut at 3 sigma (heat has no hard front; beyond it the Gaussian is below
+/// 1.1 % of its peak).
+///
+/// Each face's S_raw goes to its three vertices (1/3 each), diffuses for t = sigma^2 / 2 with
+/// `steps` solves (1 to 32; 4 is a good default, 6 is more accurate for 50 % more solve time)
+/// of one Cholesky factorisation (see the module doc), and each face reads the mean of its
+/// three vertex values. Degenerate faces carry no area or stiffness; they read their vertices
+/// like any other face (0 where they form a component of their own), and mass put on a vertex
+/// with no area is dropped. Values are clamped at 0: from 5 steps on the fit rings slightly
+/// below 0 in the far tail (-3e-4 of the peak).
+///
+/// `options` say how (see [`HeatOptions::fitted`] for the heat mode's); with `phases`, the wall
+/// and CPU time of each phase are appended there.
 pub(crate) fn diffuse_with_options(
     mesh: &Mesh,
     topology: &Topology,

@@ -9,19 +9,22 @@ use crate::sparse::Solver;
 /// [`NODES_PER_DEGREE`] per coefficient (the integrand `exp(-a (1/r - 1)) / r` is smooth on
 /// (0, 1], so this resolves it far below the fit's own residual).
 const MIN_NODES: usize = 200;
+/// See [`MIN_NODES`].
 const NODES_PER_DEGREE: usize = 4;
 
-/// The shift `a` is scanned on a grid of this step (a in `(0, 8 m]`, at least `(0, 4]`),
-/// then refined by golden-section search around the best point for this many iterations
-/// (the bracket shrinks to `0.5 * 0.618^40`, about 2e-9).
+/// The shift `a` is first scanned on a grid of this step...
 const SCAN_STEP: f64 = 0.25;
+/// ... over `(0, SCAN_STEPS_PER_DEGREE * m * SCAN_STEP]`, ...
 const SCAN_STEPS_PER_DEGREE: usize = 8;
+/// ... and at least `(0, SCAN_MIN_STEPS * SCAN_STEP]`.
 const SCAN_MIN_STEPS: usize = 16;
+/// Then golden-section steps around the best grid point: the bracket shrinks to
+/// `0.5 * 0.618^40`, about 2e-9.
 const GOLDEN_ITERATIONS: usize = 40;
 
-/// Newton's iteration for the Legendre nodes: at most this many steps, stopping below this
-/// step (about the spacing of doubles near 1).
+/// Newton's iteration for the Legendre nodes stops after this many steps...
 const NEWTON_MAX_STEPS: usize = 100;
+/// ... or below this step (about the spacing of doubles near 1).
 const NEWTON_TOLERANCE: f64 = 1e-15;
 
 /// The shift `a` (tau = t / a) and Legendre coefficients `c_0..c_{m-1}` of

@@ -4,7 +4,7 @@
 use super::*;
 use crate::reference::kernel_mass_fine;
 use crate::sparse::cholesky::Cholesky;
-use crate::test_support::{nearest_face, Rng};
+use crate::test_support::{max_abs_diff, nearest_face, Rng};
 
 /// The heat mode with a choice of restricting to the support and of integrator.
 fn diffuse_with(
@@ -21,6 +21,22 @@ fn diffuse_with(
         mass: kernel_mass,
     };
     diffuse_with_options(m, t, v, s, options, None)
+}
+
+/// The heat mode as [`crate::diffuse`] runs it.
+fn heat_diffuse(m: &Mesh, t: &Topology, v: &[f64], s: f64, steps: u32) -> Vec<f64> {
+    diffuse_with_options(m, t, v, s, HeatOptions::fitted(steps), None)
+}
+
+/// The faces within 4 sigma of a hit (`distance(f)`) and, beside their values in `out`, Eq. 9's
+/// Gaussian there.
+fn near_gaussian(out: &[f64], distance: impl Fn(usize) -> f64, sigma: f64) -> (Vec<f64>, Vec<f64>) {
+    (0..out.len())
+        .filter_map(|f| {
+            let d = distance(f);
+            (d < 4.0 * sigma).then(|| (out[f], (-d * d / (2.0 * sigma * sigma)).exp()))
+        })
+        .unzip()
 }
 use glam::Vec3;
 use meshgaze_mesh::procedural::{demo_scene, grid_plane, icosphere, parallel_plates, u_strip};
@@ -43,19 +59,12 @@ fn flat_single_hit(integrator: Integrator) -> (f64, f64, f64) {
         integrator,
     );
     let centroids = mesh.face_centroids();
-    let (mut h, mut g) = (Vec::new(), Vec::new());
-    for (f, c) in centroids.iter().enumerate() {
-        let d = c.distance(centroids[hit]) as f64;
-        if d < 4.0 * sigma {
-            h.push(out[f]);
-            g.push((-d * d / (2.0 * sigma * sigma)).exp());
-        }
-    }
-    let max_err = h
-        .iter()
-        .zip(&g)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let (h, g) = near_gaussian(
+        &out,
+        |f| centroids[f].distance(centroids[hit]) as f64,
+        sigma,
+    );
+    let max_err = max_abs_diff(&h, &g);
     (
         meshgaze_metrics::cc(&h, &g).unwrap_or(f64::NAN),
         max_err,
@@ -181,14 +190,7 @@ fn heat_keeps_eq9s_scale_at_boundaries_small_parts_and_thin_tubes() {
     let hit = nearest_face(&mesh, Vec3::new(0.0, -0.5, 0.0));
     let out = single(&mesh, hit, sigma);
     let c = mesh.face_centroids();
-    let (mut h, mut g) = (Vec::new(), Vec::new());
-    for (f, x) in c.iter().enumerate() {
-        let d = x.distance(c[hit]) as f64;
-        if d < 4.0 * sigma {
-            h.push(out[f]);
-            g.push((-d * d / (2.0 * sigma * sigma)).exp());
-        }
-    }
+    let (h, g) = near_gaussian(&out, |f| c[f].distance(c[hit]) as f64, sigma);
     let cc = meshgaze_metrics::cc(&h, &g).unwrap_or(f64::NAN);
     println!("boundary: peak {:.4}, CC {cc:.5}", out[hit]);
     assert!(
@@ -230,14 +232,7 @@ fn heat_keeps_eq9s_scale_at_boundaries_small_parts_and_thin_tubes() {
     let hit = nearest_face(&mesh, Vec3::new(0.0025, 0.0, 0.25));
     let out = single(&mesh, hit, sigma);
     let c = mesh.face_centroids();
-    let (mut h, mut g) = (Vec::new(), Vec::new());
-    for (f, x) in c.iter().enumerate() {
-        let d = (x.z - c[hit].z).abs() as f64;
-        if d < 4.0 * sigma {
-            h.push(out[f]);
-            g.push((-d * d / (2.0 * sigma * sigma)).exp());
-        }
-    }
+    let (h, g) = near_gaussian(&out, |f| (c[f].z - c[hit].z).abs() as f64, sigma);
     let cc = meshgaze_metrics::cc(&h, &g).unwrap_or(f64::NAN);
     println!("thin tube: peak {:.4}, CC {cc:.5}", out[hit]);
     assert!(
@@ -366,11 +361,7 @@ fn heat_restricted_to_the_support_matches_the_whole_mesh_solve() {
     let whole = diffuse_with(&mesh, &topo, false, &raw, sigma, Integrator::Fitted(4));
     let restricted = heat_diffuse(&mesh, &topo, &raw, sigma, 4);
     let peak = whole.iter().copied().fold(0.0, f64::max);
-    let err = whole
-        .iter()
-        .zip(&restricted)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let err = max_abs_diff(&whole, &restricted);
     println!(
         "support: {inside} of {} faces, max difference {:.2e} of the peak",
         mesh.faces.len(),
@@ -390,14 +381,11 @@ fn heat_on_a_sphere_follows_the_great_circle_gaussian() {
     raw[hit] = 1.0;
     let out = heat_diffuse(&mesh, &topo, &raw, sigma, 4);
     let dir = centroids[hit].normalize().as_dvec3();
-    let (mut h, mut g) = (Vec::new(), Vec::new());
-    for (f, c) in centroids.iter().enumerate() {
-        let gd = c.normalize().as_dvec3().dot(dir).clamp(-1.0, 1.0).acos();
-        if gd < 4.0 * sigma {
-            h.push(out[f]);
-            g.push((-gd * gd / (2.0 * sigma * sigma)).exp());
-        }
-    }
+    let great_circle = |f: usize| {
+        let c = centroids[f].normalize().as_dvec3();
+        c.dot(dir).clamp(-1.0, 1.0).acos()
+    };
+    let (h, g) = near_gaussian(&out, great_circle, sigma);
     let cc = meshgaze_metrics::cc(&h, &g).unwrap_or(f64::NAN);
     println!("sphere: CC {cc:.5}, peak {:.4}", out[hit]);
     assert!(cc > 0.99, "CC {cc}");
@@ -520,21 +508,13 @@ fn heat_cholesky_and_cg_solve_the_same_system() {
     let (mut x1, mut x2) = (b.clone(), b.clone());
     Solver::Cholesky(Box::new(llt)).solve(&mut x1);
     crate::sparse::cg::solve(&matrix, &mut x2);
-    let err = x1
-        .iter()
-        .zip(&x2)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let err = max_abs_diff(&x1, &x2);
     let scale = x1.iter().map(|v| v.abs()).fold(0.0, f64::max);
     assert!(err < 1e-8 * scale, "{err} vs {scale}");
     // And the solution solves the system.
     let mut ax = vec![0.0; b.len()];
     matrix.mul(&x1, &mut ax);
-    let res = ax
-        .iter()
-        .zip(&b)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let res = max_abs_diff(&ax, &b);
     assert!(res < 1e-10, "residual {res}");
 }
 

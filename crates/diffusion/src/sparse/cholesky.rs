@@ -493,6 +493,7 @@ impl Factorisation<'_> {
 mod tests {
     use super::*;
     use crate::sparse::nested_dissection::nested_dissection;
+    use crate::test_support::max_abs_diff;
     use faer::sparse::SparseColMatRef;
 
     /// `I + tau K` with `K` the 5-point Laplacian of a `k x k` grid (lower CSC), and the grid's
@@ -594,19 +595,11 @@ mod tests {
         let mut reference = b.clone();
         faer_solve(&a, &order, &mut reference);
         let scale = reference.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        let err = x
-            .iter()
-            .zip(&reference)
-            .map(|(p, q)| (p - q).abs())
-            .fold(0.0, f64::max);
+        let err = max_abs_diff(&x, &reference);
         assert!(err <= 1e-13 * scale, "{err} of {scale}");
         let mut ax = vec![0.0; a.n()];
         a.mul(&x, &mut ax);
-        let res = ax
-            .iter()
-            .zip(&b)
-            .map(|(p, q)| (p - q).abs())
-            .fold(0.0, f64::max);
+        let res = max_abs_diff(&ax, &b);
         assert!(res < 1e-12, "residual {res}");
     }
 
