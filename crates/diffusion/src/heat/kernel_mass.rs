@@ -113,25 +113,7 @@ fn lump(
     let fine_side = KERNEL_CELL_SIGMAS * sigma;
     let side = KERNEL_SUM_CELL_SIGMAS * sigma;
     let ratio = (KERNEL_SUM_CELL_SIGMAS / KERNEL_CELL_SIGMAS).round() as i64;
-    // Per face (in parallel): centroid, area and fine grid cell.
-    let per_face: Vec<(DVec3, f64, [i64; 3])> = (0..nf)
-        .into_par_iter()
-        .map(|f| {
-            let [a, b, c] = mesh.faces[f].map(|i| {
-                mesh.positions
-                    .get(i as usize)
-                    .map_or(DVec3::ZERO, |p| p.as_dvec3())
-            });
-            let x = (a + b + c) / 3.0;
-            let area = 0.5 * (b - a).cross(c - a).length();
-            let q = (x / fine_side).floor();
-            (
-                x,
-                if area.is_finite() { area } else { 0.0 },
-                [q.x as i64, q.y as i64, q.z as i64],
-            )
-        })
-        .collect();
+    let per_face = face_cells(mesh, fine_side);
     type Key = (u32, i64, i64, i64);
     let mut ids: FxHashMap<Key, u32> = FxHashMap::default();
     let mut cell_of = vec![u32::MAX; nf];
@@ -204,6 +186,28 @@ fn lump(
         group_of,
         groups,
     }
+}
+
+/// Per face (in parallel): centroid, area (0 where not finite) and grid cell of side `side`.
+fn face_cells(mesh: &Mesh, side: f64) -> Vec<(DVec3, f64, [i64; 3])> {
+    (0..mesh.faces.len())
+        .into_par_iter()
+        .map(|f| {
+            let [a, b, c] = mesh.faces[f].map(|i| {
+                mesh.positions
+                    .get(i as usize)
+                    .map_or(DVec3::ZERO, |p| p.as_dvec3())
+            });
+            let x = (a + b + c) / 3.0;
+            let area = 0.5 * (b - a).cross(c - a).length();
+            let q = (x / side).floor();
+            (
+                x,
+                if area.is_finite() { area } else { 0.0 },
+                [q.x as i64, q.y as i64, q.z as i64],
+            )
+        })
+        .collect()
 }
 
 /// Per cell: centroid, and the Gaussian's Taylor terms at it (see [`Cell`]).

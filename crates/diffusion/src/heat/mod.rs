@@ -37,7 +37,7 @@ use kernel_mass::flat_kernel_mass;
 
 use crate::bench::{Phase, Stopwatch};
 use crate::sparse::nested_dissection::nested_dissection;
-use crate::sparse::Solver;
+use crate::sparse::{Analysed, Solver};
 use laplacian::CotanLaplacian;
 use resolvent::{apply_polynomial, resolvent_polynomial};
 use support::{support, SUPPORT_SIGMAS};
@@ -165,17 +165,7 @@ pub(crate) fn diffuse_with_options(
                 })
             })
         },
-        || {
-            let positions: Vec<glam::Vec3> = laplacian
-                .vertex
-                .iter()
-                .map(|&v| mesh.positions[v as usize])
-                .collect();
-            let matrix = laplacian.shifted(tau);
-            let (offsets, adjacency) = matrix.graph();
-            let order = nested_dissection(&offsets, &adjacency, &positions);
-            Solver::analyse(matrix, &order)
-        },
+        || analyse(mesh, &laplacian, tau),
     );
     clock.lap("kernel masses | ordering, symbolic analysis");
     // === Numeric factorisation
@@ -183,24 +173,56 @@ pub(crate) fn diffuse_with_options(
     clock.lap("numeric factorisation");
     // === Solves
     let rhs = heat_sources(&laplacian, &values, &z);
-    let density = match integrator {
-        Integrator::Fitted(_) => apply_polynomial(&solver, &laplacian.lumped_mass, rhs, &coeffs),
+    let density = propagate(&solver, &laplacian.lumped_mass, rhs, integrator, &coeffs);
+    drop(solver);
+    clock.lap("solves");
+    // === Faces read their corners
+    let out = corner_means(&laplacian, &density);
+    clock.lap("face values");
+    out
+}
+
+/// The ordering of the vertices (nested dissection at their positions) and the symbolic
+/// Cholesky analysis of the resolvent's matrix `M + tau L`.
+fn analyse(mesh: &Mesh, laplacian: &CotanLaplacian, tau: f64) -> Analysed {
+    let positions: Vec<glam::Vec3> = laplacian
+        .vertex
+        .iter()
+        .map(|&v| mesh.positions[v as usize])
+        .collect();
+    let matrix = laplacian.shifted(tau);
+    let (offsets, adjacency) = matrix.graph();
+    let order = nested_dissection(&offsets, &adjacency, &positions);
+    Solver::analyse(matrix, &order)
+}
+
+/// The density after time t from `rhs = M u0`: the fitted resolvent polynomial (`coeffs`) or
+/// backward Euler, `integrator`'s solves with `solver`.
+fn propagate(
+    solver: &Solver,
+    lumped_mass: &[f64],
+    rhs: Vec<f64>,
+    integrator: Integrator,
+    coeffs: &[f64],
+) -> Vec<f64> {
+    match integrator {
+        Integrator::Fitted(_) => apply_polynomial(solver, lumped_mass, rhs, coeffs),
         Integrator::BackwardEuler(n) => {
             let mut u = rhs;
             solver.solve(&mut u);
             for _ in 1..n.max(1) {
-                u.iter_mut()
-                    .zip(&laplacian.lumped_mass)
-                    .for_each(|(x, m)| *x *= m);
+                u.iter_mut().zip(lumped_mass).for_each(|(x, m)| *x *= m);
                 solver.solve(&mut u);
             }
             u
         }
-    };
-    drop(solver);
-    clock.lap("solves");
-    // === Faces read their corners
-    let out = laplacian
+    }
+}
+
+/// Each face's value: the mean of its corners' densities, clamped at 0 (0 for faces not solved
+/// for).
+fn corner_means(laplacian: &CotanLaplacian, density: &[f64]) -> Vec<f64> {
+    laplacian
         .corners
         .par_iter()
         .map(|corners| {
@@ -210,9 +232,7 @@ pub(crate) fn diffuse_with_options(
                 .sum();
             (s / 3.0).max(0.0)
         })
-        .collect();
-    clock.lap("face values");
-    out
+        .collect()
 }
 
 /// The right-hand side `M u0`: each hit's mass, S_raw times its kernel mass Z, onto the face's

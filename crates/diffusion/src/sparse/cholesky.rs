@@ -394,6 +394,55 @@ impl Factorisation<'_> {
         });
     }
 
+    /// Subtracts descendant `d`'s update `L_d L_d^T` from the block `ls` of the supernode with
+    /// columns `s_start..s_end` and `s_nrows` rows (`scratch.local` holds its rows' positions);
+    /// false when `d`'s block cannot be read.
+    fn update(
+        &self,
+        d: usize,
+        (s_start, s_end, s_nrows): (usize, usize, usize),
+        ls: &mut [f64],
+        scratch: &mut Scratch,
+    ) -> bool {
+        let sym = self.sym;
+        let Ok(ld) = self.blocks[d].lock() else {
+            return false;
+        };
+        let d_pattern = sym.supernode(d).pattern();
+        let d_ncols = (sym.supernode_end()[d] - sym.supernode_begin()[d]) as usize;
+        let d_nrows = d_ncols + d_pattern.len();
+        let first = d_pattern.partition_point(|&r| (r as usize) < s_start);
+        let mid = d_pattern[first..].partition_point(|&r| (r as usize) < s_end);
+        let rows = &d_pattern[first..];
+        let m = rows.len();
+        let ld = MatRef::from_column_major_slice(&ld[..], d_nrows, d_ncols);
+        let below = ld.subrows(d_ncols + first, m);
+        let across = ld.subrows(d_ncols + first, mid);
+        scratch.update.clear();
+        scratch.update.resize(m * mid, 0.0);
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut scratch.update, m, mid),
+            Accum::Replace,
+            below,
+            across.transpose(),
+            1.0,
+            DENSE_PAR,
+        );
+        for (j, &cj) in rows[..mid].iter().enumerate() {
+            let col = &mut ls[(cj as usize - s_start) * s_nrows..][..s_nrows];
+            let upd = &scratch.update[j * m..][..m];
+            for (i, &ri) in rows.iter().enumerate().skip(j) {
+                let row = if i < mid {
+                    ri as usize - s_start
+                } else {
+                    scratch.local[ri as usize] as usize
+                };
+                col[row] -= upd[i];
+            }
+        }
+        true
+    }
+
     /// Factorises supernode `s` once its descendants are: its columns of `A`, less the
     /// updates `L_d L_d^T` of the descendants that reach them, then the dense Cholesky of its
     /// diagonal block and the triangular solve of the rows below.
@@ -432,42 +481,9 @@ impl Factorisation<'_> {
         }
         // === Updates from the descendants, in increasing order
         for &d in self.tree.descendants(s) {
-            let d = d as usize;
-            let Ok(ld) = self.blocks[d].lock() else {
+            if !self.update(d as usize, (s_start, s_end, s_nrows), ls, scratch) {
                 self.failed.store(true, Ordering::Relaxed);
                 return;
-            };
-            let d_pattern = sym.supernode(d).pattern();
-            let d_ncols = (sym.supernode_end()[d] - sym.supernode_begin()[d]) as usize;
-            let d_nrows = d_ncols + d_pattern.len();
-            let first = d_pattern.partition_point(|&r| (r as usize) < s_start);
-            let mid = d_pattern[first..].partition_point(|&r| (r as usize) < s_end);
-            let rows = &d_pattern[first..];
-            let m = rows.len();
-            let ld = MatRef::from_column_major_slice(&ld[..], d_nrows, d_ncols);
-            let below = ld.subrows(d_ncols + first, m);
-            let across = ld.subrows(d_ncols + first, mid);
-            scratch.update.clear();
-            scratch.update.resize(m * mid, 0.0);
-            matmul(
-                MatMut::from_column_major_slice_mut(&mut scratch.update, m, mid),
-                Accum::Replace,
-                below,
-                across.transpose(),
-                1.0,
-                DENSE_PAR,
-            );
-            for (j, &cj) in rows[..mid].iter().enumerate() {
-                let col = &mut ls[(cj as usize - s_start) * s_nrows..][..s_nrows];
-                let upd = &scratch.update[j * m..][..m];
-                for (i, &ri) in rows.iter().enumerate().skip(j) {
-                    let row = if i < mid {
-                        ri as usize - s_start
-                    } else {
-                        scratch.local[ri as usize] as usize
-                    };
-                    col[row] -= upd[i];
-                }
             }
         }
         // === Dense factorisation of the supernode
