@@ -6,42 +6,81 @@
 //! library calls), so that the scalar, SSE2, AVX2 and AVX-512 builds of a kernel give the same
 //! bits: results do not depend on the machine.
 
+/// A zero-sized proof that the CPU has the features `$features` (all of `$detect`): only its
+/// `detect` creates one, and its `run` executes a closure compiled with them enabled.
+macro_rules! feature_token {
+    ($(#[$doc:meta])* $name:ident, $features:literal, $($detect:tt),+) => {
+        $(#[$doc])*
+        #[cfg(target_arch = "x86_64")]
+        #[derive(Clone, Copy)]
+        pub(crate) struct $name(());
+
+        #[cfg(target_arch = "x86_64")]
+        impl $name {
+            fn detect() -> Option<Self> {
+                ($(std::arch::is_x86_feature_detected!($detect))&&+).then_some($name(()))
+            }
+
+            /// Runs `f` compiled with the features enabled.
+            #[inline(always)]
+            fn run<R>(self, f: impl FnOnce() -> R) -> R {
+                /// # Safety
+                /// The CPU must support the features.
+                #[target_feature(enable = $features)]
+                unsafe fn enabled<R>(f: impl FnOnce() -> R) -> R {
+                    f()
+                }
+                // SAFETY: `self` exists only where the CPU has the features (see `detect`).
+                unsafe { enabled(f) }
+            }
+        }
+    };
+}
+
+feature_token!(
+    /// Proof that the CPU has AVX2.
+    Avx2,
+    "avx2",
+    "avx2"
+);
+feature_token!(
+    /// Proof that the CPU has AVX-512F and AVX2.
+    Avx512,
+    "avx512f,avx2",
+    "avx512f",
+    "avx2"
+);
+
+/// The widest instruction set found, as the token that proves it.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+enum Level {
+    Avx512(Avx512),
+    Avx2(Avx2),
+    Plain,
+}
+
 /// Runs `f` compiled for AVX-512 or AVX2 when the CPU has them (checked once, then cached), or
 /// as plain code otherwise. `f` should be `#[inline(always)]` so that it is compiled into each
 /// variant.
 #[inline(always)]
-pub fn dispatch<R>(f: impl FnOnce() -> R) -> R {
+pub(crate) fn dispatch<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     {
-        use std::sync::atomic::{AtomicU8, Ordering};
-        // 0 unknown, 1 plain, 2 AVX2, 3 AVX-512.
-        static LEVEL: AtomicU8 = AtomicU8::new(0);
-        let mut level = LEVEL.load(Ordering::Relaxed);
-        if level == 0 {
-            level = if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx2")
-            {
-                3
-            } else if std::arch::is_x86_feature_detected!("avx2") {
-                2
+        static LEVEL: std::sync::OnceLock<Level> = std::sync::OnceLock::new();
+        let level = *LEVEL.get_or_init(|| {
+            if let Some(t) = Avx512::detect() {
+                Level::Avx512(t)
+            } else if let Some(t) = Avx2::detect() {
+                Level::Avx2(t)
             } else {
-                1
-            };
-            LEVEL.store(level, Ordering::Relaxed);
-        }
-        #[target_feature(enable = "avx512f,avx2")]
-        unsafe fn avx512<R>(f: impl FnOnce() -> R) -> R {
-            f()
-        }
-        #[target_feature(enable = "avx2")]
-        unsafe fn avx2<R>(f: impl FnOnce() -> R) -> R {
-            f()
-        }
+                Level::Plain
+            }
+        });
         match level {
-            // SAFETY: the CPU supports the features (checked above).
-            3 => unsafe { avx512(f) },
-            2 => unsafe { avx2(f) },
-            _ => f(),
+            Level::Avx512(t) => t.run(f),
+            Level::Avx2(t) => t.run(f),
+            Level::Plain => f(),
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
@@ -52,7 +91,7 @@ pub fn dispatch<R>(f: impl FnOnce() -> R) -> R {
 
 /// `exp(x)` for `x` in [-700, 0] to about 2e-13 relative error (`exp(-700)` below -700).
 #[inline(always)]
-pub fn exp_neg_f64(x: f64) -> f64 {
+pub(crate) fn exp_neg_f64(x: f64) -> f64 {
     const LN2_HI: f64 = 0.693_147_180_369_123_8;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const INV_LN2: f64 = std::f64::consts::LOG2_E;
@@ -88,7 +127,7 @@ pub fn exp_neg_f64(x: f64) -> f64 {
 #[inline(always)]
 // The linear coefficient is fitted, close to but not ln 2.
 #[allow(clippy::approx_constant)]
-pub fn exp2_f32(y: f32) -> f32 {
+pub(crate) fn exp2_f32(y: f32) -> f32 {
     // Rounds to the nearest integer for |v| < 2^22.
     const MAGIC: f32 = 12_582_912.0;
     let y = if y < -126.0 { -126.0 } else { y };
