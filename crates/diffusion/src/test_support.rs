@@ -2,17 +2,19 @@
 
 use glam::Vec3;
 use meshgaze_mesh::Mesh;
+use rand::{RngCore, SeedableRng};
 
-/// Small deterministic generator (SplitMix64, Steele, Lea and Flood 2014) for test inputs.
-pub(crate) struct Rng(pub(crate) u64);
+/// Small deterministic generator for test inputs: SplitMix64 (Steele, Lea and Flood 2014),
+/// as every seeded stream of the project.
+pub(crate) struct Rng(rand_xoshiro::SplitMix64);
 
 impl Rng {
+    pub(crate) fn new(seed: u64) -> Rng {
+        Rng(rand_xoshiro::SplitMix64::seed_from_u64(seed))
+    }
+
     pub(crate) fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// Uniform in `0..n` (up to a bias of `n / 2^64`).

@@ -282,7 +282,7 @@ fn heat_never_crosses_the_gap_between_parallel_plates() {
     let topo = Topology::build(&mesh);
     let sigma = 0.02 * mesh.aabb_diagonal() as f64;
     let half = mesh.faces.len() / 2;
-    let mut rng = Rng(7);
+    let mut rng = Rng::new(7);
     let mut raw = vec![0.0; mesh.faces.len()];
     let centroids = mesh.face_centroids();
     for _ in 0..200 {
@@ -344,7 +344,7 @@ fn heat_restricted_to_the_support_matches_the_whole_mesh_solve() {
     let sigma = 0.02 * mesh.aabb_diagonal() as f64;
     let centroids = mesh.face_centroids();
     // A cluster of hits around one point, as from a few fixations.
-    let mut rng = Rng(9);
+    let mut rng = Rng::new(9);
     let mut raw = vec![0.0; mesh.faces.len()];
     let centre = Vec3::new(0.6, -0.3, 0.74).normalize();
     let near: Vec<usize> = (0..mesh.faces.len())
@@ -436,7 +436,7 @@ fn heat_handles_degenerate_faces_and_keeps_components_apart() {
     let nf = mesh.faces.len();
     let comp = &topo.face_component;
     // Hits everywhere, degenerate faces included: all finite.
-    let mut rng = Rng(3);
+    let mut rng = Rng::new(3);
     let mut raw = vec![0.0; nf];
     for _ in 0..5000 {
         raw[rng.below(nf)] += 1.0;
@@ -501,7 +501,7 @@ fn heat_cholesky_and_cg_solve_the_same_system() {
     let Some(llt) = Cholesky::factorize(&matrix, &order) else {
         panic!("the SPD matrix did not factorise");
     };
-    let mut rng = Rng(11);
+    let mut rng = Rng::new(11);
     let b: Vec<f64> = (0..system.lumped_mass.len())
         .map(|_| rng.below(1000) as f64 / 1000.0)
         .collect();
@@ -522,7 +522,7 @@ fn heat_cholesky_and_cg_solve_the_same_system() {
 fn heat_does_not_depend_on_the_thread_count() {
     let mesh = icosphere(1.0, 5);
     let topo = Topology::build(&mesh);
-    let mut rng = Rng(13);
+    let mut rng = Rng::new(13);
     let mut raw = vec![0.0; mesh.faces.len()];
     for _ in 0..3000 {
         raw[rng.below(mesh.faces.len())] += 1.0;
