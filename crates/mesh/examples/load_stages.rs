@@ -1,0 +1,84 @@
+//! Times the stages of loading and preparing meshes: parse (read and validate), weld,
+//! topology and orientation, each the median of `--repeat` runs.
+//!
+//! `cargo run --release -p meshgaze-mesh --example load_stages -- [--repeat N] MESH...`
+//!
+//! `--write-obj OUT MESH` instead writes MESH as a plain OBJ (`v` and `f` lines, coordinates
+//! in the shortest form that reads back to the same `f32`), to time the OBJ reader on a mesh of
+//! the same size.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use meshgaze_mesh::io::{self, LoadOptions};
+use meshgaze_mesh::{orient, Topology};
+
+/// Weld tolerance for the weld stage: a fraction of the AABB diagonal, as `--weld` takes.
+const WELD_TOLERANCE: f32 = 1e-6;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn write_obj(out: &Path, mesh: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    let (mesh, _) = io::load(mesh, &LoadOptions::default())?;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(out)?);
+    for p in &mesh.positions {
+        writeln!(w, "v {} {} {}", p.x, p.y, p.z)?;
+    }
+    for [a, b, c] in &mesh.faces {
+        writeln!(w, "f {} {} {}", a + 1, b + 1, c + 1)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1).peekable();
+    let mut repeat = 5usize;
+    let mut paths: Vec<PathBuf> = Vec::new();
+    while let Some(a) = args.next() {
+        if a == "--repeat" {
+            repeat = args.next().ok_or("--repeat needs a number")?.parse()?;
+        } else if a == "--write-obj" {
+            let out = args.next().ok_or("--write-obj needs an output")?;
+            let mesh = args.next().ok_or("--write-obj needs a mesh")?;
+            return write_obj(Path::new(&out), Path::new(&mesh));
+        } else {
+            paths.push(a.into());
+        }
+    }
+    let weld = LoadOptions {
+        weld_tolerance: Some(WELD_TOLERANCE),
+        ..LoadOptions::default()
+    };
+    println!("mesh\tparse_s\tweld_s\ttopology_s\torient_s\ttotal_s");
+    for path in &paths {
+        let mut stages: [Vec<f64>; 4] = Default::default();
+        for _ in 0..repeat.max(1) {
+            let t0 = Instant::now();
+            let (mut mesh, _) = io::load(path, &LoadOptions::default())?;
+            let t1 = Instant::now();
+            io::load(path, &weld)?;
+            let t2 = Instant::now();
+            let topology = Topology::build(&mesh);
+            let t3 = Instant::now();
+            orient::orient_consistently(&mut mesh, &topology);
+            let t4 = Instant::now();
+            stages[0].push((t1 - t0).as_secs_f64());
+            // Welding is the difference between loading with and without it.
+            stages[1].push(((t2 - t1) - (t1 - t0)).as_secs_f64().max(0.0));
+            stages[2].push((t3 - t2).as_secs_f64());
+            stages[3].push((t4 - t3).as_secs_f64());
+        }
+        let [parse, weld, topology, orient] = stages.map(median);
+        println!(
+            "{}\t{parse:.3}\t{weld:.3}\t{topology:.3}\t{orient:.3}\t{:.3}",
+            path.display(),
+            parse + topology + orient
+        );
+    }
+    Ok(())
+}
