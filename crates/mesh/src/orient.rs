@@ -7,6 +7,7 @@
 
 use std::collections::VecDeque;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::{Mesh, Topology};
@@ -73,43 +74,50 @@ pub fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport
         }
     }
 
-    // Closed components: negative signed volume means inward normals.
-    let comps = topology.component_faces();
-    let mut boundary = vec![false; comps.len()];
+    // Closed components: negative signed volume means inward normals. A component is open if
+    // one of its faces has an edge (of distinct corners) without a neighbour across it.
+    let open_face: Vec<bool> = (0..nf)
+        .into_par_iter()
+        .map(|f| {
+            let [a, b, c] = mesh.faces[f];
+            let distinct = a != b && b != c && a != c;
+            distinct
+                && [(a, b), (b, c), (c, a)].into_iter().any(|(u, v)| {
+                    let e = [u.min(v), u.max(v)];
+                    !topology.face_neighbors.row(f).iter().any(|n| n.edge == e)
+                })
+        })
+        .collect();
+    // Signed volume terms (divergence theorem, six times the tetrahedron volume per face),
+    // computed in parallel and summed per component in face order.
+    let volume_terms: Vec<f64> = (0..nf)
+        .into_par_iter()
+        .map(|f| {
+            let [p, q, r] = mesh.triangle(f);
+            p.as_dvec3().dot(q.as_dvec3().cross(r.as_dvec3()))
+        })
+        .collect();
+    let components = topology.stats.components;
+    let mut boundary = vec![false; components];
+    let mut volume = vec![0.0f64; components];
     for f in 0..nf {
-        let [a, b, c] = mesh.faces[f];
-        let distinct = a != b && b != c && a != c;
-        if distinct {
-            for (u, v) in [(a, b), (b, c), (c, a)] {
-                let e = [u.min(v), u.max(v)];
-                if !topology.face_neighbors.row(f).iter().any(|n| n.edge == e) {
-                    boundary[topology.face_component[f] as usize] = true;
-                }
-            }
-        }
+        let c = topology.face_component[f] as usize;
+        boundary[c] |= open_face[f];
+        volume[c] += volume_terms[f];
     }
-    for (c, faces) in comps.iter().enumerate() {
-        if boundary[c] {
-            continue;
-        }
-        let volume: f64 = faces
-            .iter()
-            .map(|&f| {
-                let [p, q, r] = mesh.triangle(f as usize);
-                p.as_dvec3().dot(q.as_dvec3().cross(r.as_dvec3()))
-            })
-            .sum();
-        if volume < 0.0 {
-            report.components_turned_outward += 1;
-            for &f in faces {
-                mesh.flip_face(f as usize);
-            }
-        }
-    }
+    let inward: Vec<bool> = (0..components)
+        .map(|c| !boundary[c] && volume[c] < 0.0)
+        .collect();
+    report.components_turned_outward = inward.iter().filter(|&&i| i).count();
+    mesh.faces
+        .par_iter_mut()
+        .zip(topology.face_component.par_iter())
+        .filter(|(_, &c)| inward[c as usize])
+        .for_each(|(face, _)| face.swap(1, 2));
     report.faces_flipped = mesh
         .faces
-        .iter()
-        .zip(&original)
+        .par_iter()
+        .zip(original.par_iter())
         .filter(|(a, b)| a != b)
         .count();
     report

@@ -95,58 +95,155 @@ impl DisjointSets {
     }
 }
 
-fn csr_from_pairs<T: Copy + Send>(rows: usize, mut pairs: Vec<(u32, T)>) -> Csr<T> {
-    pairs.par_sort_by_key(|p| p.0);
-    let mut offsets = vec![0u32; rows + 1];
-    for &(r, _) in &pairs {
-        offsets[r as usize + 1] += 1;
-    }
-    for i in 0..rows {
-        offsets[i + 1] += offsets[i];
-    }
-    Csr {
-        offsets,
-        items: pairs.into_iter().map(|p| p.1).collect(),
+impl<T: Copy + Default> Csr<T> {
+    /// Groups `pairs` `(row, item)` by row with a counting sort (stable: the items of a row keep
+    /// the order of `pairs`). Linear in `rows + pairs.len()`.
+    fn from_pairs(rows: usize, pairs: &[(u32, T)]) -> Csr<T> {
+        let mut offsets = vec![0u32; rows + 1];
+        for &(r, _) in pairs {
+            offsets[r as usize + 1] += 1;
+        }
+        for i in 0..rows {
+            offsets[i + 1] += offsets[i];
+        }
+        let mut cursor = offsets[..rows].to_vec();
+        let mut items = vec![T::default(); pairs.len()];
+        for &(r, item) in pairs {
+            let slot = &mut cursor[r as usize];
+            items[*slot as usize] = item;
+            *slot += 1;
+        }
+        Csr { offsets, items }
     }
 }
 
-impl Topology {
-    /// Builds the topology of `mesh`. Edges with a repeated vertex (from degenerate faces) are
-    /// ignored. O(F log F).
-    pub fn build(mesh: &Mesh) -> Self {
-        let nf = mesh.faces.len();
-        let nv = mesh.positions.len();
-        // Every undirected edge occurrence, keyed (lo << 32 | hi), sorted to group shared edges.
-        let mut edges: Vec<(u64, u32)> = mesh
-            .faces
-            .par_iter()
-            .enumerate()
-            .flat_map_iter(|(f, &[a, b, c])| {
-                [(a, b), (b, c), (c, a)]
-                    .into_iter()
-                    .filter(|(u, v)| u != v)
-                    .map(move |(u, v)| (((u.min(v) as u64) << 32) | u.max(v) as u64, f as u32))
-            })
-            .collect();
-        edges.par_sort_unstable();
+/// One occurrence of an undirected edge `lo < hi` in face `face`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct EdgeUse {
+    hi: u32,
+    face: u32,
+}
 
-        let mut stats = TopologyStats::default();
-        let mut pairs: Vec<(u32, FaceNeighbor)> = Vec::with_capacity(edges.len());
-        let mut boundary_sets = DisjointSets::new(nv);
-        let mut boundary_vertices: Vec<u32> = Vec::new();
-        let mut ring: Vec<(u32, u32)> = Vec::with_capacity(edges.len());
-        let mut i = 0;
-        while i < edges.len() {
-            let key = edges[i].0;
-            let mut j = i + 1;
-            while j < edges.len() && edges[j].0 == key {
-                j += 1;
+/// Every edge occurrence of `faces`, grouped by its smaller vertex and, within a group, ordered
+/// by `(hi, face)`: the order of sorting the `(lo, hi, face)` triples, found in linear time (a
+/// counting sort by `lo`, then short sorts of each vertex's few edges). Edges with a repeated
+/// vertex are left out.
+fn edge_uses(nv: usize, faces: &[[u32; 3]]) -> Csr<EdgeUse> {
+    let pairs: Vec<(u32, EdgeUse)> = faces
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(f, &[a, b, c])| {
+            [(a, b), (b, c), (c, a)]
+                .into_iter()
+                .filter(|(u, v)| u != v)
+                .map(move |(u, v)| {
+                    let edge = EdgeUse {
+                        hi: u.max(v),
+                        face: f as u32,
+                    };
+                    (u.min(v), edge)
+                })
+        })
+        .collect();
+    let mut uses = Csr::from_pairs(nv, &pairs);
+    drop(pairs);
+    // Faces are already ascending within a row (stable counting sort), so a stable sort by `hi`
+    // gives the `(hi, face)` order.
+    let Csr { offsets, items } = &mut uses;
+    let mut rest: &mut [EdgeUse] = items;
+    let mut rows: Vec<&mut [EdgeUse]> = Vec::with_capacity(nv);
+    for w in offsets.windows(2) {
+        let (row, tail) = rest.split_at_mut((w[1] - w[0]) as usize);
+        rows.push(row);
+        rest = tail;
+    }
+    rows.par_iter_mut()
+        .with_min_len(ROWS_PER_TASK)
+        .for_each(|row| row.sort_by_key(|e| e.hi));
+    uses
+}
+
+/// Vertex rows handed to one rayon task when sorting each vertex's edges (a few edges each).
+const ROWS_PER_TASK: usize = 4096;
+
+/// The distinct vertices of each face, each with the face, in face order: the incidence pairs
+/// of `Topology::vertex_faces`.
+fn vertex_face_pairs(faces: &[[u32; 3]]) -> Vec<(u32, u32)> {
+    faces
+        .iter()
+        .enumerate()
+        .flat_map(|(f, tri)| {
+            let mut t = *tri;
+            t.sort_unstable();
+            let uniq = if t[0] == t[1] && t[1] == t[2] {
+                1
+            } else if t[0] == t[1] || t[1] == t[2] {
+                2
+            } else {
+                3
+            };
+            let mut out = [(t[0], f as u32); 3];
+            let mut k = 1;
+            for idx in 1..3 {
+                if t[idx] != t[idx - 1] {
+                    out[k] = (t[idx], f as u32);
+                    k += 1;
+                }
             }
-            let edge = [(key >> 32) as u32, key as u32];
+            out.into_iter().take(uniq)
+        })
+        .collect()
+}
+
+/// Connected component of each face across `face_neighbors`, numbered in order of first face;
+/// returns the labels and the number of components.
+fn face_components(face_neighbors: &Csr<FaceNeighbor>) -> (Vec<u32>, usize) {
+    let nf = face_neighbors.rows();
+    let mut sets = DisjointSets::new(nf);
+    for f in 0..nf {
+        for n in face_neighbors.row(f) {
+            sets.union(f as u32, n.face);
+        }
+    }
+    let mut label = vec![u32::MAX; nf];
+    let mut components = 0usize;
+    let face_component = (0..nf as u32)
+        .map(|f| {
+            let r = sets.find(f) as usize;
+            if label[r] == u32::MAX {
+                label[r] = components as u32;
+                components += 1;
+            }
+            label[r]
+        })
+        .collect();
+    (face_component, components)
+}
+
+/// What one pass over the grouped edges finds: edge counts and boundary loops, the
+/// face-neighbour pairs and the 1-ring pairs (each row's vertices ascending).
+struct EdgeScan {
+    stats: TopologyStats,
+    pairs: Vec<(u32, FaceNeighbor)>,
+    ring: Vec<(u32, u32)>,
+}
+
+fn scan_edges(nv: usize, faces: &[[u32; 3]]) -> EdgeScan {
+    let uses = edge_uses(nv, faces);
+    let mut stats = TopologyStats::default();
+    let mut pairs: Vec<(u32, FaceNeighbor)> = Vec::with_capacity(uses.items.len());
+    let mut boundary_sets = DisjointSets::new(nv);
+    let mut boundary_vertices: Vec<u32> = Vec::new();
+    let mut ring: Vec<(u32, u32)> = Vec::with_capacity(uses.items.len());
+    for lo in 0..nv {
+        let row = uses.row(lo);
+        // Runs of equal `hi` are the occurrences of one edge (lo, hi), faces ascending.
+        for group in row.chunk_by(|a, b| a.hi == b.hi) {
+            let edge = [lo as u32, group[0].hi];
             stats.edges += 1;
             ring.push((edge[0], edge[1]));
             ring.push((edge[1], edge[0]));
-            match j - i {
+            match group.len() {
                 1 => {
                     stats.boundary_edges += 1;
                     boundary_sets.union(edge[0], edge[1]);
@@ -155,76 +252,48 @@ impl Topology {
                 2 => {}
                 _ => stats.non_manifold_edges += 1,
             }
-            for a in i..j {
-                for b in i..j {
-                    if a != b && edges[a].1 != edges[b].1 {
-                        pairs.push((
-                            edges[a].1,
-                            FaceNeighbor {
-                                face: edges[b].1,
-                                edge,
-                            },
-                        ));
+            for a in group {
+                for b in group {
+                    if a.face != b.face {
+                        pairs.push((a.face, FaceNeighbor { face: b.face, edge }));
                     }
                 }
             }
-            i = j;
         }
-        boundary_vertices.sort_unstable();
-        boundary_vertices.dedup();
-        stats.boundary_loops = boundary_vertices
-            .iter()
-            .filter(|&&v| boundary_sets.find(v) == v)
-            .count();
+    }
+    boundary_vertices.sort_unstable();
+    boundary_vertices.dedup();
+    stats.boundary_loops = boundary_vertices
+        .iter()
+        .filter(|&&v| boundary_sets.find(v) == v)
+        .count();
+    EdgeScan { stats, pairs, ring }
+}
 
-        let face_neighbors = csr_from_pairs(nf, pairs);
-        ring.par_sort_unstable();
-        let vertex_neighbors = csr_from_pairs(nv, ring);
-
-        let mut sets = DisjointSets::new(nf);
-        for f in 0..nf {
-            for n in face_neighbors.row(f) {
-                sets.union(f as u32, n.face);
-            }
-        }
-        let mut label = vec![u32::MAX; nf];
-        let face_component: Vec<u32> = (0..nf as u32)
-            .map(|f| {
-                let r = sets.find(f) as usize;
-                if label[r] == u32::MAX {
-                    label[r] = stats.components as u32;
-                    stats.components += 1;
-                }
-                label[r]
-            })
-            .collect();
-
-        let vf_pairs: Vec<(u32, u32)> = mesh
-            .faces
-            .iter()
-            .enumerate()
-            .flat_map(|(f, tri)| {
-                let mut t = *tri;
-                t.sort_unstable();
-                let uniq = if t[0] == t[1] && t[1] == t[2] {
-                    1
-                } else if t[0] == t[1] || t[1] == t[2] {
-                    2
-                } else {
-                    3
-                };
-                let mut out = [(t[0], f as u32); 3];
-                let mut k = 1;
-                for idx in 1..3 {
-                    if t[idx] != t[idx - 1] {
-                        out[k] = (t[idx], f as u32);
-                        k += 1;
-                    }
-                }
-                out.into_iter().take(uniq)
-            })
-            .collect();
-        let vertex_faces = csr_from_pairs(nv, vf_pairs);
+impl Topology {
+    /// Builds the topology of `mesh`. Edges with a repeated vertex (from degenerate faces) are
+    /// ignored. Linear in the mesh size; the independent parts run in parallel.
+    pub fn build(mesh: &Mesh) -> Self {
+        let nf = mesh.faces.len();
+        let nv = mesh.positions.len();
+        let (edge_scan, vertex_faces) = rayon::join(
+            || scan_edges(nv, &mesh.faces),
+            || Csr::from_pairs(nv, &vertex_face_pairs(&mesh.faces)),
+        );
+        let EdgeScan {
+            mut stats,
+            pairs,
+            ring,
+        } = edge_scan;
+        let ((face_neighbors, (face_component, components)), vertex_neighbors) = rayon::join(
+            || {
+                let face_neighbors = Csr::from_pairs(nf, &pairs);
+                let components = face_components(&face_neighbors);
+                (face_neighbors, components)
+            },
+            || Csr::from_pairs(nv, &ring),
+        );
+        stats.components = components;
         stats.isolated_vertices = (0..nv).filter(|&v| vertex_faces.row(v).is_empty()).count();
 
         Topology {
