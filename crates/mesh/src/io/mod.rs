@@ -24,6 +24,7 @@ pub mod gltf;
 pub mod obj;
 pub mod off;
 pub mod ply;
+mod ply_bulk;
 pub mod stl;
 pub mod weld;
 

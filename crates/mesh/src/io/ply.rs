@@ -12,27 +12,24 @@
 //!   fan-triangulated in file order.
 //! * Other elements (`edge`, `material`, ...) are read and discarded.
 
-use std::fs::File;
-use std::io::{BufRead, BufReader, ErrorKind};
+use std::io::{BufRead, ErrorKind};
 use std::path::Path;
 
 use glam::Vec3;
 use ply_rs_bw::parser::{ParseError, Parser, Reader};
 use ply_rs_bw::ply::{
-    BeginList, ElementDef, Encoding, Property, PropertyAccess, PropertyAccessResult, PropertyType,
+    BeginList, ElementDef, Encoding, Header, Property, PropertyAccess, PropertyAccessResult,
+    PropertyType,
 };
 
-use super::{io_error, parse_error, report_for, FaceBuilder};
+use super::{io_error, parse_error, ply_bulk, report_for, FaceBuilder};
 use crate::{LoadReport, Mesh, MeshError};
 
 /// Reads a PLY file as stored (not validated; see [`super::load`]).
 pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
-    let file = File::open(path).map_err(|e| io_error(path, e))?;
-    let file_len = file
-        .metadata()
-        .map(|m| usize::try_from(m.len()).unwrap_or(usize::MAX))
-        .unwrap_or(usize::MAX);
-    let mut reader = Reader::new(BufReader::with_capacity(1 << 20, file));
+    let data = std::fs::read(path).map_err(|e| io_error(path, e))?;
+    let file_len = data.len();
+    let mut reader = Reader::new(&data[..]);
     let header = Parser::<Skip>::new()
         .read_header(&mut reader)
         .map_err(|e| parse_error(path, "header", e.to_string()))?;
@@ -94,7 +91,66 @@ pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
         }
     }
 
+    let big = match header.encoding {
+        Encoding::BinaryLittleEndian => Some(false),
+        Encoding::BinaryBigEndian => Some(true),
+        Encoding::Ascii => None,
+    };
+    let body = match big {
+        Some(big) if ply_bulk::supports(&header) => {
+            let rest: &[u8] = reader.get_ref();
+            ply_bulk::read(path, &header, rest, big, file_len)?
+        }
+        _ => read_elements(
+            path,
+            &header,
+            &mut reader,
+            has_colors,
+            has_quality,
+            file_len,
+        )?,
+    };
     let mut report = report_for(path, "ply");
+    let faces = body.faces.finish(&mut report);
+    let mesh = Mesh {
+        positions: body.positions,
+        faces,
+        vertex_colors: body.colors.filter(|_| has_colors).map(|mut colors| {
+            for c in colors.iter_mut().flatten() {
+                *c = if c.is_finite() {
+                    c.clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+            }
+            colors
+        }),
+        uvs: None,
+        vertex_quality: body.quality.filter(|_| has_quality),
+    };
+    Ok((mesh, report))
+}
+
+/// The vertex and face data of a PLY body, as read from the file.
+#[derive(Default)]
+pub(super) struct Body {
+    pub(super) positions: Vec<Vec3>,
+    /// Colours divided by their type's scale (not yet clamped), if the vertices have them.
+    pub(super) colors: Option<Vec<[f32; 3]>>,
+    pub(super) quality: Option<Vec<f32>>,
+    pub(super) faces: FaceBuilder,
+}
+
+/// The element-wise reader (ASCII and the binary layouts [`ply_bulk`] leaves out), one
+/// `ply-rs-bw` element at a time.
+fn read_elements<R: BufRead>(
+    path: &Path,
+    header: &Header,
+    reader: &mut Reader<R>,
+    has_colors: bool,
+    has_quality: bool,
+    file_len: usize,
+) -> Result<Body, MeshError> {
     let mut positions: Vec<Vec3> = Vec::new();
     let mut colors: Vec<[f32; 3]> = Vec::new();
     let mut quality: Vec<f32> = Vec::new();
@@ -118,7 +174,7 @@ pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
                 if has_quality {
                     quality.reserve(cap(def.count));
                 }
-                payload.read_elements(&mut reader, def, |_, v: PlyVertex| {
+                payload.read_elements(reader, def, |_, v: PlyVertex| {
                     let a = v.values;
                     positions.push(Vec3::new(a[0], a[1], a[2]));
                     if has_colors {
@@ -132,7 +188,7 @@ pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
             }
             "face" => {
                 faces = FaceBuilder::with_capacity(cap(def.count));
-                payload.read_elements(&mut reader, def, |i, f: PlyFace| {
+                payload.read_elements(reader, def, |i, f: PlyFace| {
                     if let Some(message) = f.bad {
                         return Err(parse_error(path, format!("face {i}"), message));
                     }
@@ -152,28 +208,27 @@ pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
                     Ok(())
                 })?;
             }
-            _ => payload.read_elements(&mut reader, def, |_, _: Skip| Ok(()))?,
+            _ => payload.read_elements(reader, def, |_, _: Skip| Ok(()))?,
         }
     }
-
-    let faces = faces.finish(&mut report);
-    let mesh = Mesh {
+    Ok(Body {
         positions,
+        colors: has_colors.then_some(colors),
+        quality: has_quality.then_some(quality),
         faces,
-        vertex_colors: has_colors.then(|| {
-            for c in colors.iter_mut().flatten() {
-                *c = if c.is_finite() {
-                    c.clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-            }
-            colors
-        }),
-        uvs: None,
-        vertex_quality: has_quality.then_some(quality),
-    };
-    Ok((mesh, report))
+    })
+}
+
+/// The error for a body that ends inside element `read` of `def`.
+pub(super) fn truncated(path: &Path, def: &ElementDef, read: usize) -> MeshError {
+    parse_error(
+        path,
+        format!("{} {read}", def.name),
+        format!(
+            "file ends early (truncated?): the header announces {} `{}` elements, {read} read",
+            def.count, def.name
+        ),
+    )
 }
 
 /// Reading state shared by all elements of one file.
@@ -215,14 +270,7 @@ impl Payload<'_> {
                             )
                         })?;
                         if n == 0 {
-                            return Err(parse_error(
-                                self.path,
-                                format!("{} {i}", def.name),
-                                format!(
-                                    "file ends early (truncated?): the header announces {} `{}` elements, {i} read",
-                                    def.count, def.name
-                                ),
-                            ));
+                            return Err(truncated(self.path, def, i));
                         }
                         if !text.trim().is_empty() {
                             break;
@@ -243,21 +291,17 @@ impl Payload<'_> {
     }
 
     fn binary_error(&self, def: &ElementDef, i: usize, e: &ParseError) -> MeshError {
-        let message = if e.kind() == ErrorKind::UnexpectedEof {
-            format!(
-                "file ends early (truncated?): the header announces {} `{}` elements, {i} read",
-                def.count, def.name
-            )
+        if e.kind() == ErrorKind::UnexpectedEof {
+            truncated(self.path, def, i)
         } else {
-            e.to_string()
-        };
-        parse_error(self.path, format!("{} {i}", def.name), message)
+            parse_error(self.path, format!("{} {i}", def.name), e.to_string())
+        }
     }
 }
 
 /// Per-vertex values the reader keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Slot {
+pub(super) enum Slot {
     X,
     Y,
     Z,
@@ -267,7 +311,12 @@ enum Slot {
     Quality,
 }
 
-fn slot_of(name: &str) -> Option<Slot> {
+impl Slot {
+    /// Number of slots.
+    pub(super) const COUNT: usize = 7;
+}
+
+pub(super) fn slot_of(name: &str) -> Option<Slot> {
     Some(match name {
         "x" => Slot::X,
         "y" => Slot::Y,
@@ -280,14 +329,14 @@ fn slot_of(name: &str) -> Option<Slot> {
     })
 }
 
-fn is_index_list(name: &str) -> bool {
+pub(super) fn is_index_list(name: &str) -> bool {
     name == "vertex_indices" || name == "vertex_index"
 }
 
 /// One vertex: x, y, z, r, g, b, quality (colours already in 0..1).
 #[derive(Debug, Default)]
 struct PlyVertex {
-    values: [f32; 7],
+    values: [f32; Slot::COUNT],
 }
 
 impl PlyVertex {
