@@ -67,21 +67,27 @@ pub fn parse(path: &Path, data: &[u8]) -> Result<(Mesh, LoadReport), MeshError> 
             }
             line = &joined;
         }
-        let tokens: Vec<&[u8]> = line
+        let mut tokens = line
             .split(|b| b.is_ascii_whitespace())
-            .filter(|t| !t.is_empty())
-            .collect();
-        let Some((&keyword, args)) = tokens.split_first() else {
+            .filter(|t| !t.is_empty());
+        let Some(keyword) = tokens.next() else {
             continue;
         };
         let at = || format!("line {line_no}");
         match keyword {
             b"v" => {
-                if args.len() < 3 {
+                // x y z, then optionally r g b (a fourth value alone is the weight w).
+                let mut args: [&[u8]; 6] = [&[]; 6];
+                let mut n = 0;
+                for (slot, t) in args.iter_mut().zip(tokens.by_ref()) {
+                    *slot = t;
+                    n += 1;
+                }
+                if n < 3 {
                     return Err(parse_error(
                         path,
                         at(),
-                        format!("`v` needs 3 coordinates, found {}", args.len()),
+                        format!("`v` needs 3 coordinates, found {n}"),
                     ));
                 }
                 let mut xyz = [0.0f32; 3];
@@ -91,7 +97,7 @@ pub fn parse(path: &Path, data: &[u8]) -> Result<(Mesh, LoadReport), MeshError> 
                     })?;
                 }
                 positions.push(Vec3::from_array(xyz));
-                if args.len() >= 6 {
+                if n == 6 {
                     let mut rgb = [0.0f32; 3];
                     for (k, t) in args[3..6].iter().enumerate() {
                         rgb[k] = parse_f32(t).ok_or_else(|| {
@@ -110,7 +116,7 @@ pub fn parse(path: &Path, data: &[u8]) -> Result<(Mesh, LoadReport), MeshError> 
                 }
             }
             b"vt" => {
-                let (Some(u), v) = (args.first(), args.get(1)) else {
+                let (Some(u), v) = (tokens.next(), tokens.next()) else {
                     return Err(parse_error(path, at(), "`vt` needs at least 1 coordinate"));
                 };
                 let parse = |t: &[u8]| {
@@ -127,7 +133,7 @@ pub fn parse(path: &Path, data: &[u8]) -> Result<(Mesh, LoadReport), MeshError> 
             }
             b"f" | b"fo" => {
                 corners.clear();
-                for t in args {
+                for t in tokens {
                     let mut parts = t.split(|&b| b == b'/');
                     let v = parts.next().unwrap_or_default();
                     let vertex = resolve(v, positions.len()).map_err(|m| {
