@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release -p meshgaze-mesh --example load_stages -- [--repeat N] MESH...`
 //!
-//! `--write-obj OUT MESH` instead writes MESH as a plain OBJ (`v` and `f` lines, coordinates
+//! `--no-weld` skips the weld stage (reported as 0). `--write-obj OUT MESH` instead writes MESH as a plain OBJ (`v` and `f` lines, coordinates
 //! in the shortest form that reads back to the same `f32`), to time the OBJ reader on a mesh of
 //! the same size.
 
@@ -38,10 +38,13 @@ fn write_obj(out: &Path, mesh: &Path) -> Result<(), Box<dyn std::error::Error>> 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1).peekable();
     let mut repeat = 5usize;
+    let mut no_weld = false;
     let mut paths: Vec<PathBuf> = Vec::new();
     while let Some(a) = args.next() {
         if a == "--repeat" {
             repeat = args.next().ok_or("--repeat needs a number")?.parse()?;
+        } else if a == "--no-weld" {
+            no_weld = true;
         } else if a == "--write-obj" {
             let out = args.next().ok_or("--write-obj needs an output")?;
             let mesh = args.next().ok_or("--write-obj needs a mesh")?;
@@ -61,7 +64,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let t0 = Instant::now();
             let (mut mesh, _) = io::load(path, &LoadOptions::default())?;
             let t1 = Instant::now();
-            io::load(path, &weld)?;
+            if !no_weld {
+                io::load(path, &weld)?;
+            }
             let t2 = Instant::now();
             let topology = Topology::build(&mesh);
             let t3 = Instant::now();
@@ -69,7 +74,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let t4 = Instant::now();
             stages[0].push((t1 - t0).as_secs_f64());
             // Welding is the difference between loading with and without it.
-            stages[1].push(((t2 - t1) - (t1 - t0)).as_secs_f64().max(0.0));
+            stages[1].push(((t2 - t1).as_secs_f64() - (t1 - t0).as_secs_f64()).max(0.0));
             stages[2].push((t3 - t2).as_secs_f64());
             stages[3].push((t4 - t3).as_secs_f64());
         }

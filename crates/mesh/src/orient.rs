@@ -10,6 +10,7 @@ use std::collections::VecDeque;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::topology::split_rows;
 use crate::{Mesh, Topology};
 
 /// What orientation changed.
@@ -29,12 +30,61 @@ fn has_directed_edge(f: [u32; 3], a: u32, b: u32) -> bool {
     (f[0] == a && f[1] == b) || (f[1] == a && f[2] == b) || (f[2] == a && f[0] == b)
 }
 
+/// How face `f` and a neighbour across one edge are wound in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+enum Across {
+    /// The edge is not manifold (it has other faces, or a face uses it twice): no constraint.
+    #[default]
+    NonManifold,
+    /// The two faces traverse the edge in opposite directions (consistent).
+    Consistent,
+    /// The same direction: one of them must be flipped.
+    Inconsistent,
+}
+
+/// [`Across`] for every entry of `topology.face_neighbors`, from the file's windings.
+fn across(mesh: &Mesh, topology: &Topology) -> Vec<Across> {
+    let neighbors = &topology.face_neighbors;
+    let mut out = vec![Across::NonManifold; neighbors.items.len()];
+    split_rows(&neighbors.offsets, &mut out)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(f, out)| {
+            let row = neighbors.row(f);
+            for (n, o) in row.iter().zip(out.iter_mut()) {
+                // Only manifold edges define a unique "other side".
+                if row.iter().filter(|m| m.edge == n.edge).count() != 1 {
+                    continue;
+                }
+                let [a, b] = n.edge;
+                let f_ab = has_directed_edge(mesh.faces[f], a, b);
+                let g_ab = has_directed_edge(mesh.faces[n.face as usize], a, b);
+                *o = if f_ab != g_ab {
+                    Across::Consistent
+                } else {
+                    Across::Inconsistent
+                };
+            }
+        });
+    out
+}
+
 /// Orients every component of `mesh` consistently, then outward for closed components.
 /// Topology stays valid: only the winding of faces changes.
+///
+/// The breadth-first walk keeps the winding of each part's first face and flips a face when
+/// it is reached across a manifold edge wound the same way as the face it is reached from.
+/// Flipping a face with three distinct corners reverses all its edges, so whether two faces
+/// agree is their agreement in the file toggled by each one's flip (faces with a repeated
+/// corner have no manifold edge).
 pub fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport {
     let nf = mesh.faces.len();
     let original = mesh.faces.clone();
+    let across = across(mesh, topology);
+    let offsets = &topology.face_neighbors.offsets;
+    let items = &topology.face_neighbors.items;
     let mut visited = vec![false; nf];
+    let mut flipped = vec![false; nf];
     let mut report = OrientReport::default();
     let mut queue = VecDeque::new();
     for seed in 0..nf {
@@ -44,28 +94,17 @@ pub fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport
         visited[seed] = true;
         queue.push_back(seed);
         while let Some(f) = queue.pop_front() {
-            for n in topology.face_neighbors.row(f) {
-                // Only manifold edges define a unique "other side".
-                let (a, b) = (n.edge[0], n.edge[1]);
-                let g = n.face as usize;
-                let manifold = topology
-                    .face_neighbors
-                    .row(f)
-                    .iter()
-                    .filter(|m| m.edge == n.edge)
-                    .count()
-                    == 1;
-                if !manifold {
-                    continue;
-                }
-                let f_ab = has_directed_edge(mesh.faces[f], a, b);
-                let g_ab = has_directed_edge(mesh.faces[g], a, b);
-                let consistent = f_ab != g_ab;
+            for k in offsets[f] as usize..offsets[f + 1] as usize {
+                let agree = match across[k] {
+                    Across::NonManifold => continue,
+                    Across::Consistent => true,
+                    Across::Inconsistent => false,
+                };
+                let g = items[k].face as usize;
+                let consistent = agree ^ flipped[f] ^ flipped[g];
                 if !visited[g] {
                     visited[g] = true;
-                    if !consistent {
-                        mesh.flip_face(g);
-                    }
+                    flipped[g] = !consistent;
                     queue.push_back(g);
                 } else if !consistent && f < g {
                     report.orientation_conflicts += 1;
@@ -73,6 +112,11 @@ pub fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport
             }
         }
     }
+    mesh.faces
+        .par_iter_mut()
+        .zip(flipped.par_iter())
+        .filter(|(_, &flip)| flip)
+        .for_each(|(face, _)| face.swap(1, 2));
 
     // Closed components: negative signed volume means inward normals. A component is open if
     // one of its faces has an edge (of distinct corners) without a neighbour across it.

@@ -150,17 +150,24 @@ fn edge_uses(nv: usize, faces: &[[u32; 3]]) -> Csr<EdgeUse> {
     // Faces are already ascending within a row (stable counting sort), so a stable sort by `hi`
     // gives the `(hi, face)` order.
     let Csr { offsets, items } = &mut uses;
-    let mut rest: &mut [EdgeUse] = items;
-    let mut rows: Vec<&mut [EdgeUse]> = Vec::with_capacity(nv);
-    for w in offsets.windows(2) {
-        let (row, tail) = rest.split_at_mut((w[1] - w[0]) as usize);
-        rows.push(row);
-        rest = tail;
-    }
-    rows.par_iter_mut()
+    split_rows(offsets, items)
+        .into_par_iter()
         .with_min_len(ROWS_PER_TASK)
         .for_each(|row| row.sort_by_key(|e| e.hi));
     uses
+}
+
+/// `values` (one per item of a [`Csr`] with these `offsets`) cut into the rows, so that rows
+/// can be processed in parallel.
+pub(crate) fn split_rows<'a, T>(offsets: &[u32], values: &'a mut [T]) -> Vec<&'a mut [T]> {
+    let mut rest = values;
+    let mut rows = Vec::with_capacity(offsets.len().saturating_sub(1));
+    for w in offsets.windows(2) {
+        let (row, tail) = std::mem::take(&mut rest).split_at_mut((w[1] - w[0]) as usize);
+        rows.push(row);
+        rest = tail;
+    }
+    rows
 }
 
 /// Vertex rows handed to one rayon task when sorting each vertex's edges (a few edges each).
