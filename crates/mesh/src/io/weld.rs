@@ -1,10 +1,8 @@
 //! Vertex welding: merging vertices that a file stores several times (per-face vertices of STL
 //! exports, seams of UV-split meshes) so that faces share edges again.
 
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
-
 use glam::Vec3;
+use rustc_hash::FxHashMap;
 
 use crate::Mesh;
 
@@ -16,7 +14,7 @@ use crate::Mesh;
 /// (or a zero diagonal) merges only bit-identical positions. Faces are never removed; a face
 /// whose corners merge becomes degenerate and is counted as such by
 /// [`Mesh::degenerate_faces`]. Expects a [validated](Mesh::validate) mesh (indices in range).
-pub fn weld(mesh: &mut Mesh, tolerance: f32) -> usize {
+pub(crate) fn weld(mesh: &mut Mesh, tolerance: f32) -> usize {
     let n = mesh.positions.len();
     if n == 0 || tolerance.is_nan() {
         return 0;
@@ -75,8 +73,10 @@ fn grid_merge(positions: &[Vec3], eps: f32) -> (Vec<u32>, Vec<u32>) {
         let c = (p * inv).floor();
         [c.x as i64, c.y as i64, c.z as i64]
     };
-    let mut heads: HashMap<[i64; 3], u32, FxBuild> =
-        HashMap::with_capacity_and_hasher(positions.len(), FxBuild::default());
+    // FxHash: the keys are a few integers, need no protection against adversarial collisions,
+    // and SipHash would dominate welding time.
+    let mut heads: FxHashMap<[i64; 3], u32> =
+        FxHashMap::with_capacity_and_hasher(positions.len(), Default::default());
     // `next[k]`: the kept vertex after kept vertex `k` in the same cell.
     let mut next: Vec<u32> = Vec::with_capacity(positions.len());
     let mut kept: Vec<u32> = Vec::with_capacity(positions.len());
@@ -119,8 +119,8 @@ fn grid_merge(positions: &[Vec3], eps: f32) -> (Vec<u32>, Vec<u32>) {
 
 /// Merges bit-identical positions (with -0 and +0 treated as equal).
 fn exact_merge(positions: &[Vec3]) -> (Vec<u32>, Vec<u32>) {
-    let mut seen: HashMap<[u32; 3], u32, FxBuild> =
-        HashMap::with_capacity_and_hasher(positions.len(), FxBuild::default());
+    let mut seen: FxHashMap<[u32; 3], u32> =
+        FxHashMap::with_capacity_and_hasher(positions.len(), Default::default());
     let mut kept = Vec::with_capacity(positions.len());
     let remap = positions
         .iter()
@@ -134,43 +134,6 @@ fn exact_merge(positions: &[Vec3]) -> (Vec<u32>, Vec<u32>) {
         })
         .collect();
     (remap, kept)
-}
-
-/// A small multiplicative hasher (as in rustc's FxHash): the grid keys are a few integers and
-/// need no protection against adversarial collisions, and SipHash would dominate welding time.
-#[derive(Default, Clone, Copy)]
-struct FxHasher(u64);
-
-type FxBuild = BuildHasherDefault<FxHasher>;
-
-impl Hasher for FxHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-
-    fn write(&mut self, bytes: &[u8]) {
-        for chunk in bytes.chunks(8) {
-            let mut buf = [0u8; 8];
-            buf[..chunk.len()].copy_from_slice(chunk);
-            self.write_u64(u64::from_le_bytes(buf));
-        }
-    }
-
-    fn write_u32(&mut self, i: u32) {
-        self.write_u64(u64::from(i));
-    }
-
-    fn write_i64(&mut self, i: i64) {
-        self.write_u64(i as u64);
-    }
-
-    fn write_u64(&mut self, i: u64) {
-        self.0 = (self.0.rotate_left(5) ^ i).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-
-    fn write_usize(&mut self, i: usize) {
-        self.write_u64(i as u64);
-    }
 }
 
 #[cfg(test)]
