@@ -29,7 +29,10 @@ pub enum MeshError {
         vertices: usize,
         faces: usize,
     },
-    #[error("{path}: vertex {index} has a non-finite coordinate ({x}, {y}, {z})")]
+    #[error(
+        "{path}: vertex {index} has a non-finite {} coordinate ({x}, {y}, {z})",
+        first_non_finite(*x, *y, *z)
+    )]
     NonFinite {
         path: PathBuf,
         index: usize,
@@ -44,4 +47,12 @@ pub enum MeshError {
         index: u64,
         vertices: usize,
     },
+}
+
+/// The name of the first non-finite of `x`, `y`, `z` (for the message).
+fn first_non_finite(x: f32, y: f32, z: f32) -> &'static str {
+    [(x, "x"), (y, "y"), (z, "z")]
+        .into_iter()
+        .find(|(v, _)| !v.is_finite())
+        .map_or("", |(_, name)| name)
 }

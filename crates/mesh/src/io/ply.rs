@@ -26,7 +26,21 @@ use super::{io_error, parse_error, ply_bulk, report_for, FaceBuilder};
 use crate::{LoadReport, Mesh, MeshError};
 
 /// Reads a PLY file as stored (not validated; see [`super::load`]).
-pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
+pub(crate) fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
+    read_with(path, Reading::Bulk)
+}
+
+/// How to read a binary body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Reading {
+    /// [`ply_bulk`] where it applies, else element by element.
+    Bulk,
+    /// Always element by element (the reference for the bulk reader's tests).
+    #[cfg_attr(not(test), allow(dead_code))]
+    Elementwise,
+}
+
+pub(super) fn read_with(path: &Path, reading: Reading) -> Result<(Mesh, LoadReport), MeshError> {
     let data = std::fs::read(path).map_err(|e| io_error(path, e))?;
     let file_len = data.len();
     let mut reader = Reader::new(&data[..]);
@@ -97,7 +111,7 @@ pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
         Encoding::Ascii => None,
     };
     let body = match big {
-        Some(big) if ply_bulk::supports(&header) => {
+        Some(big) if reading == Reading::Bulk && ply_bulk::supports(&header) => {
             let rest: &[u8] = reader.get_ref();
             ply_bulk::read(path, &header, rest, big, file_len)?
         }
@@ -219,13 +233,19 @@ fn read_elements<R: BufRead>(
     })
 }
 
-/// The error for a body that ends inside element `read` of `def`.
-pub(super) fn truncated(path: &Path, def: &ElementDef, read: usize) -> MeshError {
+/// The error for a body that ends inside element `read` of `def`, in `property` where known.
+pub(super) fn truncated(
+    path: &Path,
+    def: &ElementDef,
+    read: usize,
+    property: Option<&str>,
+) -> MeshError {
+    let within = property.map(|p| format!(" in `{p}`")).unwrap_or_default();
     parse_error(
         path,
         format!("{} {read}", def.name),
         format!(
-            "file ends early (truncated?): the header announces {} `{}` elements, {read} read",
+            "file ends early (truncated?){within}: the header announces {} `{}` elements, {read} read",
             def.count, def.name
         ),
     )
@@ -270,7 +290,7 @@ impl Payload<'_> {
                             )
                         })?;
                         if n == 0 {
-                            return Err(truncated(self.path, def, i));
+                            return Err(truncated(self.path, def, i, None));
                         }
                         if !text.trim().is_empty() {
                             break;
@@ -292,7 +312,7 @@ impl Payload<'_> {
 
     fn binary_error(&self, def: &ElementDef, i: usize, e: &ParseError) -> MeshError {
         if e.kind() == ErrorKind::UnexpectedEof {
-            truncated(self.path, def, i)
+            truncated(self.path, def, i, None)
         } else {
             parse_error(self.path, format!("{} {i}", def.name), e.to_string())
         }
