@@ -1,5 +1,6 @@
 //! Times the stages of loading and preparing meshes: parse (read and validate), weld,
-//! topology and orientation, each the median of `--repeat` runs.
+//! topology and orientation, and the whole of `PreparedMesh::open` (load, topology,
+//! orientation, normalization, hash), each the median of `--repeat` runs.
 //!
 //! `cargo run --release -p meshgaze-mesh --example load_stages -- [--repeat N] MESH...`
 //!
@@ -12,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use meshgaze_mesh::io::{self, LoadOptions};
-use meshgaze_mesh::{orient, Topology};
+use meshgaze_mesh::{PreparedMesh, Topology};
 
 /// Weld tolerance for the weld stage: a fraction of the AABB diagonal, as `--weld` takes.
 const WELD_TOLERANCE: f32 = 1e-6;
@@ -57,32 +58,39 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         weld_tolerance: Some(WELD_TOLERANCE),
         ..LoadOptions::default()
     };
-    println!("mesh\tparse_s\tweld_s\ttopology_s\torient_s\ttotal_s");
+    println!("mesh\tparse_s\tweld_s\ttopology_s\torient_s\topen_s");
     for path in &paths {
-        let mut stages: [Vec<f64>; 4] = Default::default();
+        let mut stages: [Vec<f64>; 5] = Default::default();
         for _ in 0..repeat.max(1) {
             let t0 = Instant::now();
-            let (mut mesh, _) = io::load(path, &LoadOptions::default())?;
+            let (mesh, report) = io::load(path, &LoadOptions::default())?;
             let t1 = Instant::now();
             if !no_weld {
                 io::load(path, &weld)?;
             }
             let t2 = Instant::now();
-            let topology = Topology::build(&mesh);
+            Topology::build(&mesh);
             let t3 = Instant::now();
-            orient::orient_consistently(&mut mesh, &topology);
+            let copy = (mesh.clone(), report.clone());
+            let copied = Instant::now();
+            // Preparing builds the topology again, then orients (unless told to keep the
+            // winding): orientation is the difference between the two.
+            PreparedMesh::new(copy.0, copy.1, true);
             let t4 = Instant::now();
+            PreparedMesh::new(mesh, report, false);
+            let t5 = Instant::now();
             stages[0].push((t1 - t0).as_secs_f64());
             // Welding is the difference between loading with and without it.
             stages[1].push(((t2 - t1).as_secs_f64() - (t1 - t0).as_secs_f64()).max(0.0));
             stages[2].push((t3 - t2).as_secs_f64());
-            stages[3].push((t4 - t3).as_secs_f64());
+            stages[3].push(((t5 - t4).as_secs_f64() - (t4 - copied).as_secs_f64()).max(0.0));
+            // What `PreparedMesh::open` costs: loading, then preparing with orientation.
+            stages[4].push((t1 - t0).as_secs_f64() + (t5 - t4).as_secs_f64());
         }
-        let [parse, weld, topology, orient] = stages.map(median);
+        let [parse, weld, topology, orient, open] = stages.map(median);
         println!(
-            "{}\t{parse:.3}\t{weld:.3}\t{topology:.3}\t{orient:.3}\t{:.3}",
-            path.display(),
-            parse + topology + orient
+            "{}\t{parse:.3}\t{weld:.3}\t{topology:.3}\t{orient:.3}\t{open:.3}",
+            path.display()
         );
     }
     Ok(())

@@ -2,16 +2,17 @@
 //!
 //! A [`Mesh`] is loaded from a file ([`io::load`]), checked ([`Mesh::validate`]), given a
 //! [`Topology`] (face adjacency across shared edges, vertex-face incidence, connected
-//! components), consistently oriented per component ([`orient::orient_consistently`]) and
+//! components), consistently oriented per component (unless
+//! [`io::LoadOptions::keep_orientation`]) and
 //! normalized to a unit AABB diagonal ([`Normalization`], METHOD step 1).
 
-pub mod error;
+mod error;
 pub mod io;
-pub mod mesh;
-pub mod normalize;
-pub mod orient;
+mod mesh;
+mod normalize;
+mod orient;
 pub mod procedural;
-pub mod topology;
+mod topology;
 
 use std::path::Path;
 
@@ -20,7 +21,8 @@ use serde::Serialize;
 pub use error::MeshError;
 pub use mesh::{LoadReport, Mesh};
 pub use normalize::Normalization;
-pub use topology::Topology;
+pub use orient::OrientReport;
+pub use topology::{Csr, FaceNeighbor, Topology, TopologyStats};
 
 /// A mesh ready for the pipeline: loaded, oriented, with its topology and normalization.
 #[derive(Debug, Clone)]
@@ -36,8 +38,8 @@ pub struct PreparedMesh {
 #[derive(Debug, Clone, Serialize)]
 pub struct MeshReport {
     pub load: LoadReport,
-    pub topology: topology::TopologyStats,
-    pub orientation: orient::OrientReport,
+    pub topology: TopologyStats,
+    pub orientation: OrientReport,
     pub aabb_diagonal: f32,
     /// FNV-1a hash of positions and faces after orientation, as in every output's summary.
     pub hash: String,

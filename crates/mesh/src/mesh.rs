@@ -136,7 +136,7 @@ impl Mesh {
 
     /// Checks what every stage relies on: at least one face, finite coordinates, indices in
     /// range. `path` only names the source in the error.
-    pub fn validate(&self, path: &Path) -> Result<(), MeshError> {
+    pub(crate) fn validate(&self, path: &Path) -> Result<(), MeshError> {
         if self.positions.is_empty() || self.faces.is_empty() {
             return Err(MeshError::Empty {
                 path: path.to_path_buf(),
@@ -174,7 +174,7 @@ impl Mesh {
 
     /// A stable 64-bit FNV-1a hash of positions and faces, recorded in outputs so that a
     /// per-face result can be matched to the mesh it was computed on.
-    pub fn content_hash(&self) -> u64 {
+    pub(crate) fn content_hash(&self) -> u64 {
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
         let mut eat = |bytes: &[u8]| {
             for &b in bytes {

@@ -77,7 +77,7 @@ fn across(mesh: &Mesh, topology: &Topology) -> Vec<Across> {
 /// Flipping a face with three distinct corners reverses all its edges, so whether two faces
 /// agree is their agreement in the file toggled by each one's flip (faces with a repeated
 /// corner have no manifold edge).
-pub fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport {
+pub(crate) fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport {
     let nf = mesh.faces.len();
     let original = mesh.faces.clone();
     let across = across(mesh, topology);

@@ -311,15 +311,6 @@ impl Topology {
             stats,
         }
     }
-
-    /// Faces of each component.
-    pub fn component_faces(&self) -> Vec<Vec<u32>> {
-        let mut out = vec![Vec::new(); self.stats.components];
-        for (f, &c) in self.face_component.iter().enumerate() {
-            out[c as usize].push(f as u32);
-        }
-        out
-    }
 }
 
 #[cfg(test)]

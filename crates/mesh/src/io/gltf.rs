@@ -21,7 +21,7 @@ use crate::{LoadReport, Mesh, MeshError};
 const MAX_DEPTH: usize = 256;
 
 /// Reads a glTF or GLB file as stored (not validated; see [`super::load`]).
-pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
+pub(crate) fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
     let gltf::Gltf { document, blob } = gltf::Gltf::open(path).map_err(|e| match e {
         gltf::Error::Io(e) => io_error(path, e),
         e => parse_error(path, "document", e.to_string()),

@@ -20,13 +20,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::{LoadReport, Mesh, MeshError};
 
-pub mod gltf;
-pub mod obj;
-pub mod off;
-pub mod ply;
+mod gltf;
+mod obj;
+mod off;
+mod ply;
 mod ply_bulk;
-pub mod stl;
-pub mod weld;
+mod stl;
+mod weld;
 
 /// Options for [`load`].
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -35,7 +35,7 @@ pub struct LoadOptions {
     /// the file's vertices as they are.
     pub weld_tolerance: Option<f32>,
     /// Keep the file's face winding instead of orienting each component consistently (see
-    /// [`crate::orient`]); only for meshes whose winding is known to be right.
+    /// the crate docs); only for meshes whose winding is known to be right.
     #[serde(default)]
     pub keep_orientation: bool,
 }

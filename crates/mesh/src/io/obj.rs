@@ -22,7 +22,7 @@ use super::{io_error, normalize_colors, parse_error, report_for, FaceBuilder};
 use crate::{LoadReport, Mesh, MeshError};
 
 /// Reads an OBJ file as stored (not validated; see [`super::load`]).
-pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
+pub(crate) fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
     let data = std::fs::read(path).map_err(|e| io_error(path, e))?;
     parse(path, &data)
 }
@@ -35,7 +35,7 @@ struct CornerUv {
 }
 
 /// Parses OBJ text; `path` only names the source in errors.
-pub fn parse(path: &Path, data: &[u8]) -> Result<(Mesh, LoadReport), MeshError> {
+pub(crate) fn parse(path: &Path, data: &[u8]) -> Result<(Mesh, LoadReport), MeshError> {
     let mut report = report_for(path, "obj");
     let mut positions: Vec<Vec3> = Vec::new();
     let mut colors: Vec<[f32; 3]> = Vec::new();

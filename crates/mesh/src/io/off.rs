@@ -14,7 +14,7 @@ use super::{io_error, normalize_colors, parse_error, report_for, FaceBuilder};
 use crate::{LoadReport, Mesh, MeshError};
 
 /// Reads an OFF file as stored (not validated; see [`super::load`]).
-pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
+pub(crate) fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
     let data = std::fs::read(path).map_err(|e| io_error(path, e))?;
     parse(path, &data)
 }
@@ -53,7 +53,7 @@ fn layout(t: &str) -> Option<Result<Layout, String>> {
 }
 
 /// Parses OFF text; `path` only names the source in errors.
-pub fn parse(path: &Path, data: &[u8]) -> Result<(Mesh, LoadReport), MeshError> {
+pub(crate) fn parse(path: &Path, data: &[u8]) -> Result<(Mesh, LoadReport), MeshError> {
     let mut report = report_for(path, "off");
     // Meaningful lines as (1-based line number, tokens).
     let mut lines = data

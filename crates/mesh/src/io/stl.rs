@@ -14,7 +14,7 @@ use super::{io_error, parse_error, report_for, FaceBuilder};
 use crate::{LoadReport, Mesh, MeshError};
 
 /// Reads an STL file as stored (not validated; see [`super::load`]).
-pub fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
+pub(crate) fn read(path: &Path) -> Result<(Mesh, LoadReport), MeshError> {
     let file = File::open(path).map_err(|e| io_error(path, e))?;
     let mut reader = BufReader::with_capacity(1 << 20, file);
     let indexed = stl_io::read_stl(&mut reader).map_err(|e| match e.kind() {
