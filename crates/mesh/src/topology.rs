@@ -96,19 +96,20 @@ impl DisjointSets {
 }
 
 impl<T: Copy + Default> Csr<T> {
-    /// Groups `pairs` `(row, item)` by row with a counting sort (stable: the items of a row keep
-    /// the order of `pairs`). Linear in `rows + pairs.len()`.
-    fn from_pairs(rows: usize, pairs: &[(u32, T)]) -> Csr<T> {
+    /// Groups the `(row, item)` pairs that `pairs()` yields by row with a counting sort
+    /// (stable: the items of a row keep the order of the pairs). `pairs` is called twice, to
+    /// count and to place, so nothing but the result is stored. Linear in `rows` + pairs.
+    fn grouped<I: Iterator<Item = (u32, T)>>(rows: usize, pairs: impl Fn() -> I) -> Csr<T> {
         let mut offsets = vec![0u32; rows + 1];
-        for &(r, _) in pairs {
+        for (r, _) in pairs() {
             offsets[r as usize + 1] += 1;
         }
         for i in 0..rows {
             offsets[i + 1] += offsets[i];
         }
         let mut cursor = offsets[..rows].to_vec();
-        let mut items = vec![T::default(); pairs.len()];
-        for &(r, item) in pairs {
+        let mut items = vec![T::default(); offsets[rows] as usize];
+        for (r, item) in pairs() {
             let slot = &mut cursor[r as usize];
             items[*slot as usize] = item;
             *slot += 1;
@@ -129,10 +130,8 @@ struct EdgeUse {
 /// counting sort by `lo`, then short sorts of each vertex's few edges). Edges with a repeated
 /// vertex are left out.
 fn edge_uses(nv: usize, faces: &[[u32; 3]]) -> Csr<EdgeUse> {
-    let pairs: Vec<(u32, EdgeUse)> = faces
-        .par_iter()
-        .enumerate()
-        .flat_map_iter(|(f, &[a, b, c])| {
+    let mut uses = Csr::grouped(nv, || {
+        faces.iter().enumerate().flat_map(|(f, &[a, b, c])| {
             [(a, b), (b, c), (c, a)]
                 .into_iter()
                 .filter(|(u, v)| u != v)
@@ -144,9 +143,7 @@ fn edge_uses(nv: usize, faces: &[[u32; 3]]) -> Csr<EdgeUse> {
                     (u.min(v), edge)
                 })
         })
-        .collect();
-    let mut uses = Csr::from_pairs(nv, &pairs);
-    drop(pairs);
+    });
     // Faces are already ascending within a row (stable counting sort), so a stable sort by `hi`
     // gives the `(hi, face)` order.
     let Csr { offsets, items } = &mut uses;
@@ -155,6 +152,16 @@ fn edge_uses(nv: usize, faces: &[[u32; 3]]) -> Csr<EdgeUse> {
         .with_min_len(ROWS_PER_TASK)
         .for_each(|row| row.sort_by_key(|e| e.hi));
     uses
+}
+
+/// The distinct edges `[lo, hi]` of the grouped edge occurrences `uses`, ascending, each with
+/// its occurrences (faces ascending).
+fn edges(uses: &Csr<EdgeUse>) -> impl Iterator<Item = ([u32; 2], &[EdgeUse])> {
+    (0..uses.rows()).flat_map(move |lo| {
+        uses.row(lo)
+            .chunk_by(|a, b| a.hi == b.hi)
+            .map(move |group| ([lo as u32, group[0].hi], group))
+    })
 }
 
 /// `values` (one per item of a [`Csr`] with these `offsets`) cut into the rows, so that rows
@@ -175,31 +182,27 @@ const ROWS_PER_TASK: usize = 4096;
 
 /// The distinct vertices of each face, each with the face, in face order: the incidence pairs
 /// of `Topology::vertex_faces`.
-fn vertex_face_pairs(faces: &[[u32; 3]]) -> Vec<(u32, u32)> {
-    faces
-        .iter()
-        .enumerate()
-        .flat_map(|(f, tri)| {
-            let mut t = *tri;
-            t.sort_unstable();
-            let uniq = if t[0] == t[1] && t[1] == t[2] {
-                1
-            } else if t[0] == t[1] || t[1] == t[2] {
-                2
-            } else {
-                3
-            };
-            let mut out = [(t[0], f as u32); 3];
-            let mut k = 1;
-            for idx in 1..3 {
-                if t[idx] != t[idx - 1] {
-                    out[k] = (t[idx], f as u32);
-                    k += 1;
-                }
+fn vertex_face_pairs(faces: &[[u32; 3]]) -> impl Iterator<Item = (u32, u32)> + '_ {
+    faces.iter().enumerate().flat_map(|(f, tri)| {
+        let mut t = *tri;
+        t.sort_unstable();
+        let uniq = if t[0] == t[1] && t[1] == t[2] {
+            1
+        } else if t[0] == t[1] || t[1] == t[2] {
+            2
+        } else {
+            3
+        };
+        let mut out = [(t[0], f as u32); 3];
+        let mut k = 1;
+        for idx in 1..3 {
+            if t[idx] != t[idx - 1] {
+                out[k] = (t[idx], f as u32);
+                k += 1;
             }
-            out.into_iter().take(uniq)
-        })
-        .collect()
+        }
+        out.into_iter().take(uniq)
+    })
 }
 
 /// Connected component of each face across `face_neighbors`, numbered in order of first face;
@@ -227,45 +230,21 @@ fn face_components(face_neighbors: &Csr<FaceNeighbor>) -> (Vec<u32>, usize) {
     (face_component, components)
 }
 
-/// What one pass over the grouped edges finds: edge counts and boundary loops, the
-/// face-neighbour pairs and the 1-ring pairs (each row's vertices ascending).
-struct EdgeScan {
-    stats: TopologyStats,
-    pairs: Vec<(u32, FaceNeighbor)>,
-    ring: Vec<(u32, u32)>,
-}
-
-fn scan_edges(nv: usize, faces: &[[u32; 3]]) -> EdgeScan {
-    let uses = edge_uses(nv, faces);
+/// Edge counts and boundary loops of the grouped edge occurrences `uses`.
+fn edge_stats(uses: &Csr<EdgeUse>) -> TopologyStats {
     let mut stats = TopologyStats::default();
-    let mut pairs: Vec<(u32, FaceNeighbor)> = Vec::with_capacity(uses.items.len());
-    let mut boundary_sets = DisjointSets::new(nv);
+    let mut boundary_sets = DisjointSets::new(uses.rows());
     let mut boundary_vertices: Vec<u32> = Vec::new();
-    let mut ring: Vec<(u32, u32)> = Vec::with_capacity(uses.items.len());
-    for lo in 0..nv {
-        let row = uses.row(lo);
-        // Runs of equal `hi` are the occurrences of one edge (lo, hi), faces ascending.
-        for group in row.chunk_by(|a, b| a.hi == b.hi) {
-            let edge = [lo as u32, group[0].hi];
-            stats.edges += 1;
-            ring.push((edge[0], edge[1]));
-            ring.push((edge[1], edge[0]));
-            match group.len() {
-                1 => {
-                    stats.boundary_edges += 1;
-                    boundary_sets.union(edge[0], edge[1]);
-                    boundary_vertices.extend(edge);
-                }
-                2 => {}
-                _ => stats.non_manifold_edges += 1,
+    for (edge, group) in edges(uses) {
+        stats.edges += 1;
+        match group.len() {
+            1 => {
+                stats.boundary_edges += 1;
+                boundary_sets.union(edge[0], edge[1]);
+                boundary_vertices.extend(edge);
             }
-            for a in group {
-                for b in group {
-                    if a.face != b.face {
-                        pairs.push((a.face, FaceNeighbor { face: b.face, edge }));
-                    }
-                }
-            }
+            2 => {}
+            _ => stats.non_manifold_edges += 1,
         }
     }
     boundary_vertices.sort_unstable();
@@ -274,7 +253,7 @@ fn scan_edges(nv: usize, faces: &[[u32; 3]]) -> EdgeScan {
         .iter()
         .filter(|&&v| boundary_sets.find(v) == v)
         .count();
-    EdgeScan { stats, pairs, ring }
+    stats
 }
 
 impl Topology {
@@ -283,23 +262,33 @@ impl Topology {
     pub fn build(mesh: &Mesh) -> Self {
         let nf = mesh.faces.len();
         let nv = mesh.positions.len();
-        let (edge_scan, vertex_faces) = rayon::join(
-            || scan_edges(nv, &mesh.faces),
-            || Csr::from_pairs(nv, &vertex_face_pairs(&mesh.faces)),
+        let (uses, vertex_faces) = rayon::join(
+            || edge_uses(nv, &mesh.faces),
+            || Csr::grouped(nv, || vertex_face_pairs(&mesh.faces)),
         );
-        let EdgeScan {
-            mut stats,
-            pairs,
-            ring,
-        } = edge_scan;
-        let ((face_neighbors, (face_component, components)), vertex_neighbors) = rayon::join(
-            || {
-                let face_neighbors = Csr::from_pairs(nf, &pairs);
-                let components = face_components(&face_neighbors);
-                (face_neighbors, components)
-            },
-            || Csr::from_pairs(nv, &ring),
-        );
+        // Every other face of an edge is a neighbour, in the order of the edges.
+        let neighbor_pairs = || {
+            edges(&uses).flat_map(|(edge, group)| {
+                group.iter().flat_map(move |a| {
+                    group
+                        .iter()
+                        .filter(move |b| b.face != a.face)
+                        .map(move |b| (a.face, FaceNeighbor { face: b.face, edge }))
+                })
+            })
+        };
+        // Edges in ascending order put each vertex's 1-ring in ascending order: first the
+        // smaller neighbours (edges met at their own vertex), then the larger ones.
+        let ring_pairs = || edges(&uses).flat_map(|([lo, hi], _)| [(lo, hi), (hi, lo)]);
+        let ((face_neighbors, (face_component, components)), (vertex_neighbors, mut stats)) =
+            rayon::join(
+                || {
+                    let face_neighbors = Csr::grouped(nf, neighbor_pairs);
+                    let components = face_components(&face_neighbors);
+                    (face_neighbors, components)
+                },
+                || rayon::join(|| Csr::grouped(nv, ring_pairs), || edge_stats(&uses)),
+            );
         stats.components = components;
         stats.isolated_vertices = (0..nv).filter(|&v| vertex_faces.row(v).is_empty()).count();
 

@@ -1,9 +1,9 @@
-//! PLY reader (ASCII, binary little and big endian) on top of `ply-rs-bw`.
+//! PLY reader (ASCII, binary little and big endian).
 //!
-//! The header is parsed by `ply-rs-bw`; elements are then read one at a time into small
-//! fixed-layout structs (not its `HashMap`-based default element), so that a million faces load
-//! in a fraction of a second and an error can name the element (`vertex 12`, `face 3041`, or
-//! `line N` for ASCII files).
+//! The header is parsed by `ply-rs-bw`. Binary bodies of the usual layouts are decoded in bulk
+//! by [`ply_bulk`]; ASCII files and the binary layouts it leaves out are read one element at a
+//! time into small fixed-layout structs (not `ply-rs-bw`'s `HashMap`-based default element).
+//! Either way an error names the element (`vertex 12`, `face 3041`, or `line N` for ASCII files).
 //!
 //! * Vertex properties: `x y z` (any numeric type), optional `red green blue` (or
 //!   `diffuse_red ...`, `r g b`; integer types are divided by their maximum, floats kept) and

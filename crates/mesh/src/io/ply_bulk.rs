@@ -1,6 +1,6 @@
 //! Bulk reader for the body of binary PLY files: decodes the vertex element straight from the
-//! bytes (in parallel, as every vertex has the same size) and walks the faces once, instead of
-//! building one `ply-rs-bw` element per vertex and face.
+//! bytes (in parallel, as every vertex has the same size) and walks the faces once, with no
+//! per-element allocation or property lookup by name.
 //!
 //! Covered: both endiannesses, any scalar type for every vertex property, any integer type for
 //! list counts and `vertex_indices`, extra scalar or list properties skipped by size. Headers
@@ -92,25 +92,40 @@ pub(super) fn supports(header: &Header) -> bool {
 
 /// Reads every element of the binary `body` (the bytes after the header) in header order.
 /// `file_len` bounds what a header's counts may reserve.
-pub(super) fn read(
-    path: &Path,
-    header: &Header,
-    mut body: &[u8],
+pub(super) fn read<'a>(
+    path: &'a Path,
+    header: &'a Header,
+    mut body: &'a [u8],
     big: bool,
     file_len: usize,
 ) -> Result<Body, MeshError> {
     let mut out = Body::default();
     for def in header.elements.values() {
+        let element = Element {
+            path,
+            def,
+            body,
+            big,
+        };
         body = match def.name.as_str() {
-            "vertex" => read_vertices(path, def, body, big, &mut out)?,
+            "vertex" => read_vertices(element, &mut out)?,
             "face" => {
                 out.faces = FaceBuilder::with_capacity(def.count.min(file_len));
-                walk(path, def, body, big, &mut out.faces)?
+                walk(element, &mut out.faces)?
             }
-            _ => walk(path, def, body, big, &mut FaceBuilder::default())?,
+            _ => walk(element, &mut FaceBuilder::default())?,
         };
     }
     Ok(out)
+}
+
+/// One element's definition and the body from its first byte on.
+#[derive(Clone, Copy)]
+struct Element<'a> {
+    path: &'a Path,
+    def: &'a ElementDef,
+    body: &'a [u8],
+    big: bool,
 }
 
 /// A vertex property the mesh keeps: its byte offset in the vertex and its type.
@@ -121,13 +136,8 @@ struct Field {
 }
 
 /// Decodes the all-scalar vertex element; returns the rest of the body.
-fn read_vertices<'a>(
-    path: &Path,
-    def: &ElementDef,
-    body: &'a [u8],
-    big: bool,
-    out: &mut Body,
-) -> Result<&'a [u8], MeshError> {
+fn read_vertices<'a>(element: Element<'a>, out: &mut Body) -> Result<&'a [u8], MeshError> {
+    let (path, def, body, big) = (element.path, element.def, element.body, element.big);
     let mut fields: [Option<Field>; Slot::COUNT] = std::array::from_fn(|_| None);
     let mut stride = 0usize;
     for p in def.properties.values() {
@@ -193,16 +203,11 @@ fn read_vertices<'a>(
 
 /// Walks the `def.count` elements of `def` (scalars and lists with integer counts), handing
 /// each `vertex_indices` list to `faces` as a polygon; returns the rest of the body.
-fn walk<'a>(
-    path: &Path,
-    def: &ElementDef,
-    body: &'a [u8],
-    big: bool,
-    faces: &mut FaceBuilder,
-) -> Result<&'a [u8], MeshError> {
+fn walk<'a>(element: Element<'a>, faces: &mut FaceBuilder) -> Result<&'a [u8], MeshError> {
+    let (path, def, body, big) = (element.path, element.def, element.body, element.big);
     let properties: Vec<&PropertyDef> = def.properties.values().collect();
     let keep_indices = def.name == "face";
-    let mut corners: Vec<u32> = Vec::with_capacity(8);
+    let mut corners: Vec<u32> = Vec::new();
     let mut pos = 0usize;
     for i in 0..def.count {
         for p in &properties {
