@@ -206,6 +206,10 @@ fn read_vertices<'a>(element: Element<'a>, out: &mut Body) -> Result<&'a [u8], M
 fn walk<'a>(element: Element<'a>, faces: &mut FaceBuilder) -> Result<&'a [u8], MeshError> {
     let (path, def, body, big) = (element.path, element.def, element.body, element.big);
     let properties: Vec<&PropertyDef> = def.properties.values().collect();
+    if properties.is_empty() {
+        // Elements without properties take no bytes, whatever their count.
+        return Ok(body);
+    }
     let keep_indices = def.name == "face";
     let mut corners: Vec<u32> = Vec::new();
     let mut pos = 0usize;
@@ -545,6 +549,28 @@ mod tests {
         let (e, message) = load_error("neg.ply", &negative);
         assert!(matches!(&e, MeshError::Parse { location, .. } if location == "face 0"));
         assert!(message.contains("`vertex_indices`"), "{message}");
+    }
+
+    #[test]
+    fn elements_without_properties_take_no_bytes() {
+        let l = layouts().next().unwrap();
+        let bytes = file(l, &POSITIONS, &polygons());
+        let cut = bytes
+            .windows(11)
+            .position(|w| w == b"end_header\n")
+            .unwrap();
+        let mut with_empty = bytes[..cut].to_vec();
+        with_empty.extend_from_slice(b"element nothing 1000000000000000000\n");
+        with_empty.extend_from_slice(&bytes[cut..]);
+        // Only the bulk reader: element by element, `ply-rs-bw` would visit every element.
+        let dir = tempfile::tempdir().unwrap();
+        let p = write(&dir, "empty.ply", &with_empty);
+        let empty = read_with(&p, Reading::Bulk).unwrap();
+        let [bulk, _] = read_both(&bytes);
+        let bulk = bulk.unwrap();
+        assert_eq!(empty.0.positions, bulk.0.positions);
+        assert_eq!(empty.0.faces, bulk.0.faces);
+        assert_eq!(empty.0.faces.len(), 3);
     }
 
     proptest! {
