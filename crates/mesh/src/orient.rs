@@ -7,8 +7,10 @@
 
 use std::collections::VecDeque;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::topology::split_rows;
 use crate::{Mesh, Topology};
 
 /// What orientation changed.
@@ -28,12 +30,61 @@ fn has_directed_edge(f: [u32; 3], a: u32, b: u32) -> bool {
     (f[0] == a && f[1] == b) || (f[1] == a && f[2] == b) || (f[2] == a && f[0] == b)
 }
 
+/// How face `f` and a neighbour across one edge are wound in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+enum Across {
+    /// The edge is not manifold (it has other faces, or a face uses it twice): no constraint.
+    #[default]
+    NonManifold,
+    /// The two faces traverse the edge in opposite directions (consistent).
+    Consistent,
+    /// The same direction: one of them must be flipped.
+    Inconsistent,
+}
+
+/// [`Across`] for every entry of `topology.face_neighbors`, from the file's windings.
+fn across(mesh: &Mesh, topology: &Topology) -> Vec<Across> {
+    let neighbors = &topology.face_neighbors;
+    let mut out = vec![Across::NonManifold; neighbors.items.len()];
+    split_rows(&neighbors.offsets, &mut out)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(f, out)| {
+            let row = neighbors.row(f);
+            for (n, o) in row.iter().zip(out.iter_mut()) {
+                // Only manifold edges define a unique "other side".
+                if row.iter().filter(|m| m.edge == n.edge).count() != 1 {
+                    continue;
+                }
+                let [a, b] = n.edge;
+                let f_ab = has_directed_edge(mesh.faces[f], a, b);
+                let g_ab = has_directed_edge(mesh.faces[n.face as usize], a, b);
+                *o = if f_ab != g_ab {
+                    Across::Consistent
+                } else {
+                    Across::Inconsistent
+                };
+            }
+        });
+    out
+}
+
 /// Orients every component of `mesh` consistently, then outward for closed components.
 /// Topology stays valid: only the winding of faces changes.
-pub fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport {
+///
+/// The breadth-first walk keeps the winding of each part's first face and flips a face when
+/// it is reached across a manifold edge wound the same way as the face it is reached from.
+/// Flipping a face with three distinct corners reverses all its edges, so whether two faces
+/// agree is their agreement in the file toggled by each one's flip (faces with a repeated
+/// corner have no manifold edge).
+pub(crate) fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport {
     let nf = mesh.faces.len();
     let original = mesh.faces.clone();
+    let across = across(mesh, topology);
+    let offsets = &topology.face_neighbors.offsets;
+    let items = &topology.face_neighbors.items;
     let mut visited = vec![false; nf];
+    let mut flipped = vec![false; nf];
     let mut report = OrientReport::default();
     let mut queue = VecDeque::new();
     for seed in 0..nf {
@@ -43,28 +94,17 @@ pub fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport
         visited[seed] = true;
         queue.push_back(seed);
         while let Some(f) = queue.pop_front() {
-            for n in topology.face_neighbors.row(f) {
-                // Only manifold edges define a unique "other side".
-                let (a, b) = (n.edge[0], n.edge[1]);
-                let g = n.face as usize;
-                let manifold = topology
-                    .face_neighbors
-                    .row(f)
-                    .iter()
-                    .filter(|m| m.edge == n.edge)
-                    .count()
-                    == 1;
-                if !manifold {
-                    continue;
-                }
-                let f_ab = has_directed_edge(mesh.faces[f], a, b);
-                let g_ab = has_directed_edge(mesh.faces[g], a, b);
-                let consistent = f_ab != g_ab;
+            for k in offsets[f] as usize..offsets[f + 1] as usize {
+                let agree = match across[k] {
+                    Across::NonManifold => continue,
+                    Across::Consistent => true,
+                    Across::Inconsistent => false,
+                };
+                let g = items[k].face as usize;
+                let consistent = agree ^ flipped[f] ^ flipped[g];
                 if !visited[g] {
                     visited[g] = true;
-                    if !consistent {
-                        mesh.flip_face(g);
-                    }
+                    flipped[g] = !consistent;
                     queue.push_back(g);
                 } else if !consistent && f < g {
                     report.orientation_conflicts += 1;
@@ -72,44 +112,56 @@ pub fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport
             }
         }
     }
+    mesh.faces
+        .par_iter_mut()
+        .zip(flipped.par_iter())
+        .filter(|(_, &flip)| flip)
+        .for_each(|(face, _)| face.swap(1, 2));
 
-    // Closed components: negative signed volume means inward normals.
-    let comps = topology.component_faces();
-    let mut boundary = vec![false; comps.len()];
+    // Closed components: negative signed volume means inward normals. A component is open if
+    // one of its faces has an edge (of distinct corners) without a neighbour across it.
+    let open_face: Vec<bool> = (0..nf)
+        .into_par_iter()
+        .map(|f| {
+            let [a, b, c] = mesh.faces[f];
+            let distinct = a != b && b != c && a != c;
+            distinct
+                && [(a, b), (b, c), (c, a)].into_iter().any(|(u, v)| {
+                    let e = [u.min(v), u.max(v)];
+                    !topology.face_neighbors.row(f).iter().any(|n| n.edge == e)
+                })
+        })
+        .collect();
+    // Signed volume terms (divergence theorem, six times the tetrahedron volume per face),
+    // computed in parallel and summed per component in face order.
+    let volume_terms: Vec<f64> = (0..nf)
+        .into_par_iter()
+        .map(|f| {
+            let [p, q, r] = mesh.triangle(f);
+            p.as_dvec3().dot(q.as_dvec3().cross(r.as_dvec3()))
+        })
+        .collect();
+    let components = topology.stats.components;
+    let mut boundary = vec![false; components];
+    let mut volume = vec![0.0f64; components];
     for f in 0..nf {
-        let [a, b, c] = mesh.faces[f];
-        let distinct = a != b && b != c && a != c;
-        if distinct {
-            for (u, v) in [(a, b), (b, c), (c, a)] {
-                let e = [u.min(v), u.max(v)];
-                if !topology.face_neighbors.row(f).iter().any(|n| n.edge == e) {
-                    boundary[topology.face_component[f] as usize] = true;
-                }
-            }
-        }
+        let c = topology.face_component[f] as usize;
+        boundary[c] |= open_face[f];
+        volume[c] += volume_terms[f];
     }
-    for (c, faces) in comps.iter().enumerate() {
-        if boundary[c] {
-            continue;
-        }
-        let volume: f64 = faces
-            .iter()
-            .map(|&f| {
-                let [p, q, r] = mesh.triangle(f as usize);
-                p.as_dvec3().dot(q.as_dvec3().cross(r.as_dvec3()))
-            })
-            .sum();
-        if volume < 0.0 {
-            report.components_turned_outward += 1;
-            for &f in faces {
-                mesh.flip_face(f as usize);
-            }
-        }
-    }
+    let inward: Vec<bool> = (0..components)
+        .map(|c| !boundary[c] && volume[c] < 0.0)
+        .collect();
+    report.components_turned_outward = inward.iter().filter(|&&i| i).count();
+    mesh.faces
+        .par_iter_mut()
+        .zip(topology.face_component.par_iter())
+        .filter(|(_, &c)| inward[c as usize])
+        .for_each(|(face, _)| face.swap(1, 2));
     report.faces_flipped = mesh
         .faces
-        .iter()
-        .zip(&original)
+        .par_iter()
+        .zip(original.par_iter())
         .filter(|(a, b)| a != b)
         .count();
     report
