@@ -10,7 +10,7 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughpu
 use glam::DVec3;
 use meshgaze_mesh::procedural;
 use meshgaze_sampling::{
-    rng::sample_rng, view_cone::bundle, Caster, CwbvhCaster, Hit, SamplingParams,
+    reference::CwbvhCaster, rng::sample_rng, view_cone::bundle, Caster, Hit, SamplingParams,
 };
 
 /// Eye positions 1.5 units from a unit sphere (a viewer 1.5 m from a 2 m ball), each looking

@@ -22,8 +22,8 @@ use meshgaze_export::write_npy;
 use meshgaze_gaze::{Recording, Scene};
 use meshgaze_mesh::PreparedMesh;
 use meshgaze_sampling::{
-    grazing::keep_hit, sample_recording, view_cone::sample_bundle, Caster, CwbvhCaster, SampleRay,
-    SamplingParams,
+    grazing::keep_hit, reference::CwbvhCaster, sample_recording, view_cone::sample_bundle, Caster,
+    SampleRay, SamplingParams,
 };
 use rayon::prelude::*;
 

@@ -1,16 +1,10 @@
 //! Closest-hit ray casting against a mesh: [`Caster`] traces bundles of rays from one origin
-//! together through a wide BVH built for that; [`CwbvhCaster`], the previous one-ray-at-a-time
-//! obvhs caster, stays as the reference it must agree with.
+//! together through a wide BVH built for that, with a watertight ray/triangle test. The
+//! previous one-ray-at-a-time obvhs caster stays in [`crate::reference`] for comparison.
 
-use glam::{DVec3, Vec3A};
+use glam::DVec3;
 use meshgaze_mesh::Mesh;
-use obvhs::{
-    bvh2::builder::build_bvh2_from_tris,
-    cwbvh::{builder::build_cwbvh_from_tris, CwBvh},
-    ray::{Ray as BvhRay, RayHit},
-    triangle::Triangle,
-    BvhBuildParams,
-};
+use obvhs::{bvh2::builder::build_bvh2_from_tris, triangle::Triangle, BvhBuildParams};
 use rayon::prelude::*;
 
 use crate::packet::{PacketBvh, MAX_PACKET};
@@ -26,7 +20,7 @@ pub struct Hit {
 
 /// Triangles of the non-degenerate faces of `mesh` (degenerate faces cannot be hit), with the
 /// face index of each.
-fn hittable_triangles(mesh: &Mesh) -> (Vec<Triangle>, Vec<u32>) {
+pub(crate) fn hittable_triangles(mesh: &Mesh) -> (Vec<Triangle>, Vec<u32>) {
     let degenerate = mesh.degenerate_faces();
     let mut skip = vec![false; mesh.faces.len()];
     for &f in &degenerate {
@@ -54,8 +48,9 @@ fn hittable_triangles(mesh: &Mesh) -> (Vec<Triangle>, Vec<u32>) {
 /// An obvhs binary BVH (PLOC, fast preset) is flattened into 8-wide nodes with each leaf's
 /// triangles stored together with their face indices; bundles of rays from one origin
 /// ([`Caster::cast_bundle`]) descend it as packets and single rays ([`Caster::closest_hit`])
-/// one by one. Every ray gets the same closest hit as [`CwbvhCaster`] (the triangle test is
-/// the same arithmetic), up to the choice between faces hit at exactly the same distance.
+/// one by one, both with the same watertight triangle test (Woop, Benthin and Wald 2013), so
+/// a ray through an edge or vertex shared by faces hits one of them. Hit distances are those
+/// of [`crate::reference::CwbvhCaster`] (the same plane-distance arithmetic).
 pub struct Caster {
     /// Its casts return mesh face indices.
     bvh: PacketBvh,
@@ -118,80 +113,12 @@ impl Caster {
     }
 }
 
-/// The previous caster: one ray at a time through an obvhs compressed wide BVH (CWBVH). Kept as
-/// the baseline for benchmarks and as an independent cross-check of [`Caster`] in tests.
-pub struct CwbvhCaster {
-    bvh: CwBvh,
-    /// Triangles in BVH primitive order, so traversal reads them sequentially.
-    triangles: Vec<Triangle>,
-    /// Mesh face index of each BVH primitive.
-    faces: Vec<u32>,
-}
-
-impl CwbvhCaster {
-    /// Builds the CWBVH over the non-degenerate faces of `mesh` with obvhs' fast preset.
-    pub fn new(mesh: &Mesh) -> CwbvhCaster {
-        let (tris, kept) = hittable_triangles(mesh);
-        if tris.is_empty() {
-            return CwbvhCaster {
-                bvh: CwBvh::default(),
-                triangles: Vec::new(),
-                faces: Vec::new(),
-            };
-        }
-        let bvh = build_cwbvh_from_tris(
-            &tris,
-            BvhBuildParams::fast_build(),
-            &mut std::time::Duration::default(),
-        );
-        let triangles: Vec<Triangle> = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| tris[i as usize])
-            .collect();
-        let faces = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| kept[i as usize])
-            .collect();
-        CwbvhCaster {
-            bvh,
-            triangles,
-            faces,
-        }
-    }
-
-    /// As [`Caster::closest_hit`].
-    #[inline]
-    pub fn closest_hit(&self, origin: DVec3, direction: DVec3) -> Option<Hit> {
-        if self.triangles.is_empty() {
-            return None;
-        }
-        let ray = BvhRay::new(
-            Vec3A::from(origin.as_vec3()),
-            Vec3A::from(direction.as_vec3()),
-            0.0,
-            f32::INFINITY,
-        );
-        let mut hit = RayHit::none();
-        if self
-            .bvh
-            .ray_traverse(ray, &mut hit, |r, id| self.triangles[id].intersect(r))
-        {
-            Some(Hit {
-                face: self.faces[hit.primitive_id as usize],
-                t: hit.t,
-            })
-        } else {
-            None
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{reference::CwbvhCaster, test_support};
     use meshgaze_mesh::procedural;
+    use rand::SeedableRng;
 
     #[test]
     fn hits_the_analytic_face_of_a_plane() {
@@ -243,16 +170,8 @@ mod tests {
 
     /// `n` directions within `half_angle` of `axis`, from a small deterministic generator.
     fn cone(seed: u64, axis: DVec3, half_angle: f64, n: usize) -> Vec<DVec3> {
-        use rand::{Rng, SeedableRng};
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
-        let align = glam::DQuat::from_rotation_arc(DVec3::Z, axis.normalize());
-        (0..n)
-            .map(|_| {
-                let e = rng.random::<f64>() * half_angle;
-                let r = rng.random::<f64>() * std::f64::consts::TAU;
-                align * DVec3::new(e.sin() * r.cos(), e.sin() * r.sin(), e.cos())
-            })
-            .collect()
+        test_support::cone(&mut rng, axis, half_angle, n)
     }
 
     #[test]
@@ -262,7 +181,7 @@ mod tests {
         mesh.faces.push([0, 0, 1]);
         let new = Caster::new(&mesh);
         let old = CwbvhCaster::new(&mesh);
-        let mut ties = 0;
+        let (mut ties, mut edge_rays) = (0, 0);
         for k in 0..80u64 {
             let a = k as f64 * 0.61;
             let o = DVec3::new(1.4 * a.cos(), 1.4 * a.sin(), 0.2 + 0.5 * (k % 3) as f64);
@@ -279,15 +198,29 @@ mod tests {
             for (&d, &h) in dirs.iter().zip(&hits) {
                 assert_eq!(h, new.closest_hit(o, d), "bundle vs single ray");
                 let prev = old.closest_hit(o, d);
-                assert_eq!(h.map(|h| h.t), prev.map(|h| h.t), "distance, {o} {d}");
-                if h.map(|h| h.face) != prev.map(|h| h.face) {
+                if h.map(|h| h.t) != prev.map(|h| h.t) {
+                    // The watertight and the previous test decide differently only for rays
+                    // through an edge or vertex (within rounding): the face there on the
+                    // other side, at the same distance up to rounding.
+                    let (h, p) = (h.unwrap(), prev.unwrap());
+                    let share = mesh.faces[h.face as usize]
+                        .iter()
+                        .any(|v| mesh.faces[p.face as usize].contains(v));
+                    assert!(share, "faces {} and {} share no vertex", h.face, p.face);
+                    let rel = ((h.t - p.t) / p.t).abs();
+                    assert!(rel < 1e-6, "distance, {o} {d}: {} vs {}", h.t, p.t);
+                    edge_rays += 1;
+                } else if h.map(|h| h.face) != prev.map(|h| h.face) {
                     ties += 1;
                 }
                 assert!(h.is_none_or(|h| (h.face as usize) < mesh.faces.len() - 1));
             }
         }
         // Only rays through shared edges or vertices may pick the other face.
-        assert!(ties <= 5, "{ties} ties");
+        assert!(
+            ties + edge_rays <= 5,
+            "{ties} ties, {edge_rays} rays at edges"
+        );
     }
 
     #[test]
