@@ -73,10 +73,14 @@ fn leaf_prims(bvh: &Bvh2, n2: u32) -> &[u32] {
 /// `v2.z`, then the `m` triangle ids, which the casts return. The vertices are stored, not
 /// edges, so that faces sharing an edge see the same two points, which the watertight test
 /// needs. A run is read with eight-lane loads, whose lanes past `m` hold other data and are
-/// ignored; the buffer has `RUN` values to spare at the end for the last one. Such lanes must
+/// ignored; the buffer has `WINDOW - FLOATS` values to spare at the end, so that a whole
+/// [`WINDOW`] can be read from any run's start, whatever its length. Such lanes must
 /// not hold subnormal numbers, which would slow the arithmetic down many times: ids are stored
 /// as the bits `ID_TAG | id`, an `f32` of exponent 128 or more.
 pub(super) const FLOATS: usize = 10;
+/// The values a run's test may read from its start: the blocks of a full run and one load
+/// past them.
+pub(super) const WINDOW: usize = FLOATS * RUN + RUN;
 /// Index of the id block among a run's `FLOATS` blocks.
 const ID_BLOCK: usize = 9;
 const ID_TAG: u32 = 1 << 30;
@@ -239,7 +243,7 @@ impl PacketBvh {
 
 /// The triangle array (see [`FLOATS`]) of the leaves in `slots`, filled in parallel.
 fn fill_triangles(bvh: &Bvh2, tris: &[Triangle], ids: &[u32], slots: &Slots) -> Vec<f32> {
-    let mut floats = vec![0.0f32; FLOATS * slots.count + RUN];
+    let mut floats = vec![0.0f32; FLOATS * slots.count + WINDOW];
     let mut parts = Vec::with_capacity(slots.leaves.len());
     let mut f_rest = &mut floats[..FLOATS * slots.count];
     for &n2 in &slots.leaves {

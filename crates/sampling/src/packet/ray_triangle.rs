@@ -20,7 +20,7 @@
 
 use crate::lanes::{Lanes, LANES};
 
-use super::layout::{run_id, FLOATS, RUN};
+use super::layout::{run_id, FLOATS, RUN, WINDOW};
 
 /// The per-ray constants of the watertight test: the axes `[kx, ky, kz]` and the shear
 /// `[Sx, Sy] = [d[kx] / d[kz], d[ky] / d[kz]]` (Woop et al., Sec. 3, Fig. 4; the paper's `Sz`
@@ -108,7 +108,10 @@ pub(super) fn tri_run<L: Lanes>(
     prim: &mut u32,
 ) {
     debug_assert!((1..=RUN).contains(&m));
-    let run = &tris[FLOATS * slot..FLOATS * (slot + m) + RUN];
+    let m = m.min(RUN);
+    let run: &[f32; WINDOW] = tris[FLOATS * slot..][..WINDOW]
+        .try_into()
+        .expect("a slice of WINDOW values");
     let lanes = (1u32 << m) - 1;
     let (a, b, c) = (
         sheared(l, run, m, ray, 0),
@@ -173,7 +176,7 @@ fn exact_signs(lanes: u32, p: [([f32; LANES], [f32; LANES]); 3], signs: &mut Sig
 /// order of obvhs' `Triangle::intersect` (glam's `cross` and `dot`, a reciprocal then a
 /// product), and the reciprocal `1 / (n . d)`, which obvhs requires to be non-zero.
 #[inline(always)]
-fn plane_distance<L: Lanes>(l: L, run: &[f32], m: usize, ray: &LaneRay<L>) -> (L::F, L::F) {
+fn plane_distance<L: Lanes>(l: L, run: &[f32; WINDOW], m: usize, ray: &LaneRay<L>) -> (L::F, L::F) {
     let v0 = vertex(l, run, m, 0);
     let v1 = vertex(l, run, m, 1);
     let v2 = vertex(l, run, m, 2);
@@ -187,13 +190,14 @@ fn plane_distance<L: Lanes>(l: L, run: &[f32], m: usize, ray: &LaneRay<L>) -> (L
 
 /// Block `k` (of the `FLOATS` blocks) of a run of `m` triangles.
 #[inline(always)]
-fn block<L: Lanes>(l: L, run: &[f32], m: usize, k: usize) -> L::F {
+fn block<L: Lanes>(l: L, run: &[f32; WINDOW], m: usize, k: usize) -> L::F {
+    debug_assert!(k < FLOATS && m <= RUN);
     l.load_at(run, k * m)
 }
 
 /// Vertex `v` of a run of `m` triangles.
 #[inline(always)]
-fn vertex<L: Lanes>(l: L, run: &[f32], m: usize, v: usize) -> [L::F; 3] {
+fn vertex<L: Lanes>(l: L, run: &[f32; WINDOW], m: usize, v: usize) -> [L::F; 3] {
     [
         block(l, run, m, 3 * v),
         block(l, run, m, 3 * v + 1),
@@ -204,8 +208,16 @@ fn vertex<L: Lanes>(l: L, run: &[f32], m: usize, v: usize) -> [L::F; 3] {
 /// Vertex `v` of a run relative to the ray's origin, permuted and sheared: (Ax, Ay) of
 /// Woop et al., Sec. 3.
 #[inline(always)]
-fn sheared<L: Lanes>(l: L, run: &[f32], m: usize, ray: &LaneRay<L>, v: usize) -> (L::F, L::F) {
-    let [kx, ky, kz] = ray.k;
+fn sheared<L: Lanes>(
+    l: L,
+    run: &[f32; WINDOW],
+    m: usize,
+    ray: &LaneRay<L>,
+    v: usize,
+) -> (L::F, L::F) {
+    // Axes are 0..3; the mask tells the compiler so, which lets it drop the loads' bounds
+    // checks (a block index stays below `FLOATS`).
+    let [kx, ky, kz] = [ray.k[0] & 3, ray.k[1] & 3, ray.k[2] & 3];
     let z = block(l, run, m, 3 * v + kz) - ray.o_k[2];
     (
         (block(l, run, m, 3 * v + kx) - ray.o_k[0]) - ray.shear[0] * z,
