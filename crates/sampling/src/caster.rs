@@ -1,6 +1,6 @@
 //! Closest-hit ray casting against a mesh: [`Caster`] traces bundles of rays from one origin
-//! together through a wide BVH built for that, with a watertight ray/triangle test. The
-//! previous one-ray-at-a-time obvhs caster stays in [`crate::reference`] for comparison.
+//! together through a wide BVH built for that, with a watertight ray/triangle test. A
+//! one-ray-at-a-time obvhs caster is in [`crate::reference`] for comparison.
 
 use glam::DVec3;
 use meshgaze_mesh::Mesh;
@@ -92,9 +92,10 @@ impl Caster {
     }
 
     /// The closest hit of each ray `origin + t * directions[i]` into `hits[i]`, as
-    /// [`Caster::closest_hit`] would give it, but traced as packets of up to 128 rays: several
-    /// times faster for bundles of nearby directions such as a view cone. `hits` must be at
-    /// least as long as `directions`. Each ray's hit depends on that ray alone.
+    /// [`Caster::closest_hit`] would give it, but traced as packets of up to 128 rays, which
+    /// suits bundles of nearby directions such as a view cone (see docs/performance.md).
+    /// `hits` must be at least as long as `directions`. Each ray's hit depends on that ray
+    /// alone.
     pub fn cast_bundle(&self, origin: DVec3, directions: &[DVec3], hits: &mut [Option<Hit>]) {
         assert!(
             hits.len() >= directions.len(),

@@ -80,14 +80,19 @@ pub fn sample_recording(
         rayon::join(|| mesh.face_normals(), || spatial_order(mesh, caster, rays));
     // Kept hits are bucketed by face range so that the ranges can be summed in parallel; the
     // counts do not depend on how the work is split.
-    let parts = rayon::current_num_threads().clamp(1, 64);
-    let part_len = nf.div_ceil(parts).max(1);
+    // At most this many face ranges, whatever the thread count.
+    const MAX_PARTS: usize = 64;
+    // Samples per work item.
     const CHUNK: usize = 256;
+    // Spare capacity per bucket over its expected share of the kept hits.
+    const SLACK: usize = 16;
+    let parts = rayon::current_num_threads().clamp(1, MAX_PARTS);
+    let part_len = nf.div_ceil(parts).max(1);
     // Per chunk: per face range, (kept face, subject << 1 | sample parity), plus counts.
     let chunks: Vec<(FaceBuckets, RayCounts)> = order
         .par_chunks(CHUNK)
         .map(|chunk| {
-            let expected = chunk.len() * params.rays() as usize / parts + 16;
+            let expected = chunk.len() * params.rays() as usize / parts + SLACK;
             let mut kept: Vec<Vec<(u32, u32)>> =
                 (0..parts).map(|_| Vec::with_capacity(expected)).collect();
             let mut counts = RayCounts::default();
@@ -190,7 +195,8 @@ fn spatial_order(mesh: &Mesh, caster: &Caster, rays: &[SampleRay]) -> Vec<u32> {
                 Some(h) => o + d * h.t as f64,
                 None => o + d * (centre - o).length(),
             };
-            let q = ((p - lo) / scale).clamp(DVec3::ZERO, DVec3::ONE) * ((1u64 << 21) - 1) as f64;
+            let q = ((p - lo) / scale).clamp(DVec3::ZERO, DVec3::ONE)
+                * ((1u64 << MORTON_BITS) - 1) as f64;
             (morton3(q.x as u64, q.y as u64, q.z as u64), i as u32)
         })
         .collect();
@@ -198,7 +204,11 @@ fn spatial_order(mesh: &Mesh, caster: &Caster, rays: &[SampleRay]) -> Vec<u32> {
     keyed.into_iter().map(|(_, i)| i).collect()
 }
 
-/// Interleaves the low 21 bits of `x`, `y` and `z`.
+/// Bits per coordinate of a 3-D Morton code in a `u64`.
+const MORTON_BITS: u32 = 21;
+
+/// Interleaves the low `MORTON_BITS` bits of `x`, `y` and `z` (the standard "binary magic
+/// numbers" spread).
 fn morton3(x: u64, y: u64, z: u64) -> u64 {
     fn spread(mut v: u64) -> u64 {
         v &= 0x1f_ffff;

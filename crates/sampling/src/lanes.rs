@@ -91,21 +91,23 @@ fn bits(a: PlainF, b: PlainF, f: impl Fn(f32, f32) -> bool) -> u32 {
     m
 }
 
-macro_rules! plain_op {
-    ($trait:ident, $f:ident, $op:tt) => {
-        impl $trait for PlainF {
-            type Output = PlainF;
+/// `impl $trait for $ty` with `fn $f(a, b) = $body`.
+macro_rules! lane_op {
+    ($ty:ident, $trait:ident, $f:ident, |$a:ident, $b:ident| $body:expr) => {
+        impl $trait for $ty {
+            type Output = $ty;
             #[inline(always)]
-            fn $f(self, b: PlainF) -> PlainF {
-                map2(self, b, |x, y| x $op y)
+            fn $f(self, $b: $ty) -> $ty {
+                let $a = self;
+                $body
             }
         }
     };
 }
-plain_op!(Add, add, +);
-plain_op!(Sub, sub, -);
-plain_op!(Mul, mul, *);
-plain_op!(Div, div, /);
+lane_op!(PlainF, Add, add, |a, b| map2(a, b, |x, y| x + y));
+lane_op!(PlainF, Sub, sub, |a, b| map2(a, b, |x, y| x - y));
+lane_op!(PlainF, Mul, mul, |a, b| map2(a, b, |x, y| x * y));
+lane_op!(PlainF, Div, div, |a, b| map2(a, b, |x, y| x / y));
 
 impl Lanes for Plain {
     type F = PlainF;
@@ -213,22 +215,19 @@ mod avx {
         }
     }
 
-    macro_rules! avx_op {
-        ($trait:ident, $f:ident, $intr:ident) => {
-            impl $trait for AvxF {
-                type Output = AvxF;
-                #[inline(always)]
-                fn $f(self, b: AvxF) -> AvxF {
-                    // SAFETY: an `AvxF` exists only where the CPU has AVX2 (see `AvxF`).
-                    AvxF(unsafe { $intr(self.0, b.0) })
-                }
-            }
-        };
-    }
-    avx_op!(Add, add, _mm256_add_ps);
-    avx_op!(Sub, sub, _mm256_sub_ps);
-    avx_op!(Mul, mul, _mm256_mul_ps);
-    avx_op!(Div, div, _mm256_div_ps);
+    // SAFETY (the four below): an `AvxF` exists only where the CPU has AVX2 (see `AvxF`).
+    lane_op!(AvxF, Add, add, |a, b| AvxF(unsafe {
+        _mm256_add_ps(a.0, b.0)
+    }));
+    lane_op!(AvxF, Sub, sub, |a, b| AvxF(unsafe {
+        _mm256_sub_ps(a.0, b.0)
+    }));
+    lane_op!(AvxF, Mul, mul, |a, b| AvxF(unsafe {
+        _mm256_mul_ps(a.0, b.0)
+    }));
+    lane_op!(AvxF, Div, div, |a, b| AvxF(unsafe {
+        _mm256_div_ps(a.0, b.0)
+    }));
 
     macro_rules! avx_cmp {
         ($f:ident, $pred:ident) => {

@@ -1,4 +1,4 @@
-//! Implementations kept for comparison, not used by the pipeline: the previous caster, one
+//! Implementations kept for comparison, not used by the pipeline: a caster tracing one
 //! ray at a time through an obvhs compressed wide BVH with obvhs' Möller-Trumbore triangle
 //! test (`obvhs::triangle::Triangle::intersect`), which is not watertight: a ray through an
 //! edge shared by two faces can miss both. Benchmarks and tests compare [`crate::Caster`]
@@ -15,8 +15,8 @@ use obvhs::{
 
 use crate::caster::{hittable_triangles, Hit};
 
-/// The previous caster: one ray at a time through an obvhs compressed wide BVH (CWBVH), the
-/// baseline for benchmarks and a cross-check of [`crate::Caster`] in tests.
+/// One ray at a time through an obvhs compressed wide BVH (CWBVH): the baseline for
+/// benchmarks and a cross-check of [`crate::Caster`] in tests.
 pub struct CwbvhCaster {
     bvh: CwBvh,
     /// Triangles in BVH primitive order, so traversal reads them sequentially.

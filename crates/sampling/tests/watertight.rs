@@ -145,6 +145,7 @@ fn rays_at_the_vertices_and_edges_of_an_icosphere_never_pass_through() {
             })
             .count();
     }
+    eprintln!("{aimed} rays; the previous caster misses the aimed-at point for {previous_slips}");
     assert!(aimed > 10_000, "{aimed} rays");
     // The same rays find gaps in the previous (Möller-Trumbore) test: the check can fail.
     assert!(

@@ -14,9 +14,10 @@
 //!
 //! The distance of a hit is the plane distance `t = (n . (v0 - o)) / (n . d)`,
 //! `n = (v0 - v1) x (v2 - v0)`, rounded exactly as obvhs' Möller-Trumbore test computes it (no
-//! fused multiply-add, glam's operand order), and accepted for `t` in `[0, tmax)`. So the
-//! distances, and the handling of a ray that starts on the surface, stay those of the
-//! previous test; only the inside/outside decision changed.
+//! fused multiply-add, glam's operand order), and accepted for `t` in `[0, tmax)`: the
+//! distances, and the handling of a ray that starts on the surface (`t` rounding to either
+//! side of 0), are those of [`crate::reference::CwbvhCaster`]; only the inside/outside
+//! decision differs.
 
 use crate::lanes::{Lanes, LANES};
 
