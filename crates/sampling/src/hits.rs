@@ -129,7 +129,18 @@ pub fn sample_recording(
             (kept, counts)
         })
         .collect();
+    sum_buckets(&chunks, nf, subjects, part_len)
+}
 
+/// Phase two of [`sample_recording`]: the per-face sums of the chunks' bucketed kept hits (one
+/// task per face range of `part_len` faces), and the total counts.
+fn sum_buckets(
+    chunks: &[(FaceBuckets, RayCounts)],
+    nf: usize,
+    subjects: usize,
+    part_len: usize,
+) -> (FaceHits, RayCounts) {
+    let parts = nf.div_ceil(part_len).max(1);
     let mut hits = FaceHits {
         face_hits: vec![0; nf],
         face_hits_odd: vec![0; nf],
@@ -138,7 +149,7 @@ pub fn sample_recording(
         face_hits_by_subject: (0..subjects).map(|_| vec![0; nf]).collect(),
     };
     let mut total = RayCounts::default();
-    for (_, counts) in &chunks {
+    for (_, counts) in chunks {
         total.samples_cast += counts.samples_cast;
         total.rays_cast += counts.rays_cast;
         total.rays_hit += counts.rays_hit;
@@ -159,7 +170,7 @@ pub fn sample_recording(
         .enumerate()
         .for_each(|(p, (((all, odd), even), by_subject))| {
             let start = (p * part_len) as u32;
-            for (kept, _) in &chunks {
+            for (kept, _) in chunks {
                 for &(face, tag) in &kept[p] {
                     let f = (face - start) as usize;
                     all[f] += 1;
