@@ -1,14 +1,14 @@
 //! Sampling: the third stage of the pipeline. Each gaze sample becomes a bundle of rays
 //! (View Cone Sampling, Eqs. 1-4, [`view_cone`], or Single Ray Sampling), cast against the mesh
-//! ([`caster::Caster`]); hits that pass the grazing filter (Eq. 5) accumulate per face
-//! ([`hits::FaceHits`], Eq. 8).
+//! ([`Caster`]); hits that pass the grazing filter (Eq. 5) accumulate per face
+//! ([`FaceHits`], Eq. 8).
 
-pub mod caster;
+mod caster;
 pub mod grazing;
-pub mod hits;
+mod hits;
 mod lanes;
 mod packet;
-pub mod params;
+mod params;
 pub mod reference;
 pub mod rng;
 #[cfg(test)]

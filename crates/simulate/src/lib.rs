@@ -18,7 +18,7 @@ mod truth;
 use glam::DVec3;
 use meshgaze_gaze::{Recording, Scene, TurntableParams};
 use meshgaze_mesh::Mesh;
-use meshgaze_sampling::caster::Caster;
+use meshgaze_sampling::Caster;
 use rand::Rng;
 use rayon::prelude::*;
 use serde::Serialize;

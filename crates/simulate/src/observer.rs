@@ -7,7 +7,7 @@ use glam::{DMat3, DQuat, DVec3, EulerRot};
 use meshgaze_gaze::MeshPose;
 use meshgaze_gaze::{GazeSample, SampleGaze, Scene};
 use meshgaze_mesh::Mesh;
-use meshgaze_sampling::caster::Caster;
+use meshgaze_sampling::Caster;
 use rand::Rng;
 use rand_distr::StandardNormal;
 use rand_pcg::Pcg64Mcg;

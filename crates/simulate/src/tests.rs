@@ -6,7 +6,7 @@ use glam::DVec3;
 use meshgaze_gaze::SampleGaze;
 use meshgaze_gaze::UpAxis;
 use meshgaze_mesh::{procedural, Mesh};
-use meshgaze_sampling::caster::Caster;
+use meshgaze_sampling::Caster;
 
 use super::*;
 
