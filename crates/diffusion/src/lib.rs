@@ -1,6 +1,7 @@
 //! Diffusion: the fourth stage of the pipeline. Per-face gaze density S_raw (Eq. 8) is spread
-//! over the surface by a Gaussian kernel (Eq. 9): along the surface for HCD ([`geodesic`] or
-//! [`heat`]), through space for the Euclidean baseline ([`euclidean`]), or not at all (Direct).
+//! over the surface by a Gaussian kernel (Eq. 9): along the surface for HCD (truncated geodesics,
+//! `geodesic.rs`, or the heat method, `heat/`), through space for the Euclidean baseline
+//! (`euclidean.rs`), or not at all (Direct). [`diffuse`] chooses by [`DiffusionParams`].
 
 #[doc(hidden)]
 pub mod bench;

@@ -174,6 +174,8 @@ struct Domain {
     n: usize,
     name: &'static str,
     unit: &'static str,
+    /// What to pass when a map has the other domain's length.
+    hint: &'static str,
 }
 
 impl Domain {
@@ -183,29 +185,27 @@ impl Domain {
                 n: mesh.face_count(),
                 name: "face",
                 unit: "faces",
+                hint: "per-vertex maps need no --per-face",
             }
         } else {
             Domain {
                 n: mesh.vertex_count(),
                 name: "vertex",
                 unit: "vertices",
+                hint: "per-face maps need --per-face",
             }
         }
     }
 
     /// Errors unless an input of `len` values has one per location.
     fn check_len(&self, path: &Path, what: &str, len: usize) -> Result<()> {
-        let hint = if self.name == "face" {
-            "per-vertex maps need no --per-face"
-        } else {
-            "per-face maps need --per-face"
-        };
         if len != self.n {
             bail!(
-                "{}: {what} has {len} values, but the mesh has {} {} ({hint})",
+                "{}: {what} has {len} values, but the mesh has {} {} ({})",
                 path.display(),
                 self.n,
-                self.unit
+                self.unit,
+                self.hint
             );
         }
         Ok(())

@@ -221,12 +221,16 @@ pub struct SimulationRecord<'a> {
     pub samples_invalid: u64,
     pub fixations: usize,
     pub params: &'a SimulatorParams,
-    /// The mesh file; none for the demo's built-in scene.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub mesh: Option<MeshRecord<'a>>,
+    /// The inputs of a simulation of a mesh file; none for the demo's built-in scene.
+    #[serde(flatten)]
+    pub source: Option<SimulationSource<'a>>,
+}
+
+/// The inputs of `meshgaze simulate`, recorded in its `simulation.json`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct SimulationSource<'a> {
+    pub mesh: MeshRecord<'a>,
     /// The truth file; null for the built-in hotspots.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub truth: Option<Option<&'a Path>>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub elapsed_s: Option<f64>,
+    pub truth: Option<&'a Path>,
+    pub elapsed_s: f64,
 }

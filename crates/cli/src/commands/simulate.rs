@@ -12,7 +12,7 @@ use meshgaze_mesh::{Mesh, PreparedMesh};
 use meshgaze_simulate::{simulate, Simulation, SimulatorParams};
 
 use super::common::{output_dir, secs, MeshArgs};
-use super::records::{MeshRecord, Provenance, SimulationRecord};
+use super::records::{MeshRecord, Provenance, SimulationRecord, SimulationSource};
 use crate::progress;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -136,14 +136,6 @@ pub fn run_simulation(
     Ok(sim)
 }
 
-/// The inputs of a simulation of a mesh file, for its `simulation.json`.
-#[derive(Debug, Clone, Copy)]
-pub struct SimulationSource<'a> {
-    pub mesh: MeshRecord<'a>,
-    pub truth: Option<&'a Path>,
-    pub elapsed_s: f64,
-}
-
 /// Writes a simulation's files into `dir`; `source` is none for the demo's built-in scene.
 pub fn write_simulation(
     dir: &Path,
@@ -185,9 +177,7 @@ pub fn write_simulation(
         samples_invalid: sim.recording.skip_counts().total(),
         fixations: sim.fixations.len(),
         params,
-        mesh: source.map(|s| s.mesh),
-        truth: source.map(|s| s.truth),
-        elapsed_s: source.map(|s| s.elapsed_s),
+        source,
     };
     write_json(&dir.join("simulation.json"), &record)?;
     Ok(())
