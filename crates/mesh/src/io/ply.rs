@@ -19,7 +19,7 @@ use glam::Vec3;
 use ply_rs_bw::parser::{ParseError, Parser, Reader};
 use ply_rs_bw::ply::{
     BeginList, ElementDef, Encoding, Header, Property, PropertyAccess, PropertyAccessResult,
-    PropertyType,
+    PropertyType, ScalarType,
 };
 
 use super::{io_error, parse_error, ply_bulk, report_for, FaceBuilder};
@@ -382,18 +382,18 @@ impl PropertyAccess for PlyVertex {
     }
 
     fn set_property(&mut self, name: &str, property: Property) -> PropertyAccessResult {
-        let (value, max) = match property {
-            Property::Char(v) => (f32::from(v), 127.0),
-            Property::UChar(v) => (f32::from(v), 255.0),
-            Property::Short(v) => (f32::from(v), 32767.0),
-            Property::UShort(v) => (f32::from(v), 65535.0),
-            Property::Int(v) => (v as f32, 255.0),
-            Property::UInt(v) => (v as f32, 255.0),
-            Property::Float(v) => (v, 1.0),
-            Property::Double(v) => (v as f32, 1.0),
+        let (value, ty) = match property {
+            Property::Char(v) => (f32::from(v), ScalarType::Char),
+            Property::UChar(v) => (f32::from(v), ScalarType::UChar),
+            Property::Short(v) => (f32::from(v), ScalarType::Short),
+            Property::UShort(v) => (f32::from(v), ScalarType::UShort),
+            Property::Int(v) => (v as f32, ScalarType::Int),
+            Property::UInt(v) => (v as f32, ScalarType::UInt),
+            Property::Float(v) => (v, ScalarType::Float),
+            Property::Double(v) => (v as f32, ScalarType::Double),
             _ => return PropertyAccessResult::Ignored,
         };
-        self.set(name, value, max)
+        self.set(name, value, color_scale(&ty))
     }
 
     fn set_float(&mut self, name: &str, value: f32) -> PropertyAccessResult {
@@ -405,7 +405,20 @@ impl PropertyAccess for PlyVertex {
     }
 
     fn set_uchar(&mut self, name: &str, value: u8) -> PropertyAccessResult {
-        self.set(name, f32::from(value), 255.0)
+        self.set(name, f32::from(value), color_scale(&ScalarType::UChar))
+    }
+}
+
+/// What a colour component of type `t` is divided by to land in 0..1, in both readers: the type's maximum for 8 and 16 bit integers, 255 for 32 bit ones (files that store
+/// 0..255 in an `int`), 1 for floats.
+pub(super) fn color_scale(t: &ScalarType) -> f32 {
+    match t {
+        ScalarType::Char => f32::from(i8::MAX),
+        ScalarType::UChar => f32::from(u8::MAX),
+        ScalarType::Short => f32::from(i16::MAX),
+        ScalarType::UShort => f32::from(u16::MAX),
+        ScalarType::Int | ScalarType::UInt => f32::from(u8::MAX),
+        ScalarType::Float | ScalarType::Double => 1.0,
     }
 }
 

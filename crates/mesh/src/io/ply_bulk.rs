@@ -11,7 +11,7 @@ use glam::Vec3;
 use ply_rs_bw::ply::{ElementDef, Header, PropertyDef, PropertyType, ScalarType};
 use rayon::prelude::*;
 
-use super::ply::{is_index_list, slot_of, truncated, Body, Slot};
+use super::ply::{color_scale, is_index_list, slot_of, truncated, Body, Slot};
 use super::{parse_error, FaceBuilder};
 use crate::MeshError;
 use std::path::Path;
@@ -54,20 +54,6 @@ fn decode(b: &[u8], t: &ScalarType, big: bool) -> f64 {
         ScalarType::UInt => num!(u32, 4),
         ScalarType::Float => num!(f32, 4),
         ScalarType::Double => num!(f64, 8),
-    }
-}
-
-/// What a colour component of type `t` is divided by to land in 0..1, as in the `ply-rs-bw`
-/// path: the type's maximum for 8 and 16 bit integers, 255 for 32 bit ones (files that store
-/// 0..255 in an `int`), 1 for floats.
-fn color_scale(t: &ScalarType) -> f32 {
-    match t {
-        ScalarType::Char => f32::from(i8::MAX),
-        ScalarType::UChar => f32::from(u8::MAX),
-        ScalarType::Short => f32::from(i16::MAX),
-        ScalarType::UShort => f32::from(u16::MAX),
-        ScalarType::Int | ScalarType::UInt => f32::from(u8::MAX),
-        ScalarType::Float | ScalarType::Double => 1.0,
     }
 }
 
