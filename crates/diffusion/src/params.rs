@@ -38,11 +38,11 @@ pub struct DiffusionParams {
     pub cutoff_sigmas: f64,
     /// Geodesic mode: the cluster scale r, as a fraction of sigma. Hit faces are grouped
     /// around seeds about 1.2 r apart, each within 2 r of its seed, and a cluster shares its
-    /// seed's distance field (see [`crate::geodesic`] for the error bound). 0: one search per
+    /// seed's distance field (see `geodesic` for the error bound). 0: one search per
     /// hit face.
     pub merge_radius_sigmas: f64,
     /// Heat mode: linear solves with one factorisation (a fitted polynomial in the resolvent,
-    /// see [`crate::heat`]); 4 gives about 3% of the peak, 6 under 1%.
+    /// see `heat`); 4 gives about 3% of the peak, 6 under 1%.
     pub heat_steps: u32,
 }
 

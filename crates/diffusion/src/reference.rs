@@ -205,7 +205,7 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<Cluster> {
     out
 }
 
-/// The previous [`crate::geodesic::geodesic_diffuse`]. Eq. 9 along the surface: `S_diff(f) = sum_c S_raw(c) exp(-d_G(c, f)^2 / (2 sigma^2))` for
+/// The previous `geodesic::geodesic_diffuse`. Eq. 9 along the surface: `S_diff(f) = sum_c S_raw(c) exp(-d_G(c, f)^2 / (2 sigma^2))` for
 /// `d_G <= cutoff`, with `sigma` and `cutoff` in mesh units and clusters of radius `merge_radius`.
 pub fn geodesic_diffuse_reference(
     mesh: &Mesh,
@@ -273,7 +273,7 @@ pub fn geodesic_diffuse_reference(
     out
 }
 
-/// The previous [`crate::euclidean::euclidean_diffuse`], exact in f64 (a k-d tree query per
+/// The previous `euclidean::euclidean_diffuse`, exact in f64 (a k-d tree query per
 /// cell of hits of side sigma / 2, then the kernel per (face, hit) pair): the exact path the
 /// tests compare the current one with.
 /// `S_diff(f) = sum_c S_raw(c) exp(-|x_c - x_f|^2 / (2 sigma^2))` over `|x_c - x_f| <= cutoff`.
@@ -340,7 +340,7 @@ pub fn euclidean_diffuse_reference(
 }
 
 /// The heat mode ([`crate::diffuse`] with `HcdMode::Heat`) with the previous kernel mass
-/// ([`kernel_mass_fine`]: cells of side sigma / 4, 16 times the work with dense hits): the
+/// (`kernel_mass_fine`: cells of side sigma / 4, 16 times the work with dense hits): the
 /// reference for benchmarks and tests.
 pub fn heat_diffuse_reference(
     mesh: &Mesh,
@@ -356,7 +356,7 @@ pub fn heat_diffuse_reference(
     diffuse_with_options(mesh, topology, face_values, sigma_abs, options, None)
 }
 
-/// Side of the cells that [`kernel_mass_fine`] lumps faces into, in sigma.
+/// Side of the cells that `kernel_mass_fine` lumps faces into, in sigma.
 const KERNEL_FINE_CELL_SIGMAS: f64 = 0.25;
 
 /// The previous kernel mass of the heat mode: faces lumped into cells of side sigma / 4 per

@@ -1,6 +1,6 @@
 //! Triangle meshes: the first stage of the meshgaze pipeline.
 //!
-//! A [`Mesh`] is loaded from a file ([`io::load`]), checked ([`Mesh::validate`]), given a
+//! A [`Mesh`] is loaded from a file ([`io::load`]), checked (`Mesh::validate`), given a
 //! [`Topology`] (face adjacency across shared edges, vertex-face incidence, connected
 //! components), consistently oriented per component (unless
 //! [`io::LoadOptions::keep_orientation`]) and

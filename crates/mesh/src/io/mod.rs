@@ -2,7 +2,7 @@
 //!
 //! Each format module has a `read(path)` that returns the mesh exactly as stored (faces
 //! triangulated, nothing validated) together with a partly filled [`LoadReport`]; [`load`]
-//! adds optional welding ([`weld::weld`]), [`Mesh::validate`] and the final counts.
+//! adds optional welding (`weld::weld`), `Mesh::validate` and the final counts.
 //!
 //! Readers keep the file's vertex order (vertex `i` of the [`Mesh`] is the `i`-th vertex of the
 //! file, for OBJ the `i`-th `v` line) and its face order, so per-vertex and per-face data that
