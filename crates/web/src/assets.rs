@@ -1,0 +1,37 @@
+//! The page's files, compiled into the binary from `crates/web/assets/`: nothing is fetched
+//! from elsewhere at run time.
+
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
+
+/// Name, content type and contents of every asset.
+const ASSETS: [(&str, &str, &str); 4] = [
+    (
+        "index.html",
+        "text/html; charset=utf-8",
+        include_str!("../assets/index.html"),
+    ),
+    (
+        "viewer.css",
+        "text/css; charset=utf-8",
+        include_str!("../assets/viewer.css"),
+    ),
+    (
+        "viewer.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../assets/viewer.js"),
+    ),
+    (
+        "gl.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../assets/gl.js"),
+    ),
+];
+
+/// The asset `name`, or 404: names are looked up in the table, never on disk.
+pub fn response(name: &str) -> Response {
+    match ASSETS.iter().find(|(n, _, _)| *n == name) {
+        Some((_, kind, body)) => ([(header::CONTENT_TYPE, *kind)], *body).into_response(),
+        None => (StatusCode::NOT_FOUND, "not found: asset\n").into_response(),
+    }
+}
