@@ -253,7 +253,7 @@ async function main() {
     $("colormap").add(new Option(name, name));
   }
   // Settings may come in the address: ?maps=0,2&colormap=turbo&gamma=0.5&face=1&lit=0&sync=0
-  if (query.get("colormap")) $("colormap").value = query.get("colormap");
+  $("colormap").value = query.get("colormap") || "jet";
   if (query.get("gamma")) $("gamma").value = query.get("gamma");
   $("per-face").checked = query.get("face") === "1";
   $("lit").checked = query.get("lit") !== "0";
@@ -283,6 +283,12 @@ async function main() {
 window.meshgaze = {
   loadMs: null,
   cameras: () => state.views.map((v) => v.camera.state()),
+  // Puts view `i`'s camera at `s` ({yaw, pitch, distance, target}: any of them) and redraws.
+  setCamera(i, s) {
+    Object.assign(state.views[i].camera, s);
+    if ($("sync").checked) syncFrom(i);
+    draw();
+  },
   // RGBA at CSS pixel (x, y) from the canvas's top left, redrawn first.
   pixel(x, y) {
     draw();

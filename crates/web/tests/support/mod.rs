@@ -44,9 +44,34 @@ pub fn request(addr: SocketAddr, method: &str, path: &str, body: Option<&str>) -
     );
     s.write_all(head.as_bytes()).unwrap();
     s.write_all(body.as_bytes()).unwrap();
+    parse(&read_reply(&mut s))
+}
+
+/// The reply's bytes: up to its `Content-Length`, or to the closing chunk or the end of the
+/// stream (some servers keep the connection open despite `Connection: close`).
+fn read_reply(s: &mut TcpStream) -> Vec<u8> {
     let mut raw = Vec::new();
-    s.read_to_end(&mut raw).expect("read reply");
-    parse(&raw)
+    let mut buf = [0u8; 65536];
+    loop {
+        let n = s.read(&mut buf).expect("read reply");
+        if n == 0 {
+            return raw;
+        }
+        raw.extend_from_slice(&buf[..n]);
+        let Some(split) = raw.windows(4).position(|w| w == b"\r\n\r\n") else {
+            continue;
+        };
+        let head = String::from_utf8_lossy(&raw[..split]).to_ascii_lowercase();
+        let length = head
+            .lines()
+            .find_map(|l| l.strip_prefix("content-length:"))
+            .and_then(|v| v.trim().parse::<usize>().ok());
+        match length {
+            Some(len) if raw.len() >= split + 4 + len => return raw,
+            None if head.contains("chunked") && raw.ends_with(b"0\r\n\r\n") => return raw,
+            _ => {}
+        }
+    }
 }
 
 pub fn get(addr: SocketAddr, path: &str) -> Reply {

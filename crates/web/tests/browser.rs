@@ -1,0 +1,390 @@
+//! The viewer end to end in headless Chromium, driven over WebDriver (`chromedriver`): the mesh
+//! is drawn, a known map shows its colours at known pixels, dragging one view moves the other,
+//! and a 1 M-face mesh loads and orbits (times printed for docs/performance.md). Screenshots go
+//! to `target/web-screenshots/`. Skipped, with a note, where `/usr/bin/chromium` is absent.
+
+mod support;
+
+use std::net::{SocketAddr, TcpListener};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use meshgaze_mesh::procedural::icosphere;
+use meshgaze_mesh::Mesh;
+use meshgaze_web::{start_viewer, Catalog};
+use serde_json::{json, Value};
+use support::{request, write_obj};
+
+const CHROMIUM: &str = "/usr/bin/chromium";
+const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
+
+/// A chromedriver process and one headless session; both end when dropped.
+struct Browser {
+    driver: Child,
+    addr: SocketAddr,
+    session: String,
+}
+
+impl Browser {
+    /// None (with a note) where Chromium or its driver is not installed.
+    fn start() -> Option<Browser> {
+        if !Path::new(CHROMIUM).exists() || !Path::new(CHROMEDRIVER).exists() {
+            eprintln!(
+                "skipping the browser test: {CHROMIUM} or {CHROMEDRIVER} is absent \
+                 (apt-get install -y chromium chromium-driver)"
+            );
+            return None;
+        }
+        let port = TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port")
+            .port();
+        let driver = Command::new(CHROMEDRIVER)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start chromedriver");
+        let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+        let t0 = Instant::now();
+        while std::net::TcpStream::connect(addr).is_err() {
+            assert!(
+                t0.elapsed() < Duration::from_secs(30),
+                "chromedriver did not start"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let caps = json!({"capabilities": {"alwaysMatch": {
+            "browserName": "chrome",
+            "goog:chromeOptions": {"binary": CHROMIUM, "args": [
+                "--headless=new", "--no-sandbox", "--disable-dev-shm-usage",
+                "--window-size=1200,800", "--force-device-scale-factor=1",
+                "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
+            ]},
+        }}});
+        let mut b = Browser {
+            driver,
+            addr,
+            session: String::new(),
+        };
+        let r = b.call("POST", "/session", Some(caps));
+        b.session = r["sessionId"]
+            .as_str()
+            .unwrap_or_else(|| panic!("no session: {r}"))
+            .to_string();
+        Some(b)
+    }
+
+    /// One WebDriver command; the reply's `value`, or a panic with the driver's error.
+    fn call(&self, method: &str, path: &str, body: Option<Value>) -> Value {
+        let body = body.map(|b| b.to_string());
+        let r = request(self.addr, method, path, body.as_deref());
+        let v = r.json();
+        assert_eq!(r.status, 200, "{method} {path}: {v}");
+        v["value"].clone()
+    }
+
+    fn cmd(&self, method: &str, what: &str, body: Value) -> Value {
+        self.call(
+            method,
+            &format!("/session/{}/{what}", self.session),
+            Some(body),
+        )
+    }
+
+    fn open(&self, url: &str) {
+        self.cmd("POST", "url", json!({ "url": url }));
+    }
+
+    /// Runs `script` in the page (a returned promise is awaited) and gives its value.
+    fn js(&self, script: &str) -> Value {
+        self.cmd(
+            "POST",
+            "execute/sync",
+            json!({"script": script, "args": []}),
+        )
+    }
+
+    fn pixel(&self, x: f64, y: f64) -> [i64; 3] {
+        let v = self.js(&format!("return meshgaze.pixel({x}, {y});"));
+        let c = |i: usize| v[i].as_i64().unwrap_or(-1);
+        [c(0), c(1), c(2)]
+    }
+
+    /// The page as a PNG under target/web-screenshots/.
+    fn screenshot(&self, name: &str) -> PathBuf {
+        let v = self.call(
+            "GET",
+            &format!("/session/{}/screenshot", self.session),
+            None,
+        );
+        let png = base64(v.as_str().expect("screenshot"));
+        let dir = target_dir().join("web-screenshots");
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("{name}.png"));
+        std::fs::write(&path, png).unwrap();
+        path
+    }
+
+    /// A left-button drag of `dx` pixels from (x, y) of the page, in ten steps.
+    fn drag(&self, x: i64, y: i64, dx: i64) {
+        let mut actions = vec![
+            json!({"type": "pointerMove", "duration": 0, "x": x, "y": y}),
+            json!({"type": "pointerDown", "button": 0}),
+        ];
+        for k in 1..=10 {
+            actions
+                .push(json!({"type": "pointerMove", "duration": 20, "x": x + dx * k / 10, "y": y}));
+        }
+        actions.push(json!({"type": "pointerUp", "button": 0}));
+        self.cmd(
+            "POST",
+            "actions",
+            json!({"actions": [{"type": "pointer", "id": "mouse",
+                "parameters": {"pointerType": "mouse"}, "actions": actions}]}),
+        );
+    }
+}
+
+impl Drop for Browser {
+    fn drop(&mut self) {
+        if !self.session.is_empty() {
+            let _ = request(
+                self.addr,
+                "DELETE",
+                &format!("/session/{}", self.session),
+                None,
+            );
+        }
+        let _ = self.driver.kill();
+        let _ = self.driver.wait();
+    }
+}
+
+fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target"))
+}
+
+/// Standard base64 (the screenshot's encoding).
+fn base64(s: &str) -> Vec<u8> {
+    let val = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        _ => 63,
+    };
+    let digits: Vec<u8> = s
+        .bytes()
+        .filter(|c| c.is_ascii_alphanumeric() || *c == b'+' || *c == b'/')
+        .map(val)
+        .collect();
+    digits
+        .chunks(4)
+        .flat_map(|q| {
+            let n = q.iter().fold(0u32, |a, &d| (a << 6) | d as u32) << (6 * (4 - q.len()));
+            let bytes = [(n >> 16) as u8, (n >> 8) as u8, n as u8];
+            bytes.into_iter().take(q.len() - 1)
+        })
+        .collect()
+}
+
+/// Sphere maps: 1 where x > 0 and 0 elsewhere, and the reverse, per vertex and per face.
+fn half_maps(mesh: &Mesh) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+    let right: Vec<f32> = mesh
+        .positions
+        .iter()
+        .map(|p| if p.x > 0.0 { 1.0 } else { 0.0 })
+        .collect();
+    let left: Vec<f32> = right.iter().map(|v| 1.0 - v).collect();
+    let face: Vec<f32> = mesh
+        .face_centroids()
+        .iter()
+        .map(|c| if c.x > 0.0 { 1.0 } else { 0.0 })
+        .collect();
+    (right, left, face)
+}
+
+fn close(got: [i64; 3], want: [i64; 3], what: &str) {
+    let d = got
+        .iter()
+        .zip(want)
+        .map(|(g, w)| (g - w).abs())
+        .max()
+        .unwrap_or(255);
+    assert!(d <= 3, "{what}: {got:?}, expected {want:?}");
+}
+
+/// Jet at 1 and 0 (meshgaze-map: dark red and dark blue), unlit, and the white background.
+const RED: [i64; 3] = [128, 0, 0];
+const BLUE: [i64; 3] = [0, 0, 128];
+const WHITE: [i64; 3] = [255, 255, 255];
+
+#[test]
+fn the_viewer_draws_known_maps_at_known_pixels_and_keeps_cameras_in_step() {
+    let Some(browser) = Browser::start() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = icosphere(1.0, 4);
+    let mesh_path = dir.path().join("sphere.obj");
+    write_obj(&mesh_path, &mesh);
+    let (right, left, face) = half_maps(&mesh);
+    let maps = [("right", &right), ("left", &left), ("face", &face)].map(|(n, v)| {
+        let p = dir.path().join(format!("{n}.npy"));
+        meshgaze_export::write_npy(&p, v).unwrap();
+        p
+    });
+    let catalog = Catalog::from_maps(&mesh_path, &maps, false).unwrap();
+    let server = start_viewer(catalog, "127.0.0.1:0".parse().unwrap()).unwrap();
+    let base = format!("http://{}", server.addr());
+    browser.open(&format!("{base}/?maps=0,1&lit=0"));
+    browser.js("return meshgaze.ready.then(() => true);");
+    // Look along -z with y up: +x is to the right in both views.
+    browser.js("meshgaze.setCamera(0, {yaw: 0, pitch: 0}); return true;");
+    let size = browser
+        .js("const c = document.getElementById('canvas'); return [c.clientWidth, c.clientHeight];");
+    let (w, h) = (size[0].as_f64().unwrap(), size[1].as_f64().unwrap());
+    let shot = browser.screenshot("halves");
+    eprintln!("screenshot: {}", shot.display());
+    // Two views side by side; each view's centre is the sphere's centre.
+    let centre = |view: f64| (w / 4.0 + view * w / 2.0, h / 2.0);
+    let r = 0.2 * h; // well inside the projected sphere, away from the x = 0 seam
+    for view in [0.0, 1.0] {
+        let (cx, cy) = centre(view);
+        let (on_right, on_left) = if view == 0.0 {
+            (RED, BLUE)
+        } else {
+            (BLUE, RED)
+        };
+        close(browser.pixel(cx + r, cy), on_right, "right half");
+        close(browser.pixel(cx - r, cy), on_left, "left half");
+        close(browser.pixel(cx, 6.0), WHITE, "background above the sphere");
+    }
+    // Dragging the first view turns both cameras by the same angle.
+    let before = browser.js("return meshgaze.cameras();");
+    let rect = browser.js(
+        "const r = document.getElementById('canvas').getBoundingClientRect(); \
+         return [r.left, r.top];",
+    );
+    let (left, top) = (rect[0].as_f64().unwrap(), rect[1].as_f64().unwrap());
+    let (cx, cy) = centre(0.0);
+    browser.drag(
+        (cx + left) as i64,
+        (cy + top) as i64,
+        (std::f64::consts::PI * 100.0) as i64,
+    );
+    let after = browser.js("return meshgaze.cameras();");
+    let yaw = |v: &Value, i: usize| v[i]["yaw"].as_f64().unwrap();
+    assert!(
+        (yaw(&after, 0) - yaw(&before, 0)).abs() > 2.5,
+        "the drag turned view 0: {before} -> {after}"
+    );
+    assert_eq!(after[0], after[1], "view 1 follows view 0");
+    // Half a turn: the halves swap sides in both views.
+    let (cx0, cy0) = centre(0.0);
+    let (cx1, _) = centre(1.0);
+    close(
+        browser.pixel(cx0 + r, cy0),
+        BLUE,
+        "view 0 after half a turn",
+    );
+    close(browser.pixel(cx1 + r, cy0), RED, "view 1 after half a turn");
+    browser.screenshot("halves-turned");
+    // Per-face display of the per-face map, with the sync off: a drag moves one view only.
+    browser.open(&format!("{base}/?maps=2,0&lit=0&face=1&sync=0"));
+    browser.js("return meshgaze.ready.then(() => true);");
+    browser.js(
+        "meshgaze.setCamera(0, {yaw: 0, pitch: 0}); meshgaze.setCamera(1, {yaw: 0, pitch: 0}); \
+         return true;",
+    );
+    close(browser.pixel(cx0 + r, cy0), RED, "per-face map, right");
+    close(browser.pixel(cx0 - r, cy0), BLUE, "per-face map, left");
+    browser.drag((cx0 + left) as i64, (cy0 + top) as i64, 100);
+    let cams = browser.js("return meshgaze.cameras();");
+    assert!(
+        (yaw(&cams, 0) - yaw(&cams, 1)).abs() > 0.5,
+        "unsynced: {cams}"
+    );
+    // Shading on: the mesh is still drawn, darker towards the rim.
+    browser.js("document.getElementById('lit').click(); return true;");
+    let shaded = browser.pixel(cx1 + r, cy0);
+    assert!(
+        shaded != WHITE && shaded[0] > shaded[2],
+        "lit red centre: {shaded:?}"
+    );
+    browser.screenshot("per-face-shaded");
+}
+
+/// The 1 M-face case: igea_loop1 where `../shared/meshes` has it, else a 1.3 M-face icosphere.
+#[test]
+fn a_million_face_mesh_loads_and_orbits() {
+    let Some(browser) = Browser::start() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let shared =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/meshes/gt900k/igea_loop1.ply");
+    let (mesh_path, z) = if shared.is_file() {
+        let (m, _) = meshgaze_mesh::io::load(&shared, &Default::default()).unwrap();
+        (
+            shared.clone(),
+            m.positions.iter().map(|p| p.y).collect::<Vec<f32>>(),
+        )
+    } else {
+        eprintln!(
+            "{} not found: a procedural icosphere instead",
+            shared.display()
+        );
+        let m = icosphere(1.0, 8);
+        let p = dir.path().join("sphere.obj");
+        write_obj(&p, &m);
+        (p, m.positions.iter().map(|p| p.y).collect())
+    };
+    let (lo, hi) = z
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    let map: Vec<f32> = z.iter().map(|v| (v - lo) / (hi - lo)).collect();
+    let map_path = dir.path().join("height.npy");
+    meshgaze_export::write_npy(&map_path, &map).unwrap();
+    let catalog = Catalog::from_maps(&mesh_path, &[map_path], false).unwrap();
+    let server = start_viewer(catalog, "127.0.0.1:0".parse().unwrap()).unwrap();
+    // Load the mesh on the server first, so the page's time is transfer, parsing and upload.
+    let t0 = Instant::now();
+    let info = request(server.addr(), "GET", "/api/meshes/0", None).json();
+    let server_s = t0.elapsed().as_secs_f64();
+    let faces = info["faces"].as_u64().unwrap();
+    assert!(faces > 1_000_000, "{info}");
+    let t0 = Instant::now();
+    browser.open(&format!("http://{}/?maps=0", server.addr()));
+    browser.js("return meshgaze.ready.then(() => true);");
+    let page_s = t0.elapsed().as_secs_f64();
+    let load_ms = browser.js("return meshgaze.loadMs;").as_f64().unwrap();
+    let frame_ms = browser
+        .js("return meshgaze.benchOrbit(20);")
+        .as_f64()
+        .unwrap();
+    let frame_face_ms = browser
+        .js("document.getElementById('per-face').click(); meshgaze.benchOrbit(1); return meshgaze.benchOrbit(10);")
+        .as_f64()
+        .unwrap();
+    let shot = browser.screenshot("million");
+    eprintln!(
+        "{}: {faces} faces; server load {server_s:.2} s; page open to first frame {page_s:.2} s \
+         (fetch + upload + first frame {load_ms:.0} ms); orbit {frame_ms:.1} ms/frame per vertex, \
+         {frame_face_ms:.1} ms/frame per face; {}",
+        mesh_path.display(),
+        shot.display()
+    );
+    let centre = browser.js("const c = document.getElementById('canvas'); \
+         return meshgaze.pixel(c.clientWidth / 2, c.clientHeight / 2);");
+    assert_ne!(
+        centre,
+        json!([255, 255, 255, 255]),
+        "the mesh covers the centre"
+    );
+    assert!(frame_ms.is_finite() && frame_ms > 0.0);
+}
