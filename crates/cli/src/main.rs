@@ -41,6 +41,8 @@ enum Command {
     /// Reproducible studies: the ablation on real attention fields (Table 1) and coverage by
     /// resolution (Table 2).
     Study(commands::study::Args),
+    /// Show saliency maps on their meshes in the browser: a viewer served on 127.0.0.1.
+    View(commands::view::Args),
 }
 
 fn main() -> ExitCode {
@@ -64,6 +66,7 @@ fn main() -> ExitCode {
         Command::Info(a) => commands::info::run(a),
         Command::Render(a) => commands::render::run(a),
         Command::Study(a) => commands::study::run(a),
+        Command::View(a) => commands::view::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

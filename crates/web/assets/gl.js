@@ -1,3 +1,6 @@
+// Faces drawn while the camera moves: above this, every k-th face only (full detail at rest).
+const MOVING_FACES = 250000;
+
 // A small WebGL2 renderer for saliency maps on triangle meshes: one shader, per-vertex or
 // per-face values looked up in a colormap texture, a head light, an orbit camera.
 "use strict";
@@ -203,7 +206,14 @@ class Renderer {
       normal: this.buffer(vertexNormals(mesh.positions, mesh.indices)),
       uv: mesh.uvs ? this.buffer(mesh.uvs) : null,
       index: this.buffer(mesh.indices, gl.ELEMENT_ARRAY_BUFFER),
+      coarse: null,
     };
+    if (mesh.faces > MOVING_FACES) {
+      const k = Math.ceil(mesh.faces / MOVING_FACES), n = Math.floor(mesh.faces / k);
+      const sub = new Uint32Array(n * 3);
+      for (let f = 0; f < n; f++) sub.set(mesh.indices.subarray(3 * f * k, 3 * f * k + 3), 3 * f);
+      mesh.gpu.coarse = { index: this.buffer(sub, gl.ELEMENT_ARRAY_BUFFER), count: n * 3 };
+    }
   }
   flat(mesh) {
     if (!mesh.gpuFlat) {
@@ -254,7 +264,8 @@ class Renderer {
       const [x, y, w, h] = v.rect;
       gl.viewport(x, y, w, h);
       gl.scissor(x, y, w, h);
-      const mesh = v.mesh, perFace = settings.perFace;
+      const mesh = v.mesh, coarse = settings.moving ? mesh.gpu.coarse : null;
+      const perFace = settings.perFace && !coarse;
       const geo = perFace ? this.flat(mesh) : mesh.gpu;
       const textured = settings.texture && !!mesh.picture && !!geo.uv;
       this.attribute("position", geo.position, 3);
@@ -277,8 +288,8 @@ class Renderer {
       if (perFace) {
         gl.drawArrays(gl.TRIANGLES, 0, mesh.faces * 3);
       } else {
-        gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, geo.index);
-        gl.drawElements(gl.TRIANGLES, mesh.faces * 3, gl.UNSIGNED_INT, 0);
+        gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, coarse ? coarse.index : geo.index);
+        gl.drawElements(gl.TRIANGLES, coarse ? coarse.count : mesh.faces * 3, gl.UNSIGNED_INT, 0);
       }
     }
     gl.disable(gl.SCISSOR_TEST);

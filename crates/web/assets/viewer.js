@@ -7,7 +7,7 @@ const query = new URLSearchParams(location.search);
 const canvas = document.getElementById("canvas");
 const renderer = new Renderer(canvas);
 const $ = (id) => document.getElementById(id);
-const state = { catalog: null, tables: {}, meshes: {}, maps: {}, views: [], pending: false };
+const state = { catalog: null, tables: {}, meshes: {}, maps: {}, views: [], pending: false, moving: false };
 
 function settings() {
   return {
@@ -17,6 +17,7 @@ function settings() {
     lit: $("lit").checked,
     normalize: $("normalize").checked,
     texture: $("texture").checked,
+    moving: state.moving,
   };
 }
 
@@ -132,6 +133,15 @@ function requestDraw() {
   requestAnimationFrame(() => { state.pending = false; draw(); });
 }
 
+// While the camera moves, large meshes are drawn coarse; full detail 150 ms after it stops.
+let settle = null;
+function moved() {
+  state.moving = true;
+  clearTimeout(settle);
+  settle = setTimeout(() => { state.moving = false; requestDraw(); }, 150);
+  requestDraw();
+}
+
 function syncFrom(i) {
   const src = state.views[i];
   if (!src) return;
@@ -164,7 +174,7 @@ canvas.addEventListener("pointermove", (e) => {
   if (drag.pan) v.camera.pan(dx, dy, canvas.clientHeight);
   else v.camera.orbit(dx, dy);
   if ($("sync").checked) syncFrom(drag.i);
-  requestDraw();
+  moved();
 });
 canvas.addEventListener("pointerup", () => { drag = null; });
 canvas.addEventListener("wheel", (e) => {
@@ -173,7 +183,7 @@ canvas.addEventListener("wheel", (e) => {
   e.preventDefault();
   state.views[i].camera.zoom(Math.exp(e.deltaY * 0.001));
   if ($("sync").checked) syncFrom(i);
-  requestDraw();
+  moved();
 }, { passive: false });
 window.addEventListener("resize", () => { layout(); requestDraw(); });
 
@@ -296,14 +306,17 @@ window.meshgaze = {
     gl.readPixels(Math.round(x * dpr), canvas.height - 1 - Math.round(y * dpr), 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
     return [...px];
   },
-  // Mean milliseconds per frame over `n` frames of a full orbit, each finished on the GPU.
-  benchOrbit(n) {
+  // Mean milliseconds per frame over `n` frames of a full orbit, each finished on the GPU;
+  // `moving`: as drawn while the camera moves.
+  benchOrbit(n, moving) {
+    state.moving = !!moving;
     const gl = renderer.gl, px = new Uint8Array(4), t0 = performance.now();
     for (let k = 0; k < n; k++) {
       for (const v of state.views) v.camera.orbit((2 * Math.PI * 100) / n, 0);
       draw();
       gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
     }
+    state.moving = false;
     return (performance.now() - t0) / n;
   },
   show,

@@ -73,6 +73,12 @@ impl Browser {
             .as_str()
             .unwrap_or_else(|| panic!("no session: {r}"))
             .to_string();
+        // Software WebGL on a busy machine: a million-face frame can take seconds.
+        b.cmd(
+            "POST",
+            "timeouts",
+            json!({"script": 600_000, "pageLoad": 600_000}),
+        );
         Some(b)
     }
 
@@ -363,19 +369,19 @@ fn a_million_face_mesh_loads_and_orbits() {
     browser.js("return meshgaze.ready.then(() => true);");
     let page_s = t0.elapsed().as_secs_f64();
     let load_ms = browser.js("return meshgaze.loadMs;").as_f64().unwrap();
-    let frame_ms = browser
-        .js("return meshgaze.benchOrbit(20);")
-        .as_f64()
-        .unwrap();
-    let frame_face_ms = browser
-        .js("document.getElementById('per-face').click(); meshgaze.benchOrbit(1); return meshgaze.benchOrbit(10);")
-        .as_f64()
-        .unwrap();
+    eprintln!("loaded in {page_s:.2} s");
+    let bench = |script: &str| browser.js(script).as_f64().unwrap();
+    let frame_ms = bench("return meshgaze.benchOrbit(5);");
+    let moving_ms = bench("return meshgaze.benchOrbit(20, true);");
+    let face_ms = bench(
+        "document.getElementById('per-face').click(); meshgaze.benchOrbit(1); \
+         return meshgaze.benchOrbit(3);",
+    );
     let shot = browser.screenshot("million");
     eprintln!(
         "{}: {faces} faces; server load {server_s:.2} s; page open to first frame {page_s:.2} s \
-         (fetch + upload + first frame {load_ms:.0} ms); orbit {frame_ms:.1} ms/frame per vertex, \
-         {frame_face_ms:.1} ms/frame per face; {}",
+         (fetch + upload + first frame {load_ms:.0} ms); ms per frame: {frame_ms:.1} per vertex, \
+         {moving_ms:.1} while moving, {face_ms:.1} per face; {}",
         mesh_path.display(),
         shot.display()
     );
@@ -387,4 +393,8 @@ fn a_million_face_mesh_loads_and_orbits() {
         "the mesh covers the centre"
     );
     assert!(frame_ms.is_finite() && frame_ms > 0.0);
+    assert!(
+        moving_ms < frame_ms,
+        "the coarse frames while moving are faster"
+    );
 }

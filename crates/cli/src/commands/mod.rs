@@ -12,3 +12,4 @@ pub mod run;
 pub mod sample;
 pub mod simulate;
 pub mod study;
+pub mod view;
