@@ -306,6 +306,17 @@ window.meshgaze = {
     gl.readPixels(Math.round(x * dpr), canvas.height - 1 - Math.round(y * dpr), 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
     return [...px];
   },
+  // How many pixels of the canvas, redrawn once, are none of the RGB `colours`.
+  countOther(colours) {
+    draw();
+    const gl = renderer.gl, w = canvas.width, h = canvas.height, px = new Uint8Array(w * h * 4);
+    gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    let n = 0;
+    for (let i = 0; i < px.length; i += 4) {
+      if (!colours.some((c) => c[0] === px[i] && c[1] === px[i + 1] && c[2] === px[i + 2])) n++;
+    }
+    return n;
+  },
   // Mean milliseconds per frame over `n` frames of a full orbit, each finished on the GPU;
   // `moving`: as drawn while the camera moves.
   benchOrbit(n, moving) {

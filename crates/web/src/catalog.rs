@@ -171,19 +171,10 @@ impl Catalog {
             ));
             return;
         };
-        let Some(mesh_path) = rec
-            .pointer("/mesh/path")
-            .and_then(Value::as_str)
-            .and_then(|p| resolve(Path::new(p), &rec_dir))
-        else {
-            self.warnings.push(format!(
-                "{}: the mesh it records is not found",
-                dir.display()
-            ));
+        let hints = MeshHints::of(&summary, &rec);
+        let Some(mesh) = self.recorded_mesh(&rec, "/mesh/path", &rec_dir, hints, dir) else {
             return;
         };
-        let hints = MeshHints::of(&summary, &rec);
-        let mesh = self.add_mesh(mesh_path, hints);
         let mut params = BTreeMap::new();
         for key in ["diffusion", "map", "sampling", "hits"] {
             if let Some(v) = summary.get(key) {
@@ -215,19 +206,10 @@ impl Catalog {
             let Some(rec) = read_json(&record, &mut self.warnings) else {
                 continue;
             };
-            let Some(mesh_path) = rec
-                .get("mesh")
-                .and_then(Value::as_str)
-                .and_then(|p| resolve(Path::new(p), dir))
-            else {
-                self.warnings.push(format!(
-                    "{}: the mesh it records is not found",
-                    record.display()
-                ));
+            let hints = MeshHints::of(&rec, &rec);
+            let Some(mesh) = self.recorded_mesh(&rec, "/mesh", dir, hints, &record) else {
                 continue;
             };
-            let hints = MeshHints::of(&rec, &rec);
-            let mesh = self.add_mesh(mesh_path, hints);
             for truth_dir in sorted_dirs(&mesh_dir) {
                 let mut p = BTreeMap::new();
                 p.insert("truth".to_string(), Value::String(name_of(&truth_dir)));
@@ -264,6 +246,29 @@ impl Catalog {
                 root.display()
             )),
         }
+    }
+
+    /// The mesh `record` names at `pointer` (resolved from `base`), added; none, with a
+    /// warning naming `what`, where it is not found.
+    fn recorded_mesh(
+        &mut self,
+        record: &Value,
+        pointer: &str,
+        base: &Path,
+        hints: MeshHints,
+        what: &Path,
+    ) -> Option<usize> {
+        let path = record
+            .pointer(pointer)
+            .and_then(Value::as_str)
+            .and_then(|p| resolve(Path::new(p), base));
+        if path.is_none() {
+            self.warnings.push(format!(
+                "{}: the mesh it records is not found",
+                what.display()
+            ));
+        }
+        Some(self.add_mesh(path?, hints))
     }
 
     fn add_mesh(&mut self, path: PathBuf, hints: MeshHints) -> usize {

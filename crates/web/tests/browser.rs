@@ -398,3 +398,41 @@ fn a_million_face_mesh_loads_and_orbits() {
         "the coarse frames while moving are faster"
     );
 }
+
+/// The textured bunny of `../shared/meshes`: its MTL's image is found and drawn through its UVs.
+#[test]
+fn a_textured_obj_shows_its_texture() {
+    let obj = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/meshes/lt100k/bunny10k_textured/bunny10k_textured.obj");
+    if !obj.is_file() {
+        eprintln!("skipping: {} not found", obj.display());
+        return;
+    }
+    let Some(browser) = Browser::start() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (m, _) = meshgaze_mesh::io::load(&obj, &Default::default()).unwrap();
+    let map_path = dir.path().join("zero.npy");
+    meshgaze_export::write_npy(&map_path, &vec![0.0f32; m.positions.len()]).unwrap();
+    let catalog = Catalog::from_maps(&obj, &[map_path], false).unwrap();
+    assert!(catalog.meshes[0].texture.is_some(), "map_Kd found");
+    let server = start_viewer(catalog, "127.0.0.1:0".parse().unwrap()).unwrap();
+    browser.open(&format!("http://{}/?maps=0&lit=0", server.addr()));
+    browser.js("return meshgaze.ready.then(() => true);");
+    let count = "return meshgaze.countOther([[255, 255, 255], [0, 0, 128]]);";
+    // The all-zero map is jet's dark blue wherever the mesh is; the texture is not.
+    let before = browser.js(count).as_u64().unwrap();
+    assert!(!browser
+        .js("return document.getElementById('texture').disabled;")
+        .as_bool()
+        .unwrap());
+    browser.js("document.getElementById('texture').click(); return true;");
+    let after = browser.js(count).as_u64().unwrap();
+    browser.screenshot("textured");
+    assert!(
+        // Before: only the antialiased rim blends blue with white.
+        after > 10 * before && after > 5000,
+        "texture pixels: {before} -> {after}"
+    );
+}

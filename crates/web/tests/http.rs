@@ -47,6 +47,17 @@ fn fixture() -> Fixture {
     std::fs::create_dir_all(compare.join("hits_vcs")).unwrap();
     let hits = serde_json::json!({"mesh": {"path": mesh_path}, "params": {"strategy": "vcs"}});
     std::fs::write(compare.join("hits_vcs/summary.json"), hits.to_string()).unwrap();
+    // A study ablation: the mesh named by meshes/<name>.json, maps per truth definition.
+    let ablation = runs.join("ablation");
+    std::fs::create_dir_all(ablation.join("meshes")).unwrap();
+    std::fs::create_dir_all(ablation.join("maps/sphere/smooth_0.02")).unwrap();
+    std::fs::write(ablation.join("params.json"), r#"{"seed": 7}"#).unwrap();
+    let m = serde_json::json!({"name": "sphere", "mesh": mesh_path, "vertices": nv, "faces": nf});
+    std::fs::write(ablation.join("meshes/sphere.json"), m.to_string()).unwrap();
+    for name in ["vcs_hcd", "truth"] {
+        let p = ablation.join(format!("maps/sphere/smooth_0.02/{name}.npy"));
+        meshgaze_export::write_npy(&p, &vertex).unwrap();
+    }
     std::fs::write(dir.path().join("secret.txt"), SECRET).unwrap();
     meshgaze_export::write_npy(&dir.path().join("outside.npy"), &vertex).unwrap();
     #[cfg(unix)]
@@ -104,7 +115,7 @@ fn runs_are_listed_with_their_parameters_and_one_shared_mesh() {
         .iter()
         .map(|r| r["name"].as_str().unwrap())
         .collect();
-    assert_eq!(names.len(), 3, "{names:?}");
+    assert_eq!(names.len(), if cfg!(unix) { 4 } else { 3 }, "{names:?}");
     for n in ["runs/single", "runs/compare/vcs_hcd"] {
         assert!(names.contains(&n), "{n} missing from {names:?}");
     }
@@ -117,6 +128,12 @@ fn runs_are_listed_with_their_parameters_and_one_shared_mesh() {
         c["runs"][compare]["params"]["diffusion"]["method"],
         "euclidean"
     );
+    let study = run_id(&c, "runs/ablation/maps/sphere/smooth_0.02");
+    assert_eq!(c["runs"][study]["params"]["truth"], "smooth_0.02");
+    assert_eq!(c["runs"][study]["params"]["ablation"]["seed"], 7);
+    let first = c["runs"][study]["maps"][0].as_u64().unwrap() as usize;
+    assert_eq!(c["maps"][first]["name"], "truth", "the truth first");
+    assert_eq!(c["runs"][study]["mesh"], c["runs"][single]["mesh"]);
     if cfg!(unix) {
         let linked = run_id(&c, "runs/linked");
         let maps: Vec<&str> = c["runs"][linked]["maps"]
