@@ -3,6 +3,7 @@
 //! the gaze ray in the mesh's own frame ([`Scene::ray_in_mesh_frame`]).
 
 mod error;
+pub mod formats;
 mod frames;
 mod recording;
 mod scene;
