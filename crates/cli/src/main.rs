@@ -30,6 +30,9 @@ enum Command {
     Eval(commands::eval::Args),
     /// Recording to finished ground truth in one go; `--compare` builds all six pipelines.
     Run(commands::run::Args),
+    /// Convert an eye-tracker log (Tobii, SRanipal, Varjo, OpenXR, Quest Pro, Pico, Pupil) to
+    /// canonical CSV.
+    Convert(commands::convert::Args),
     /// Simulate realistic observers looking at a mesh: a recording with known truth.
     Simulate(commands::simulate::Args),
     /// The built-in demo: a procedural scene, simulated observers, VCS and SRS.
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Sample(a) => commands::sample::run(a),
         Command::Simulate(a) => commands::simulate::run(a),
+        Command::Convert(a) => commands::convert::run(a),
         Command::Diffuse(a) => commands::diffuse::run(a),
         Command::Eval(a) => commands::eval::run(a),
         Command::Run(a) => commands::run::run(a),

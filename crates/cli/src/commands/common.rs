@@ -142,14 +142,19 @@ pub struct Inputs {
 }
 
 /// Loads the inputs of `sample` and `run`.
-pub fn load_inputs(mesh: &MeshArgs, gaze: &Path, scene: Option<&Path>) -> Result<Inputs> {
+pub fn load_inputs(
+    mesh: &MeshArgs,
+    gaze: &Path,
+    format: &super::convert::GazeFormatArgs,
+    scene: Option<&Path>,
+) -> Result<Inputs> {
     let start = Instant::now();
     let prepared = mesh.open()?;
     let scene = match scene {
         Some(p) => meshgaze_gaze::Scene::load(p)?,
         None => meshgaze_gaze::Scene::default(),
     };
-    let recording = meshgaze_gaze::Recording::load(gaze)?;
+    let recording = format.load(gaze, &scene)?;
     Ok(Inputs {
         prepared,
         recording,

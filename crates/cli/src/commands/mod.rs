@@ -1,6 +1,7 @@
 //! One module per subcommand; shared arguments and writers in [`common`].
 
 pub mod common;
+pub mod convert;
 pub mod demo;
 pub mod diffuse;
 pub mod eval;

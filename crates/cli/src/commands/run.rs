@@ -154,7 +154,7 @@ pub fn run(args: Args) -> Result<()> {
     // === Parse
     let start = Instant::now();
     let a = &args.sample;
-    let inputs = load_inputs(&a.mesh, &a.gaze, a.scene.as_deref())?;
+    let inputs = load_inputs(&a.mesh, &a.gaze, &a.gaze_format, a.scene.as_deref())?;
     let out = output_dir(&a.out)?;
     let sources = SamplingSources {
         mesh: &a.mesh.mesh,

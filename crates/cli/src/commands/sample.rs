@@ -18,6 +18,8 @@ pub struct Args {
     /// Gaze recording in the canonical CSV format (docs/formats.md).
     #[arg(long)]
     pub gaze: PathBuf,
+    #[command(flatten)]
+    pub gaze_format: super::convert::GazeFormatArgs,
     /// Scene file (TOML): how the mesh was shown. Without it the mesh sits in world space as
     /// stored, unrotated.
     #[arg(long)]
@@ -54,7 +56,12 @@ pub fn describe(summary: &SamplingSummary) -> String {
 pub fn run(args: Args) -> Result<()> {
     // === Parse
     let params = args.sampling.params(args.strategy.into())?;
-    let inputs = load_inputs(&args.mesh, &args.gaze, args.scene.as_deref())?;
+    let inputs = load_inputs(
+        &args.mesh,
+        &args.gaze,
+        &args.gaze_format,
+        args.scene.as_deref(),
+    )?;
     let out = output_dir(&args.out)?;
     // === Cast
     let t = Instant::now();

@@ -1,0 +1,239 @@
+//! `meshgaze convert` and `--gaze-format` end to end: the real Tobii Pro Unity log cast against a
+//! mesh in front of the wearer (skipped when ../shared is absent), bit-identical hits through
+//! `convert` and directly, and bad input that leaves no output.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{meshgaze, ok, s, sphere_ply, stderr};
+
+fn real_log() -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/realdata/engine-logs/tobii-pro-unity-vive-pro-eye.csv");
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("skipped: ../shared/realdata/engine-logs is absent");
+        None
+    }
+}
+
+/// A Unity-frame scene with the sphere 2 m along the log's combined gaze (origin about
+/// (432.39, 407.22, 462.19), direction about (0.815, -0.228, -0.533)).
+fn scene_file(dir: &Path, handedness: &str) -> PathBuf {
+    let p = dir.join("scene.toml");
+    let (o, d) = ([432.3862, 407.2167, 462.1914], [0.8149, -0.2280, -0.5329]);
+    let at: Vec<String> = (0..3).map(|i| format!("{}", o[i] + 2.0 * d[i])).collect();
+    std::fs::write(
+        &p,
+        format!(
+            "units = \"m\"\nhandedness = \"{handedness}\"\nmesh_position = [{}]\n",
+            at.join(", ")
+        ),
+    )
+    .unwrap();
+    p
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn the_real_tobii_log_is_cast_against_a_mesh_in_front_of_the_wearer() {
+    let Some(log) = real_log() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let mesh = sphere_ply(d, 3);
+    let scene = scene_file(d, "unity");
+    let direct = d.join("direct");
+    ok(&meshgaze(&[
+        "sample",
+        "--mesh",
+        s(&mesh),
+        "--gaze",
+        s(&log),
+        "--gaze-format",
+        "tobii-pro-unity",
+        "--scene",
+        s(&scene),
+        "--strategy",
+        "srs",
+        "--out",
+        s(&direct),
+    ]));
+    let rec = summary(&direct);
+    assert_eq!(rec["samples_total"], 5);
+    assert_eq!(rec["samples_valid"], 4);
+    assert_eq!(
+        rec["rays_hit"], 4,
+        "every valid gaze ray hits the sphere: {rec}"
+    );
+    assert_eq!(rec["rays_kept"], 4);
+    // The same through an intermediate canonical CSV.
+    let csv = d.join("gaze.csv");
+    ok(&meshgaze(&[
+        "convert",
+        "--from",
+        "tobii-pro-unity",
+        "--in",
+        s(&log),
+        "--out",
+        s(&csv),
+    ]));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(
+        text.starts_with("# meshgaze convert --from tobii-pro-unity: unity frame"),
+        "{text}"
+    );
+    let via = d.join("via");
+    ok(&meshgaze(&[
+        "sample",
+        "--mesh",
+        s(&mesh),
+        "--gaze",
+        s(&csv),
+        "--scene",
+        s(&scene),
+        "--strategy",
+        "srs",
+        "--out",
+        s(&via),
+    ]));
+    for f in ["face_hits.npy", "face_hits_odd.npy", "face_hits_even.npy"] {
+        assert_eq!(
+            std::fs::read(direct.join(f)).unwrap(),
+            std::fs::read(via.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // VCS over the head form: the bundles land on the sphere too.
+    let head = d.join("head");
+    ok(&meshgaze(&[
+        "sample",
+        "--mesh",
+        s(&mesh),
+        "--gaze",
+        s(&log),
+        "--gaze-format",
+        "tobii-pro-unity",
+        "--eye-frame",
+        "head",
+        "--scene",
+        s(&scene),
+        "--out",
+        s(&head),
+    ]));
+    let rec = summary(&head);
+    assert_eq!(rec["samples_valid"], 4);
+    assert!(rec["rays_kept"].as_u64().unwrap() > 300, "{rec}");
+    // A right-handed scene for a Unity log is refused, not silently mirrored.
+    let wrong = scene_file(d, "right");
+    let o = meshgaze(&[
+        "sample",
+        "--mesh",
+        s(&mesh),
+        "--gaze",
+        s(&log),
+        "--gaze-format",
+        "tobii-pro-unity",
+        "--scene",
+        s(&wrong),
+        "--out",
+        s(&d.join("wrong")),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("handedness = \"unity\""),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.join("wrong").exists());
+}
+
+#[test]
+fn bad_logs_are_errors_naming_file_line_and_column_and_write_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let out = d.join("gaze.csv");
+    let cases: [(&str, &str, &[&str], &[&str]); 4] = [
+        (
+            "missing.csv",
+            "Timestamp,GazeRay.Origin,GazeRay.Direction\n1,\"(0, 0, 0)\",\"(0, 0, 1)\"\n",
+            &["--from", "tobii-xr", "--eye-frame", "world"],
+            &["missing.csv", "line 1", "`GazeRay.IsValid`"],
+        ),
+        (
+            "vector.csv",
+            "Timestamp,GazeRay.Origin,GazeRay.Direction,GazeRay.IsValid\n1,\"(0, 0, 0)\",\"(0, 0, 1)\",True\n2,\"(0, 0)\",\"(0, 0, 1)\",True\n",
+            &["--from", "tobii-xr", "--eye-frame", "world"],
+            &["vector.csv", "line 3", "GazeRay.Origin", "(0, 0)"],
+        ),
+        (
+            "order.csv",
+            "Timestamp,GazeRay.Origin,GazeRay.Direction,GazeRay.IsValid\n2,\"(0, 0, 0)\",\"(0, 0, 1)\",True\n1,\"(0, 0, 0)\",\"(0, 0, 1)\",True\n",
+            &["--from", "tobii-xr", "--eye-frame", "world"],
+            &["order.csv", "line 3", "Timestamp", "decrease"],
+        ),
+        (
+            "local.csv",
+            "Timestamp,GazeRay.Origin,GazeRay.Direction,GazeRay.IsValid\n1,\"(0, 0, 0)\",\"(0, 0, 1)\",True\n2,\"(0, 0, 0)\",\"(0, 0, 1)\",True\n",
+            &["--from", "tobii-xr", "--eye-frame", "head", "--pose", "POSE"],
+            &["local.csv", "pose.csv", "line 2", "`timestamp`", "does not overlap"],
+        ),
+    ];
+    let pose = d.join("pose.csv");
+    std::fs::write(
+        &pose,
+        "timestamp,position,rotation\n10,\"(0, 0, 0)\",\"(0, 0, 0, 1)\"\n",
+    )
+    .unwrap();
+    for (name, text, flags, expected) in cases {
+        let log = d.join(name);
+        std::fs::write(&log, text).unwrap();
+        let mut args = vec!["convert", "--in", s(&log), "--out", s(&out)];
+        args.extend(
+            flags
+                .iter()
+                .map(|f| if *f == "POSE" { s(&pose) } else { f }),
+        );
+        let o = meshgaze(&args);
+        assert!(!o.status.success(), "{name} was accepted");
+        let e = stderr(&o);
+        for x in expected {
+            assert!(e.contains(x), "{name}: {x:?} not in {e}");
+        }
+        assert!(!out.exists(), "{name} left an output file");
+    }
+    // A correct log converts, and reads back as canonical CSV.
+    let log = d.join("order.csv");
+    std::fs::write(&log, "Timestamp,GazeRay.Origin,GazeRay.Direction,GazeRay.IsValid\n1,\"(0, 1.5, 0)\",\"(0, 0, 1)\",True\n1.5,\"(0, 1.5, 0)\",\"(0, 0, 1)\",False\n").unwrap();
+    ok(&meshgaze(&[
+        "convert",
+        "--from",
+        "tobii-xr",
+        "--eye-frame",
+        "world",
+        "--subject",
+        "P07",
+        "--in",
+        s(&log),
+        "--out",
+        s(&out),
+    ]));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let rows: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(
+        rows[0],
+        "subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z,valid"
+    );
+    assert_eq!(
+        rows[1],
+        "P07,0.000000,0.0000000,1.5000000,0.0000000,0.0000000,0.0000000,1.0000000,1"
+    );
+    assert_eq!(
+        rows[2],
+        "P07,0.500000,0.0000000,1.5000000,0.0000000,0.0000000,0.0000000,1.0000000,0"
+    );
+}
