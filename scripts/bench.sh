@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Benchmarks of the acquisition and ground-truth stages on the real meshes in ../shared/meshes
-# (see docs/performance.md). Usage: scripts/bench.sh [OUT_DIR]. Needs a release build.
+# (see docs/performance.md). Usage: [CASES="acquisition gt gaze"] scripts/bench.sh [OUT_DIR].
+# Needs a release build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MESHES=${MESHES:-../shared/meshes}
@@ -9,7 +10,9 @@ BIN=target/release/meshgaze
 [ -d "$MESHES" ] || { echo "no $MESHES: nothing to benchmark"; exit 0; }
 cargo build --release -q
 mkdir -p "$OUT"
+CASES=" ${CASES:-acquisition gt gaze} "
 
+if [[ $CASES == *" acquisition "* ]]; then
 echo "== acquisition: VCS replay of 22 subjects x 2250 samples"
 for m in 600k_900k/dragon_vrip.ply 200k_300k/igea.ply; do
   name=$(basename "$m" .ply)
@@ -19,6 +22,9 @@ for m in 600k_900k/dragon_vrip.ply 200k_300k/igea.ply; do
     | sed "s/^/  $name: /"
 done
 
+fi
+
+if [[ $CASES == *" gt "* ]]; then
 echo "== ground truth: each method on the VCS hits"
 for m in 200k_300k/igea.ply gt900k/igea_loop1.ply; do
   name=$(basename "$m" .ply)
@@ -33,3 +39,33 @@ for m in 200k_300k/igea.ply gt900k/igea_loop1.ply; do
       --hits "$OUT/$name-vcs/face_hits.npy" --method $method --out "$OUT/$name-gt" 2>&1 | sed "s/^/  $name: /"
   done
 done
+fi
+
+if [[ $CASES == *" gaze "* ]]; then
+echo "== gaze adapters: casting a 22-subject VCS recording from canonical CSV vs converted OpenXR logs"
+m=200k_300k/igea.ply
+name=$(basename "$m" .ply)
+[ -f "$OUT/$name-sim/recording.csv" ] || $BIN simulate --mesh "$MESHES/$m" --seed 1 --out "$OUT/$name-sim" >/dev/null
+cargo run --release -q -p meshgaze-gaze --example openxr_logs -- "$OUT/$name-sim/recording.csv" "$OUT/$name-openxr"
+for round in 1 2 3; do
+  start=$(date +%s.%N)
+  $BIN sample --mesh "$MESHES/$m" --gaze "$OUT/$name-sim/recording.csv" --scene "$OUT/$name-sim/scene.toml" \
+    --out "$OUT/$name-canonical" >/dev/null
+  mid=$(date +%s.%N)
+  : >"$OUT/$name-converted.csv"
+  for log in "$OUT/$name-openxr"/*.csv; do
+    $BIN convert --from openxr --eye-frame world --subject "$(basename "$log" .csv)" --in "$log" \
+      --out "$OUT/$name-one.csv" >/dev/null
+    if [ -s "$OUT/$name-converted.csv" ]; then grep -v '^#' "$OUT/$name-one.csv" | tail -n +2; else grep -v '^#' "$OUT/$name-one.csv"; fi >>"$OUT/$name-converted.csv"
+  done
+  $BIN sample --mesh "$MESHES/$m" --gaze "$OUT/$name-converted.csv" --scene "$OUT/$name-sim/scene.toml" \
+    --out "$OUT/$name-converted" >/dev/null
+  end=$(date +%s.%N)
+  echo "  round $round: canonical $(echo "$mid - $start" | bc) s, convert + cast $(echo "$end - $mid" | bc) s, ratio $(echo "scale=3; ($end - $mid) / ($mid - $start)" | bc)"
+  if cmp -s "$OUT/$name-canonical/face_hits.npy" "$OUT/$name-converted/face_hits.npy"; then
+    echo "  face_hits.npy identical"
+  else
+    echo "  face_hits.npy differs (the converted CSV holds 7 decimals)"
+  fi
+done
+fi

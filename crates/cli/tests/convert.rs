@@ -47,22 +47,30 @@ fn the_real_tobii_log_is_cast_against_a_mesh_in_front_of_the_wearer() {
     let d = tmp.path();
     let mesh = sphere_ply(d, 3);
     let scene = scene_file(d, "unity");
-    let direct = d.join("direct");
-    ok(&meshgaze(&[
-        "sample",
-        "--mesh",
-        s(&mesh),
-        "--gaze",
-        s(&log),
-        "--gaze-format",
-        "tobii-pro-unity",
-        "--scene",
-        s(&scene),
-        "--strategy",
-        "srs",
-        "--out",
-        s(&direct),
-    ]));
+    // `meshgaze sample` of `gaze` (with `flags`) into `d/out`.
+    let sample = |gaze: &Path, scene: &Path, out: &str, flags: &[&str]| {
+        let out = d.join(out);
+        let mut args = vec![
+            "sample",
+            "--mesh",
+            s(&mesh),
+            "--gaze",
+            s(gaze),
+            "--scene",
+            s(scene),
+        ];
+        args.extend(flags);
+        args.extend(["--out", s(&out)]);
+        (meshgaze(&args), out)
+    };
+    let tobii = ["--gaze-format", "tobii-pro-unity"];
+    let (o, direct) = sample(
+        &log,
+        &scene,
+        "direct",
+        &[tobii[0], tobii[1], "--strategy", "srs"],
+    );
+    ok(&o);
     let rec = summary(&direct);
     assert_eq!(rec["samples_total"], 5);
     assert_eq!(rec["samples_valid"], 4);
@@ -87,20 +95,8 @@ fn the_real_tobii_log_is_cast_against_a_mesh_in_front_of_the_wearer() {
         text.starts_with("# meshgaze convert --from tobii-pro-unity: unity frame"),
         "{text}"
     );
-    let via = d.join("via");
-    ok(&meshgaze(&[
-        "sample",
-        "--mesh",
-        s(&mesh),
-        "--gaze",
-        s(&csv),
-        "--scene",
-        s(&scene),
-        "--strategy",
-        "srs",
-        "--out",
-        s(&via),
-    ]));
+    let (o, via) = sample(&csv, &scene, "via", &["--strategy", "srs"]);
+    ok(&o);
     for f in ["face_hits.npy", "face_hits_odd.npy", "face_hits_even.npy"] {
         assert_eq!(
             std::fs::read(direct.join(f)).unwrap(),
@@ -109,40 +105,18 @@ fn the_real_tobii_log_is_cast_against_a_mesh_in_front_of_the_wearer() {
         );
     }
     // VCS over the head form: the bundles land on the sphere too.
-    let head = d.join("head");
-    ok(&meshgaze(&[
-        "sample",
-        "--mesh",
-        s(&mesh),
-        "--gaze",
-        s(&log),
-        "--gaze-format",
-        "tobii-pro-unity",
-        "--eye-frame",
+    let (o, head) = sample(
+        &log,
+        &scene,
         "head",
-        "--scene",
-        s(&scene),
-        "--out",
-        s(&head),
-    ]));
+        &[tobii[0], tobii[1], "--eye-frame", "head"],
+    );
+    ok(&o);
     let rec = summary(&head);
     assert_eq!(rec["samples_valid"], 4);
     assert!(rec["rays_kept"].as_u64().unwrap() > 300, "{rec}");
     // A right-handed scene for a Unity log is refused, not silently mirrored.
-    let wrong = scene_file(d, "right");
-    let o = meshgaze(&[
-        "sample",
-        "--mesh",
-        s(&mesh),
-        "--gaze",
-        s(&log),
-        "--gaze-format",
-        "tobii-pro-unity",
-        "--scene",
-        s(&wrong),
-        "--out",
-        s(&d.join("wrong")),
-    ]);
+    let (o, _) = sample(&log, &scene_file(d, "right"), "wrong", &tobii);
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("handedness = \"unity\""),

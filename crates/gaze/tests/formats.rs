@@ -71,6 +71,13 @@ fn assert_times(c: &Converted, expected: &[f64]) {
     }
 }
 
+/// Asserts that the error message `e` names every one of `parts`.
+fn mentions(e: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(e.contains(p), "{p:?} not in: {e}");
+    }
+}
+
 fn opts() -> ConvertOptions {
     ConvertOptions::default()
 }
@@ -167,45 +174,37 @@ fn tobii_pro_unity_rejects_euler_rotations_and_bad_vectors() {
         ..opts()
     };
     let e = error(Format::TobiiProUnity, &euler, &head);
-    assert!(
-        e.contains("euler.csv")
-            && e.contains("line 3")
-            && e.contains("Pose_Rotation")
-            && e.contains("quaternion"),
-        "{e}"
-    );
+    mentions(&e, &["euler.csv", "line 3", "Pose_Rotation", "quaternion"]);
     let bad = d.file(
         "bad.csv",
         &text.replacen("\"(0.5, 1.5, -1.0)\"", "\"(0.5, 1.5)\"", 1),
     );
     let e = error(Format::TobiiProUnity, &bad, &opts());
-    assert!(
-        e.contains("bad.csv")
-            && e.contains("line 4")
-            && e.contains("CombinedGazeRayWorldOrigin")
-            && e.contains("(0.5, 1.5)"),
-        "{e}"
+    mentions(
+        &e,
+        &[
+            "bad.csv",
+            "line 4",
+            "CombinedGazeRayWorldOrigin",
+            "(0.5, 1.5)",
+        ],
     );
     let back = d.file("back.csv", &text.replacen("1016666", "1000001", 1));
     let e = error(Format::TobiiProUnity, &back, &opts());
-    assert!(
-        e.contains("back.csv")
-            && e.contains("line 4")
-            && e.contains("DeviceTimeStamp")
-            && e.contains("decrease"),
-        "{e}"
-    );
+    mentions(&e, &["back.csv", "line 4", "DeviceTimeStamp", "decrease"]);
     let missing = d.file(
         "missing.csv",
         &text.replace("CombinedGazeRayWorldValid", "Valid"),
     );
     let e = error(Format::TobiiProUnity, &missing, &opts());
-    assert!(
-        e.contains("missing.csv")
-            && e.contains("line 1")
-            && e.contains("`CombinedGazeRayWorldValid`")
-            && e.contains("looks like a tobii-pro-unity log"),
-        "{e}"
+    mentions(
+        &e,
+        &[
+            "missing.csv",
+            "line 1",
+            "`CombinedGazeRayWorldValid`",
+            "looks like a tobii-pro-unity log",
+        ],
     );
 }
 
@@ -214,26 +213,26 @@ fn a_header_of_another_format_names_that_format() {
     let d = Dir::new();
     let p = tobii_fixture(&d);
     let e = error(Format::Pupil, &p, &opts());
-    assert!(
-        e.contains("line 1")
-            && e.contains("gaze_timestamp")
-            && e.contains("looks like a tobii-pro-unity log (try --from tobii-pro-unity)"),
-        "{e}"
+    mentions(
+        &e,
+        &[
+            "line 1",
+            "gaze_timestamp",
+            "looks like a tobii-pro-unity log (try --from tobii-pro-unity)",
+        ],
     );
     let unknown = d.file("unknown.csv", "a,b\n1,2\n");
     let e = error(Format::Sranipal, &unknown, &opts());
-    assert!(
-        e.contains("unknown.csv")
-            && e.contains("`timestamp`")
-            && e.contains("no format meshgaze knows"),
-        "{e}"
+    mentions(
+        &e,
+        &["unknown.csv", "`timestamp`", "no format meshgaze knows"],
     );
     let varjo = d.file(
         "v.csv",
         "Frame;CaptureTime;LogTime;HMDPosition;HMDRotation;GazeStatus\n",
     );
     let e = error(Format::Canonical, &varjo, &opts());
-    assert!(e.contains("missing column"), "{e}");
+    mentions(&e, &["missing column"]);
     assert_eq!(
         Format::detect(&["Frame;CaptureTime;LogTime;GazeStatus".to_string()]),
         Some(Format::Varjo)
@@ -251,7 +250,7 @@ fn tobii_xr_world_needs_no_pose_and_local_joins_the_pose_log() {
          10.022,0,0,0,0,0,0,False\n",
     );
     let e = error(Format::TobiiXr, &p, &opts());
-    assert!(e.contains("xr.csv") && e.contains("--eye-frame"), "{e}");
+    mentions(&e, &["xr.csv", "--eye-frame"]);
     let world = read(
         Format::TobiiXr,
         &p,
@@ -309,13 +308,15 @@ fn tobii_xr_world_needs_no_pose_and_local_joins_the_pose_log() {
             ..local
         },
     );
-    assert!(
-        e.contains("xr.csv")
-            && e.contains("late.csv")
-            && e.contains("line 2")
-            && e.contains("`timestamp`")
-            && e.contains("does not overlap"),
-        "{e}"
+    mentions(
+        &e,
+        &[
+            "xr.csv",
+            "late.csv",
+            "line 2",
+            "`timestamp`",
+            "does not overlap",
+        ],
     );
 }
 
@@ -330,7 +331,7 @@ fn sranipal_mirrors_x_scales_mm_and_reads_the_bit_mask() {
          1016,\"(30, 2, -40)\",\"(0, 0.6, 0.8)\",31,\"(32, 0, 0)\",\"(0, 0, 1)\",31\n",
     );
     let e = error(Format::Sranipal, &p, &opts());
-    assert!(e.contains("--pose"), "{e}");
+    mentions(&e, &["--pose"]);
     let pose = d.file(
         "hmd.csv",
         "timestamp,position.x,position.y,position.z,rotation.x,rotation.y,rotation.z,rotation.w\n1000,0,1.6,0,0,0,0,1\n1016,0,1.6,0,0,0,0,1\n",
@@ -361,11 +362,9 @@ fn sranipal_mirrors_x_scales_mm_and_reads_the_bit_mask() {
         &std::fs::read_to_string(&p).unwrap().replace(",3,", ",x3,"),
     );
     let e = error(Format::Sranipal, &bad, &o);
-    assert!(
-        e.contains("mask.csv")
-            && e.contains("line 2")
-            && e.contains("combined.eye_data_validata_bit_mask"),
-        "{e}"
+    mentions(
+        &e,
+        &["mask.csv", "line 2", "combined.eye_data_validata_bit_mask"],
     );
 }
 
@@ -415,7 +414,7 @@ fn openxr_gaze_poses_look_along_minus_z_and_unity_ones_along_plus_z() {
     let d = Dir::new();
     let p = openxr_fixture(&d);
     let e = error(Format::OpenXr, &p, &opts());
-    assert!(e.contains("--eye-frame"), "{e}");
+    mentions(&e, &["--eye-frame"]);
     let world = ConvertOptions {
         eye_frame: Some(EyeFrame::World),
         ..opts()
@@ -472,7 +471,7 @@ fn quest_pro_public_layout_keeps_both_eyes_or_combines_them() {
     );
     let p = d.file("quest.csv", &text);
     let e = error(Format::QuestPro, &p, &opts());
-    assert!(e.contains("--source-frame"), "{e}");
+    mentions(&e, &["--source-frame"]);
     let unity = ConvertOptions {
         source_frame: Some(SourceFrame::Unity),
         ..opts()
@@ -540,7 +539,7 @@ fn pico_euler_angles_follow_unitys_order_and_status_52() {
             .replace("Head Position", "HeadPos"),
     );
     let e = error(Format::Pico, &no_position, &opts());
-    assert!(e.contains("`Head Position`") && e.contains("line 1"), "{e}");
+    mentions(&e, &["`Head Position`", "line 1"]);
 }
 
 #[test]

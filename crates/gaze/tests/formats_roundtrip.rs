@@ -137,25 +137,12 @@ fn files(s: &[S], subject: &str, dir: &Path) -> Vec<(Format, PathBuf, ConvertOpt
 
     let pose_s = file("pose_s.csv", pose_log(s, 1.0));
     let (mut world, mut local) = (String::new(), String::new());
+    let line = |t: f64, o: DVec3, d: DVec3, v: bool| {
+        format!("{t},{},{},{}\n", v3(u(o)), v3(u(d)), flag(v))
+    };
     for x in s {
-        writeln!(
-            world,
-            "{},{},{},{}",
-            x.t,
-            v3(u(x.origin)),
-            v3(u(x.dir)),
-            flag(x.valid)
-        )
-        .unwrap();
-        writeln!(
-            local,
-            "{},{},{},{}",
-            x.t,
-            v3(u(x.e)),
-            v3(u(x.g)),
-            flag(x.valid)
-        )
-        .unwrap();
+        world.push_str(&line(x.t, x.origin, x.dir, x.valid));
+        local.push_str(&line(x.t, x.e, x.g, x.valid));
     }
     let header = "Timestamp,GazeRay.Origin,GazeRay.Direction,GazeRay.IsValid\n";
     out.push((

@@ -491,7 +491,8 @@ impl Row<'_> {
         self.rec.get(i).unwrap_or("")
     }
 
-    fn field_error(&self, i: usize, expected: &'static str) -> GazeError {
+    /// The error for field `i` that is not `expected`, naming file, line and column.
+    pub fn field_error(&self, i: usize, expected: &'static str) -> GazeError {
         GazeError::Field {
             path: self.table.path.clone(),
             line: self.line,

@@ -29,18 +29,11 @@ pub(super) fn read(
     // (time, eye 0 = left / 1 = right, origin, direction) per row.
     let mut eyes: Vec<(f64, usize, DVec3, DVec3)> = Vec::with_capacity(table.len());
     for (row, &t) in table.rows().zip(&times) {
-        let index = match row.num(view)? {
-            v if v == 0.0 => 0,
-            v if v == 1.0 => 1,
-            _ => {
-                return Err(GazeError::Field {
-                    path: table.path.clone(),
-                    line: row.line,
-                    column: "ViewIndex".into(),
-                    value: row.field(view).to_string(),
-                    expected: "0 (left eye) or 1 (right eye)",
-                })
-            }
+        let v = row.num(view)?;
+        let index = match (v == 0.0, v == 1.0) {
+            (true, _) => 0,
+            (_, true) => 1,
+            _ => return Err(row.field_error(view, "0 (left eye) or 1 (right eye)")),
         };
         let q = row.quat(&orientation)?;
         let origin = o.mirror(row.vec3(&position)? * o.units.to_metres());

@@ -33,13 +33,7 @@ pub(super) fn read(table: &Table, o: &ConvertOptions) -> Result<Recording, GazeE
         let bits = if m.is_finite() && m >= 0.0 && m.fract() == 0.0 {
             m as u64
         } else {
-            return Err(GazeError::Field {
-                path: table.path.clone(),
-                line: row.line,
-                column: format!("{prefix}.eye_data_validata_bit_mask"),
-                value: row.field(mask).to_string(),
-                expected: "a non-negative integer bit mask",
-            });
+            return Err(row.field_error(mask, "a non-negative integer bit mask"));
         };
         let origin_m = to_unity(o.mirror(row.vec3(&origin)?)) / 1000.0;
         let dir = to_unity(o.mirror(row.vec3(&direction)?));

@@ -18,15 +18,7 @@ pub(super) fn read(table: &Table, o: &ConvertOptions) -> Result<Recording, GazeE
         let valid = match row.field(status).to_ascii_uppercase().as_str() {
             "VALID" | "ADJUST" | "2" | "1" => true,
             "INVALID" | "0" | "" => false,
-            _ => {
-                return Err(GazeError::Field {
-                    path: table.path.clone(),
-                    line: row.line,
-                    column: "GazeStatus".into(),
-                    value: row.field(status).to_string(),
-                    expected: "INVALID, ADJUST or VALID",
-                })
-            }
+            _ => return Err(row.field_error(status, "INVALID, ADJUST or VALID")),
         };
         let gaze = SampleGaze::Head {
             head_position: row.vec3(&position)? * o.units.to_metres(),
