@@ -3,11 +3,15 @@
 //! the gaze ray in the mesh's own frame ([`Scene::ray_in_mesh_frame`]).
 
 mod error;
+mod fixations;
 mod frames;
 mod recording;
 mod scene;
 
 pub use error::GazeError;
+pub use fixations::{
+    detect_fixations, Detector, Fixation, FixationCounts, FixationParams, Fixations,
+};
 pub use frames::{Handedness, Units};
 pub use recording::{GazeSample, MeshRay, Recording, SampleGaze, SkipCounts};
 pub use scene::{MeshPose, Scene, TurntableParams, UpAxis};
