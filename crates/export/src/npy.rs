@@ -388,6 +388,19 @@ pub fn read_npy_u32(path: &Path) -> Result<Vec<u32>, ExportError> {
 
 /// Reads every array of a `.npz` written by [`write_npz`] (or `numpy.savez`) as `u32`.
 pub fn read_npz_u32(path: &Path) -> Result<Vec<(String, Vec<u32>)>, ExportError> {
+    read_npz_arrays(path)?
+        .into_iter()
+        .map(|(name, a)| {
+            a.into_u32()
+                .map(|v| (name.clone(), v))
+                .map_err(|m| format_error(path, format!("array {name}: {m}")))
+        })
+        .collect()
+}
+
+/// Reads every array of a `.npz` (uncompressed, as [`write_npz`] and `numpy.savez` write it),
+/// each as [`read_array`] reads a `.npy`, named without the `.npy` suffix, in file order.
+pub fn read_npz_arrays(path: &Path) -> Result<Vec<(String, Array)>, ExportError> {
     let bytes = read_all(path)?;
     let zerr = |e: zip::result::ZipError| format_error(path, e.to_string());
     let mut zip = zip::ZipArchive::new(std::io::Cursor::new(bytes)).map_err(zerr)?;
@@ -399,10 +412,9 @@ pub fn read_npz_u32(path: &Path) -> Result<Vec<(String, Vec<u32>)>, ExportError>
         entry
             .read_to_end(&mut data)
             .map_err(ExportError::io(path))?;
-        let values = parse_npy(&data)
-            .and_then(Array::into_u32)
-            .map_err(|m| format_error(path, format!("array {name}: {m}")))?;
-        out.push((name, values));
+        let array =
+            parse_npy(&data).map_err(|m| format_error(path, format!("array {name}: {m}")))?;
+        out.push((name, array));
     }
     Ok(out)
 }

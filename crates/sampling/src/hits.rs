@@ -14,26 +14,30 @@ type FaceBuckets = Vec<Vec<(u32, u32)>>;
 /// A usable gaze ray in the mesh frame (re-exported from the gaze stage).
 pub type SampleRay = MeshRay;
 
-/// S_raw per face (Eq. 8), with the splits needed downstream.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct FaceHits {
+/// S_raw per face (Eq. 8), with the splits needed downstream: counts (`u32`), or with
+/// duration weighting the summed weights of the kept hits (`f64`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FaceHits<T = u32> {
     /// Kept hits per face over all samples of all subjects.
-    pub face_hits: Vec<u32>,
+    pub face_hits: Vec<T>,
     /// The same from odd-numbered samples (numbered per subject from 0), for Eq. 12.
-    pub face_hits_odd: Vec<u32>,
+    pub face_hits_odd: Vec<T>,
     /// The same from even-numbered samples.
-    pub face_hits_even: Vec<u32>,
+    pub face_hits_even: Vec<T>,
     /// Per subject, in subject order.
-    pub face_hits_by_subject: Vec<Vec<u32>>,
+    pub face_hits_by_subject: Vec<Vec<T>>,
 }
 
-impl FaceHits {
+impl Eq for FaceHits<u32> {}
+
+impl<T: Copy + Default + PartialOrd> FaceHits<T> {
     /// Fraction of faces with at least one kept hit (Table 2's coverage).
     pub fn coverage(&self) -> f64 {
         if self.face_hits.is_empty() {
             return 0.0;
         }
-        self.face_hits.iter().filter(|&&h| h > 0).count() as f64 / self.face_hits.len() as f64
+        let zero = T::default();
+        self.face_hits.iter().filter(|&&h| h > zero).count() as f64 / self.face_hits.len() as f64
     }
 }
 
@@ -75,6 +79,56 @@ pub fn sample_recording(
     params: &SamplingParams,
     progress: &(dyn Fn(u64) + Sync),
 ) -> (FaceHits, RayCounts) {
+    let key = |_: usize, s: &SampleRay| tag(s, subjects);
+    let (chunks, part_len) = cast_buckets(mesh, caster, rays, params, progress, &key);
+    sum_buckets(&chunks, mesh.faces.len(), subjects, part_len, |tag| {
+        (tag, 1u32)
+    })
+}
+
+/// [`sample_recording`] with each kept hit of `rays[i]` weighted by `weights[i]` (e.g. the
+/// duration of the fixation it stands for). Each face's weights are summed in an order fixed
+/// by the samples alone, so the sums are bit-identical for any thread count.
+pub fn sample_recording_weighted(
+    mesh: &Mesh,
+    caster: &Caster,
+    subjects: usize,
+    rays: &[SampleRay],
+    weights: &[f64],
+    params: &SamplingParams,
+    progress: &(dyn Fn(u64) + Sync),
+) -> (FaceHits<f64>, RayCounts) {
+    assert_eq!(rays.len(), weights.len(), "one weight per ray");
+    let key = |pos: usize, _: &SampleRay| pos as u32;
+    let (chunks, part_len) = cast_buckets(mesh, caster, rays, params, progress, &key);
+    sum_buckets(&chunks, mesh.faces.len(), subjects, part_len, |pos| {
+        let pos = pos as usize;
+        (tag(&rays[pos], subjects), weights[pos])
+    })
+}
+
+/// A sample's subject and parity, `subject << 1 | index & 1`. Subjects past `subjects` count
+/// only in the totals, as a subject that no per-subject array has.
+fn tag(s: &SampleRay, subjects: usize) -> u32 {
+    let subject = if (s.subject as usize) < subjects {
+        s.subject
+    } else {
+        u32::MAX >> 1
+    };
+    (subject << 1) | (s.index & 1)
+}
+
+/// Phase one of [`sample_recording`]: every sample's bundle cast, its kept hits bucketed by
+/// face range as (face, `key(position, sample)`), per chunk of samples, with the counts;
+/// returns the chunks and the length of a face range.
+fn cast_buckets(
+    mesh: &Mesh,
+    caster: &Caster,
+    rays: &[SampleRay],
+    params: &SamplingParams,
+    progress: &(dyn Fn(u64) + Sync),
+    key: &(dyn Fn(usize, &SampleRay) -> u32 + Sync),
+) -> (Vec<(FaceBuckets, RayCounts)>, usize) {
     let nf = mesh.faces.len();
     let (normals, order) =
         rayon::join(|| mesh.face_normals(), || spatial_order(mesh, caster, rays));
@@ -88,7 +142,7 @@ pub fn sample_recording(
     const SLACK: usize = 16;
     let parts = rayon::current_num_threads().clamp(1, MAX_PARTS);
     let part_len = nf.div_ceil(parts).max(1);
-    // Per chunk: per face range, (kept face, subject << 1 | sample parity), plus counts.
+    // Per chunk: per face range, (kept face, key), plus counts.
     let chunks: Vec<(FaceBuckets, RayCounts)> = order
         .par_chunks(CHUNK)
         .map(|chunk| {
@@ -100,14 +154,7 @@ pub fn sample_recording(
             let mut cast = Vec::with_capacity(params.rays() as usize);
             for &pos in chunk {
                 let s = &rays[pos as usize];
-                // Subjects past `subjects` count only in the totals, as a subject that no
-                // per-subject array has.
-                let subject = if (s.subject as usize) < subjects {
-                    s.subject
-                } else {
-                    u32::MAX >> 1
-                };
-                let tag = (subject << 1) | (s.index & 1);
+                let tag = key(pos as usize, s);
                 sample_bundle(s, params, &mut dirs);
                 cast.clear();
                 cast.resize(dirs.len(), None);
@@ -129,24 +176,29 @@ pub fn sample_recording(
             (kept, counts)
         })
         .collect();
-    sum_buckets(&chunks, nf, subjects, part_len)
+    (chunks, part_len)
 }
 
 /// Phase two of [`sample_recording`]: the per-face sums of the chunks' bucketed kept hits (one
-/// task per face range of `part_len` faces), and the total counts.
-fn sum_buckets(
+/// task per face range of `part_len` faces), and the total counts. `resolve` turns a bucket's
+/// key into the hit's tag (`subject << 1 | parity`) and weight.
+fn sum_buckets<T>(
     chunks: &[(FaceBuckets, RayCounts)],
     nf: usize,
     subjects: usize,
     part_len: usize,
-) -> (FaceHits, RayCounts) {
+    resolve: impl Fn(u32) -> (u32, T) + Sync,
+) -> (FaceHits<T>, RayCounts)
+where
+    T: Copy + Default + std::ops::AddAssign + Send + Sync,
+{
     let parts = nf.div_ceil(part_len).max(1);
     let mut hits = FaceHits {
-        face_hits: vec![0; nf],
-        face_hits_odd: vec![0; nf],
-        face_hits_even: vec![0; nf],
+        face_hits: vec![T::default(); nf],
+        face_hits_odd: vec![T::default(); nf],
+        face_hits_even: vec![T::default(); nf],
         // One zeroed allocation each rather than clones of one: pages never hit cost nothing.
-        face_hits_by_subject: (0..subjects).map(|_| vec![0; nf]).collect(),
+        face_hits_by_subject: (0..subjects).map(|_| vec![T::default(); nf]).collect(),
     };
     let mut total = RayCounts::default();
     for (_, counts) in chunks {
@@ -156,7 +208,7 @@ fn sum_buckets(
         total.rays_kept += counts.rays_kept;
     }
     // One task per face range, each with its own slices of every array.
-    let mut by_subject: Vec<Vec<&mut [u32]>> = (0..parts).map(|_| Vec::new()).collect();
+    let mut by_subject: Vec<Vec<&mut [T]>> = (0..parts).map(|_| Vec::new()).collect();
     for sub in hits.face_hits_by_subject.iter_mut() {
         for (p, slice) in sub.chunks_mut(part_len).enumerate() {
             by_subject[p].push(slice);
@@ -171,16 +223,17 @@ fn sum_buckets(
         .for_each(|(p, (((all, odd), even), by_subject))| {
             let start = (p * part_len) as u32;
             for (kept, _) in chunks {
-                for &(face, tag) in &kept[p] {
+                for &(face, key) in &kept[p] {
                     let f = (face - start) as usize;
-                    all[f] += 1;
+                    let (tag, w) = resolve(key);
+                    all[f] += w;
                     if tag & 1 == 1 {
-                        odd[f] += 1;
+                        odd[f] += w;
                     } else {
-                        even[f] += 1;
+                        even[f] += w;
                     }
                     if let Some(sub) = by_subject.get_mut((tag >> 1) as usize) {
-                        sub[f] += 1;
+                        sub[f] += w;
                     }
                 }
             }
@@ -244,15 +297,68 @@ pub fn acquire(
     progress: &(dyn Fn(u64) + Sync),
 ) -> (FaceHits, SamplingSummary) {
     let rays = recording.mesh_rays(scene, mesh.aabb_diagonal() as f64);
-    let (hits, counts) = sample_recording(
+    let subjects = recording.subjects.len();
+    let (hits, counts) = sample_recording(mesh, caster, subjects, &rays, params, progress);
+    let summary = summarize(mesh, recording, params, counts, hits.coverage());
+    (hits, summary)
+}
+
+/// [`acquire`] with the kept hits of `recording.samples[i]` weighted by `weights[i]`
+/// ([`sample_recording_weighted`]).
+pub fn acquire_weighted(
+    mesh: &Mesh,
+    caster: &Caster,
+    recording: &Recording,
+    weights: &[f64],
+    scene: &Scene,
+    params: &SamplingParams,
+    progress: &(dyn Fn(u64) + Sync),
+) -> (FaceHits<f64>, SamplingSummary) {
+    let rays = recording.mesh_rays(scene, mesh.aabb_diagonal() as f64);
+    // A mesh ray names its sample by (subject, index): the weight table in that layout.
+    let mut table: Vec<Vec<f64>> = vec![Vec::new(); recording.subjects.len()];
+    for (s, &w) in recording.samples.iter().zip(weights) {
+        if let Some(t) = table.get_mut(s.subject as usize) {
+            let i = s.index as usize;
+            if t.len() <= i {
+                t.resize(i + 1, 0.0);
+            }
+            t[i] = w;
+        }
+    }
+    let ray_weights: Vec<f64> = rays
+        .iter()
+        .map(|r| {
+            table
+                .get(r.subject as usize)
+                .and_then(|t| t.get(r.index as usize))
+                .copied()
+                .unwrap_or(0.0)
+        })
+        .collect();
+    let subjects = recording.subjects.len();
+    let (hits, counts) = sample_recording_weighted(
         mesh,
         caster,
-        recording.subjects.len(),
+        subjects,
         &rays,
+        &ray_weights,
         params,
         progress,
     );
-    let summary = SamplingSummary {
+    let summary = summarize(mesh, recording, params, counts, hits.coverage());
+    (hits, summary)
+}
+
+/// The summary of one acquisition.
+fn summarize(
+    mesh: &Mesh,
+    recording: &Recording,
+    params: &SamplingParams,
+    counts: RayCounts,
+    coverage: f64,
+) -> SamplingSummary {
+    SamplingSummary {
         faces: mesh.faces.len(),
         subjects: recording.subjects.len(),
         samples_total: recording.samples.len() as u64,
@@ -261,9 +367,8 @@ pub fn acquire(
         rays_cast: counts.rays_cast,
         rays_hit: counts.rays_hit,
         rays_kept: counts.rays_kept,
-        coverage: hits.coverage(),
+        coverage,
         strategy: params.strategy,
         params: params.clone(),
-    };
-    (hits, summary)
+    }
 }

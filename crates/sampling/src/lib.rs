@@ -14,7 +14,15 @@ pub mod rng;
 #[cfg(test)]
 mod test_support;
 pub mod view_cone;
+mod visibility;
 
 pub use caster::{Caster, Hit};
-pub use hits::{acquire, sample_recording, FaceHits, RayCounts, SampleRay, SamplingSummary};
+pub use hits::{
+    acquire, acquire_weighted, sample_recording, sample_recording_weighted, FaceHits, RayCounts,
+    SampleRay, SamplingSummary,
+};
 pub use params::{SamplingParams, Spread, Strategy};
+pub use visibility::{
+    eye_positions, isolated_vertices, recording_visibility, visible_faces, Visibility,
+    VisibilityCounts, EYE_CELL, MAX_EYES,
+};
