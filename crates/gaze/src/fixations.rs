@@ -443,7 +443,7 @@ pub fn detect_fixations(recording: &Recording, params: &FixationParams) -> Fixat
         }
     }
     counts.fixations = fixations.len();
-    counts.total_duration_s = durations.iter().sum();
+    counts.total_duration_s = durations.iter().fold(0.0, |a, d| a + d);
     if !durations.is_empty() {
         counts.mean_duration_s = counts.total_duration_s / durations.len() as f64;
     }
