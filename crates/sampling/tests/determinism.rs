@@ -1,27 +1,15 @@
 //! The same seed gives bit-identical hits whatever the number of threads.
 
 use glam::DVec3;
-use meshgaze_gaze::{MeshRay, Ray};
 use meshgaze_mesh::procedural;
 use meshgaze_sampling::{sample_recording, Caster, FaceHits, SamplingParams};
+
+mod common;
 
 fn run(threads: usize, seed: u64) -> FaceHits {
     let mesh = procedural::icosphere(1.0, 4);
     let caster = Caster::new(&mesh);
-    let rays: Vec<MeshRay> = (0..3000u32)
-        .map(|i| {
-            let a = i as f64 * 0.01;
-            let origin = DVec3::new(3.0 * a.cos(), 0.5 * a.sin(), 3.0 * a.sin());
-            MeshRay {
-                subject: i % 3,
-                index: i / 3,
-                ray: Ray {
-                    origin,
-                    direction: (-origin + DVec3::new(0.0, 0.3 * a.cos(), 0.0)).normalize(),
-                },
-            }
-        })
-        .collect();
+    let rays = common::orbit_rays(3000, 0.01, |a| DVec3::new(0.0, 0.3 * a.cos(), 0.0));
     let params = SamplingParams {
         seed,
         ..Default::default()

@@ -2,27 +2,16 @@
 //! the sums do not depend on the number of threads.
 
 use glam::DVec3;
-use meshgaze_gaze::{MeshRay, Ray};
+use meshgaze_gaze::MeshRay;
 use meshgaze_mesh::{procedural, Mesh};
 use meshgaze_sampling::{
     sample_recording, sample_recording_weighted, Caster, FaceHits, SamplingParams,
 };
 
+mod common;
+
 fn rays() -> Vec<MeshRay> {
-    (0..1500u32)
-        .map(|i| {
-            let a = i as f64 * 0.013;
-            let origin = DVec3::new(3.0 * a.cos(), 0.5 * a.sin(), 3.0 * a.sin());
-            MeshRay {
-                subject: i % 3,
-                index: i / 3,
-                ray: Ray {
-                    origin,
-                    direction: (-origin).normalize(),
-                },
-            }
-        })
-        .collect()
+    common::orbit_rays(1500, 0.013, |_| DVec3::ZERO)
 }
 
 fn weighted(mesh: &Mesh, rays: &[MeshRay], w: &[f64], threads: usize) -> FaceHits<f64> {
