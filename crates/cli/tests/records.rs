@@ -95,7 +95,14 @@ fn every_json_output_has_its_documented_keys() {
     // === Sampling summaries
     for strategy in ["vcs", "srs"] {
         let v = read(&run.join(format!("hits_{strategy}/summary.json")));
-        assert_eq!(keys(&v), with(&SAMPLING, &[]), "hits_{strategy}");
+        assert_eq!(
+            keys(&v),
+            with(&SAMPLING, &["visibility"]),
+            "hits_{strategy}"
+        );
+        #[rustfmt::skip]
+        let vis = set(&["eye_positions", "faces_visible", "vertices_visible", "vertices_isolated", "time_s"]);
+        assert_eq!(keys(&v["visibility"]), vis);
         assert_eq!(keys(&v["mesh"]), set(&["path", "report"]));
         assert_eq!(keys(&v["scene"]), set(&["path", "values"]));
         assert_eq!(
@@ -139,7 +146,7 @@ fn every_json_output_has_its_documented_keys() {
     let v = read(&metrics);
     #[rustfmt::skip]
     let top = ["mesh", "domain", "length", "pred", "truth", "mask", "fixations", "negatives", "sauc_negatives", "params", "metrics"];
-    assert_eq!(keys(&v), with(&top, &[]));
+    assert_eq!(keys(&v), with(&top, &["warnings"]));
     assert_eq!(v["mask"], Value::Null);
     assert_eq!(v["negatives"], Value::Null);
     assert_eq!(v["fixations"]["source"], "derived from truth");

@@ -7,8 +7,8 @@ mod output;
 mod ply;
 
 pub use npy::{
-    read_array, read_npy_f32, read_npy_u32, read_npz_arrays, read_npz_u32, read_values, write_npy, write_npz, Array,
-    Values,
+    read_array, read_npy_f32, read_npy_u32, read_npz_arrays, read_npz_u32, read_values, write_npy,
+    write_npz, Array, Values,
 };
 pub use output::{write_atomic, OutputDir};
 pub use ply::{write_mesh_ply, write_ply, PlyMesh};

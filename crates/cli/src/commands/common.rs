@@ -5,10 +5,11 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::ValueEnum;
-use meshgaze_export::{write_json, write_npy, write_npz, OutputDir};
+use meshgaze_export::{write_json, OutputDir};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
-use meshgaze_sampling::{FaceHits, SamplingParams, SamplingSummary, Spread, Strategy};
+use meshgaze_sampling::{SamplingParams, SamplingSummary, Spread, Strategy};
 
+use super::acquisition::{FixationRecord, Hits, VisibilityRecord};
 use super::records::{MeshRecord, Provenance, SamplingRecord, SamplingTimings, SceneRecord};
 
 /// How to load the mesh.
@@ -113,17 +114,8 @@ pub fn secs(t: Instant) -> f64 {
 }
 
 /// Writes the hits and `summary.json` of one sampling run into `dir` (already staged).
-pub fn write_hits(dir: &Path, hits: &FaceHits, record: &SamplingRecord) -> Result<()> {
-    write_npy(&dir.join("face_hits.npy"), &hits.face_hits)?;
-    write_npy(&dir.join("face_hits_odd.npy"), &hits.face_hits_odd)?;
-    write_npy(&dir.join("face_hits_even.npy"), &hits.face_hits_even)?;
-    let by: Vec<(String, &[u32])> = record
-        .subject_names
-        .iter()
-        .cloned()
-        .zip(hits.face_hits_by_subject.iter().map(Vec::as_slice))
-        .collect();
-    write_npz(&dir.join("face_hits_by_subject.npz"), &by)?;
+pub fn write_hits(dir: &Path, hits: &Hits, record: &SamplingRecord) -> Result<()> {
+    hits.write(dir, record.subject_names)?;
     write_json(&dir.join("summary.json"), record)?;
     Ok(())
 }
@@ -139,6 +131,10 @@ pub struct Inputs {
     pub recording: meshgaze_gaze::Recording,
     pub scene: meshgaze_gaze::Scene,
     pub load_s: f64,
+    /// Set when the recording holds one sample per fixation (`--samples fixations`).
+    pub fixations: Option<FixationRecord>,
+    /// With duration weighting: the weight of each sample of `recording`.
+    pub weights: Option<Vec<f64>>,
 }
 
 /// Loads the inputs of `sample` and `run`.
@@ -155,26 +151,34 @@ pub fn load_inputs(mesh: &MeshArgs, gaze: &Path, scene: Option<&Path>) -> Result
         recording,
         scene,
         load_s: secs(start),
+        fixations: None,
+        weights: None,
     })
 }
 
-/// Casts a recording with a progress bar; returns the hits, summary and casting time.
+/// Casts a recording with a progress bar; returns the hits (weighted when `inputs` has
+/// weights), summary and casting time.
 pub fn cast(
     inputs: &Inputs,
     caster: &meshgaze_sampling::Caster,
     params: &SamplingParams,
-) -> (FaceHits, SamplingSummary, f64) {
+) -> (Hits, SamplingSummary, f64) {
     let t = Instant::now();
     let name = format!("{:?}", params.strategy).to_lowercase();
     let bar = crate::progress::bar(inputs.recording.samples.len() as u64, &name);
-    let (hits, summary) = meshgaze_sampling::acquire(
-        &inputs.prepared.mesh,
-        caster,
-        &inputs.recording,
-        &inputs.scene,
-        params,
-        &|n| bar.inc(n),
-    );
+    let (mesh, rec, scene) = (&inputs.prepared.mesh, &inputs.recording, &inputs.scene);
+    let progress = |n| bar.inc(n);
+    let (hits, summary) = match &inputs.weights {
+        None => {
+            let (h, s) = meshgaze_sampling::acquire(mesh, caster, rec, scene, params, &progress);
+            (Hits::Counts(h), s)
+        }
+        Some(w) => {
+            let (h, s) =
+                meshgaze_sampling::acquire_weighted(mesh, caster, rec, w, scene, params, &progress);
+            (Hits::Weighted(h), s)
+        }
+    };
     bar.finish_and_clear();
     (hits, summary, secs(t))
 }
@@ -195,6 +199,7 @@ impl SamplingSources<'_> {
         summary: &'a SamplingSummary,
         bvh_s: f64,
         cast_s: f64,
+        visibility: VisibilityRecord,
     ) -> SamplingRecord<'a> {
         SamplingRecord {
             provenance: Provenance::now(),
@@ -212,6 +217,8 @@ impl SamplingSources<'_> {
                 cast: cast_s,
                 rays_per_s: summary.rays_cast as f64 / cast_s.max(1e-9),
             },
+            fixations: inputs.fixations.as_ref(),
+            visibility,
         }
     }
 }

@@ -79,6 +79,8 @@ pub fn run(args: Args) -> Result<()> {
         recording: sim.recording,
         scene: sim.scene,
         load_s: 0.0,
+        fixations: None,
+        weights: None,
     };
     let t_cast = Instant::now();
     let sampled = sample_strategies(

@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use meshgaze_diffusion::Method;
-use meshgaze_export::read_npy_u32;
 
+use super::acquisition::read_hits;
 use super::common::{output_dir, MeshArgs};
 use super::gt::{ground_truth, gt_record, write_ground_truth, GtArgs, MethodArg};
 use super::records::{GtRecord, MeshRecord};
@@ -14,9 +14,14 @@ use super::records::{GtRecord, MeshRecord};
 pub struct Args {
     #[command(flatten)]
     mesh: MeshArgs,
-    /// Per-face hits (`face_hits.npy` from `meshgaze sample`).
+    /// Per-face hits: `face_hits.npy` from `meshgaze sample` (counts, or float64 when
+    /// duration-weighted), any 1-D integer or float .npy of non-negative values, or a
+    /// `face_hits_by_subject.npz` with --subject.
     #[arg(long)]
     hits: PathBuf,
+    /// The subject whose hits to take from a `face_hits_by_subject.npz`.
+    #[arg(long)]
+    subject: Option<String>,
     /// HCD (geodesic diffusion), the Euclidean baseline, or Direct (no kernel).
     #[arg(long, value_enum, default_value = "hcd")]
     method: MethodArg,
@@ -32,7 +37,7 @@ pub fn run(args: Args) -> Result<()> {
     let diffusion = args.gt.diffusion(args.method.into())?;
     let map = args.gt.map()?;
     let prepared = args.mesh.open()?;
-    let hits = read_npy_u32(&args.hits)?;
+    let hits = read_hits(&args.hits, args.subject.as_deref())?;
     let out = output_dir(&args.out)?;
     // === Diffuse and map
     let (gt, timings) = ground_truth(&prepared, &hits, &diffusion, &map)

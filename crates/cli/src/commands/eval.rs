@@ -81,6 +81,10 @@ pub fn run(args: Args) -> Result<()> {
     let domain = Domain::of(mesh, args.per_face);
     let (n, unit) = (domain.n, domain.unit);
     let (pred, truth, mask) = read_maps(&args, &domain)?;
+    let warnings = super::reach::unreachable_truth(mesh, args.per_face, &truth, mask.as_deref());
+    for w in &warnings {
+        eprintln!("warning: {}", w.message);
+    }
     let (fixations, fixations_info) = match &args.fixations {
         Some(path) => read_fixations(path, n, unit)?,
         None => fixations_of_truth(&args.truth, &truth, mask.as_deref())?,
@@ -140,6 +144,7 @@ pub fn run(args: Args) -> Result<()> {
         sauc_negatives: describe_negatives(&scores, &params, unit),
         params: &params,
         metrics: &scores,
+        warnings: &warnings,
     };
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)

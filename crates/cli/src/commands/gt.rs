@@ -10,11 +10,11 @@ use meshgaze_diffusion::{diffuse, DiffusionParams, HcdMode, Method};
 use meshgaze_export::{write_json, write_mesh_ply, write_npy};
 use meshgaze_map::{build_map, Colormap, MapParams, SaliencyMap};
 use meshgaze_mesh::PreparedMesh;
-use meshgaze_sampling::FaceHits;
 pub use meshgaze_study::ablation::pipeline_name;
 use meshgaze_study::{random_halves, stream};
 use serde::Serialize;
 
+use super::acquisition::Hits;
 use super::records::{GtRecord, Provenance};
 
 #[derive(ValueEnum, Clone, Copy, Debug)]
@@ -132,10 +132,10 @@ pub struct GtTimings {
     pub map_s: f64,
 }
 
-/// Steps 3-6 for one set of per-face hits.
+/// Steps 3-6 for one set of per-face hits (counts or weights).
 pub fn ground_truth(
     prepared: &PreparedMesh,
-    face_hits: &[u32],
+    face_hits: &[f64],
     diffusion: &DiffusionParams,
     map: &MapParams,
 ) -> Result<(SaliencyMap, GtTimings)> {
@@ -146,9 +146,8 @@ pub fn ground_truth(
             prepared.mesh.faces.len()
         );
     }
-    let raw: Vec<f64> = face_hits.iter().map(|&h| h as f64).collect();
     let t = Instant::now();
-    let s_diff = diffuse(&prepared.mesh, &prepared.topology, &raw, diffusion);
+    let s_diff = diffuse(&prepared.mesh, &prepared.topology, face_hits, diffusion);
     let diffusion_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let gt = build_map(&prepared.topology, &s_diff, map);
@@ -192,39 +191,27 @@ pub struct Consistency {
     pub split_half_values: Vec<f64>,
 }
 
-/// Sums the per-subject hits of `subjects`.
-fn sum_subjects(hits: &FaceHits, subjects: &[usize]) -> Vec<u32> {
-    let mut out = vec![0u32; hits.face_hits.len()];
-    for &s in subjects {
-        for (o, &h) in out.iter_mut().zip(&hits.face_hits_by_subject[s]) {
-            *o += h;
-        }
-    }
-    out
-}
-
 pub fn consistency(
     prepared: &PreparedMesh,
-    hits: &FaceHits,
+    hits: &Hits,
     diffusion: &DiffusionParams,
     map: &MapParams,
     splits: usize,
     seed: u64,
 ) -> Result<Consistency> {
-    let psi = |h: &[u32]| -> Result<Vec<f32>> {
+    let psi = |h: &[f64]| -> Result<Vec<f32>> {
         Ok(ground_truth(prepared, h, diffusion, map)?.0.vertex_saliency)
     };
-    let ic_odd_even = meshgaze_metrics::cc(&psi(&hits.face_hits_odd)?, &psi(&hits.face_hits_even)?);
-    let n = hits.face_hits_by_subject.len();
+    let ic_odd_even = meshgaze_metrics::cc(&psi(&hits.odd())?, &psi(&hits.even())?);
+    let n = hits.subjects();
     let mut values = Vec::new();
     if n >= 2 {
         for k in 0..splits {
             // The same seeded random halves as `meshgaze study`.
             let (a, b) = random_halves(n, &mut stream(seed, 1, k as u64));
-            if let Some(c) = meshgaze_metrics::cc(
-                &psi(&sum_subjects(hits, &a))?,
-                &psi(&sum_subjects(hits, &b))?,
-            ) {
+            if let Some(c) =
+                meshgaze_metrics::cc(&psi(&hits.sum_subjects(&a))?, &psi(&hits.sum_subjects(&b))?)
+            {
                 values.push(c);
             }
         }

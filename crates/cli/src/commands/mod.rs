@@ -1,11 +1,13 @@
 //! One module per subcommand; shared arguments and writers in [`common`].
 
+pub mod acquisition;
 pub mod common;
 pub mod demo;
 pub mod diffuse;
 pub mod eval;
 pub mod gt;
 pub mod info;
+pub mod reach;
 pub mod records;
 pub mod render;
 pub mod run;

@@ -15,6 +15,7 @@ use meshgaze_sampling::SamplingSummary;
 use meshgaze_simulate::SimulatorParams;
 use serde::Serialize;
 
+use super::acquisition::{FixationRecord, VisibilityRecord};
 use super::gt::GtTimings;
 use super::run::CompareRow;
 
@@ -79,6 +80,11 @@ pub struct SamplingRecord<'a> {
     pub gaze: &'a Path,
     pub scene: SceneRecord<'a>,
     pub timings_s: SamplingTimings,
+    /// How the samples cast were made from fixations (`--samples fixations`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fixations: Option<&'a FixationRecord>,
+    /// Counts of `visible_faces.npy` / `visible_vertices.npy`.
+    pub visibility: VisibilityRecord,
 }
 
 /// `summary.json` of a ground truth (`meshgaze diffuse`, `run`, and each pipeline folder of
@@ -208,6 +214,22 @@ pub struct MetricsRecord<'a> {
     pub sauc_negatives: String,
     pub params: &'a MetricsParams,
     pub metrics: &'a Scores,
+    /// Truth mass where no ray can reach (see docs/metrics.md); empty when there is none.
+    pub warnings: &'a [TruthMassWarning],
+}
+
+/// Truth mass on locations that no ray can reach, in `metrics.json`'s `warnings`.
+#[derive(Debug, Clone, Serialize)]
+pub struct TruthMassWarning {
+    /// `isolated` (vertices no face uses) or `outside_mask`.
+    pub kind: &'static str,
+    /// Locations of that kind with truth above 0.
+    pub count: usize,
+    /// Their share of the truth's total (positive) mass.
+    pub mass_fraction: f64,
+    /// The largest truth value among them.
+    pub max: f64,
+    pub message: String,
 }
 
 /// `simulation.json` of `meshgaze simulate` (and `demo`).

@@ -8,9 +8,10 @@ use anyhow::Result;
 use meshgaze_diffusion::Method;
 use meshgaze_export::write_json;
 use meshgaze_mesh::PreparedMesh;
-use meshgaze_sampling::{Caster, FaceHits, SamplingSummary, Strategy};
+use meshgaze_sampling::{Caster, SamplingSummary, Strategy};
 use serde::Serialize;
 
+use super::acquisition::{apply_fixations, visibility_of, write_visibility, Hits};
 use super::common::{
     cast, load_inputs, output_dir, secs, write_hits, Inputs, SamplingArgs, SamplingSources,
 };
@@ -54,7 +55,7 @@ pub struct CompareRow {
 /// Hits of both strategies, sampled once each.
 pub struct Sampled {
     pub strategy: Strategy,
-    pub hits: FaceHits,
+    pub hits: Hits,
     pub summary: SamplingSummary,
 }
 
@@ -74,7 +75,7 @@ pub fn compare(
         for method in [Method::Direct, Method::Euclidean, Method::Hcd] {
             let diffusion = gt_args.diffusion(method)?;
             let name = pipeline_name(s.strategy, method);
-            let (gt, timings) = ground_truth(prepared, &s.hits.face_hits, &diffusion, &map)?;
+            let (gt, timings) = ground_truth(prepared, &s.hits.face_hits(), &diffusion, &map)?;
             let sub = dir.join(&name);
             std::fs::create_dir_all(&sub)?;
             let record = gt_record(prepared, &diffusion, &map, &gt, timings);
@@ -121,7 +122,8 @@ pub fn compare_table(rows: &[CompareRow]) -> String {
     s
 }
 
-/// Samples `strategies` and writes each one's hits into `dir/hits_<strategy>/`.
+/// Samples `strategies` and writes each one's hits and visibility masks into
+/// `dir/hits_<strategy>/`.
 pub fn sample_strategies(
     dir: &Path,
     inputs: &Inputs,
@@ -132,14 +134,25 @@ pub fn sample_strategies(
     let t = Instant::now();
     let caster = Caster::new(&inputs.prepared.mesh);
     let bvh_s = secs(t);
-    let mut out = Vec::new();
+    let mut cast_all = Vec::new();
     for &strategy in strategies {
         let params = sampling.params(strategy)?;
-        let (hits, summary, cast_s) = cast(inputs, &caster, &params);
+        cast_all.push((params.clone(), cast(inputs, &caster, &params)));
+    }
+    let hits: Vec<&Hits> = cast_all.iter().map(|(_, (h, _, _))| h).collect();
+    let params = sampling.params(Strategy::default())?;
+    let mesh = &inputs.prepared.mesh;
+    let (masks, vis_records) = visibility_of(mesh, &caster, inputs, &params, &hits);
+    let mut out = Vec::new();
+    for (((params, (hits, summary, cast_s)), vis), vis_record) in
+        cast_all.into_iter().zip(&masks).zip(vis_records)
+    {
+        let strategy = params.strategy;
         let sub = dir.join(format!("hits_{strategy:?}").to_lowercase());
         std::fs::create_dir_all(&sub)?;
-        let record = sources.record(inputs, &summary, bvh_s, cast_s);
+        let record = sources.record(inputs, &summary, bvh_s, cast_s, vis_record);
         write_hits(&sub, &hits, &record)?;
+        write_visibility(&sub, vis)?;
         println!("{}", sample::describe(&summary));
         out.push(Sampled {
             strategy,
@@ -154,7 +167,8 @@ pub fn run(args: Args) -> Result<()> {
     // === Parse
     let start = Instant::now();
     let a = &args.sample;
-    let inputs = load_inputs(&a.mesh, &a.gaze, a.scene.as_deref())?;
+    let mut inputs = load_inputs(&a.mesh, &a.gaze, a.scene.as_deref())?;
+    apply_fixations(&mut inputs, &a.fixations)?;
     let out = output_dir(&a.out)?;
     let sources = SamplingSources {
         mesh: &a.mesh.mesh,
@@ -187,7 +201,7 @@ pub fn run(args: Args) -> Result<()> {
     let s = &sampled[0];
     let diffusion = args.gt.diffusion(args.method.into())?;
     let map = args.gt.map()?;
-    let (gt, timings) = ground_truth(&inputs.prepared, &s.hits.face_hits, &diffusion, &map)?;
+    let (gt, timings) = ground_truth(&inputs.prepared, &s.hits.face_hits(), &diffusion, &map)?;
     if gt.empty {
         eprintln!("warning: no kept hits: the map is all zeros");
     }

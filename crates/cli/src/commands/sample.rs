@@ -6,6 +6,7 @@ use std::time::Instant;
 use anyhow::Result;
 use meshgaze_sampling::{Caster, SamplingSummary};
 
+use super::acquisition::{apply_fixations, visibility_of, write_visibility, FixationArgs};
 use super::common::{
     cast, load_inputs, output_dir, secs, write_hits, MeshArgs, SamplingArgs, SamplingSources,
     StrategyArg,
@@ -27,6 +28,8 @@ pub struct Args {
     pub strategy: StrategyArg,
     #[command(flatten)]
     pub sampling: SamplingArgs,
+    #[command(flatten)]
+    pub fixations: FixationArgs,
     /// Output folder (created; written whole or not at all).
     #[arg(long)]
     pub out: PathBuf,
@@ -54,21 +57,25 @@ pub fn describe(summary: &SamplingSummary) -> String {
 pub fn run(args: Args) -> Result<()> {
     // === Parse
     let params = args.sampling.params(args.strategy.into())?;
-    let inputs = load_inputs(&args.mesh, &args.gaze, args.scene.as_deref())?;
+    let mut inputs = load_inputs(&args.mesh, &args.gaze, args.scene.as_deref())?;
+    apply_fixations(&mut inputs, &args.fixations)?;
     let out = output_dir(&args.out)?;
     // === Cast
     let t = Instant::now();
     let caster = Caster::new(&inputs.prepared.mesh);
     let bvh_s = secs(t);
     let (hits, summary, cast_s) = cast(&inputs, &caster, &params);
+    let mesh = &inputs.prepared.mesh;
+    let (vis, vis_record) = visibility_of(mesh, &caster, &inputs, &params, &[&hits]);
     // === Write
     let sources = SamplingSources {
         mesh: &args.mesh.mesh,
         gaze: &args.gaze,
         scene: args.scene.as_deref(),
     };
-    let record = sources.record(&inputs, &summary, bvh_s, cast_s);
+    let record = sources.record(&inputs, &summary, bvh_s, cast_s, vis_record[0]);
     write_hits(out.path(), &hits, &record)?;
+    write_visibility(out.path(), &vis[0])?;
     let dir = out.commit()?;
     println!("{}", describe(&summary));
     println!(
