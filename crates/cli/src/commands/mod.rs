@@ -1,5 +1,6 @@
 //! One module per subcommand; shared arguments and writers in [`common`].
 
+pub mod acquisition;
 pub mod common;
 pub mod convert;
 pub mod demo;
@@ -7,6 +8,7 @@ pub mod diffuse;
 pub mod eval;
 pub mod gt;
 pub mod info;
+pub mod reach;
 pub mod records;
 pub mod render;
 pub mod run;
