@@ -28,7 +28,8 @@ fn set(names: &[&str]) -> BTreeSet<String> {
 
 const PROVENANCE: [&str; 2] = ["meshgaze_version", "command_line"];
 
-const SAMPLING: [&str; 17] = [
+const SAMPLING: [&str; 18] = [
+    "alignment",
     "faces",
     "subjects",
     "subject_names",

@@ -6,7 +6,7 @@ use meshgaze_mesh::Mesh;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::{grazing::keep_hit, view_cone::sample_bundle, Caster, SamplingParams};
+use crate::{grazing::keep_hit, view_cone::sample_bundle, AlignmentReport, Caster, SamplingParams};
 
 /// Kept hits of one chunk of samples, bucketed by face range: (face, subject << 1 | parity).
 type FaceBuckets = Vec<Vec<(u32, u32)>>;
@@ -62,6 +62,8 @@ pub struct SamplingSummary {
     pub coverage: f64,
     pub strategy: crate::Strategy,
     pub params: SamplingParams,
+    /// Where the rays start and land relative to the mesh, with warnings.
+    pub alignment: AlignmentReport,
 }
 
 /// Casts every sample's rays and accumulates the kept hits per face. Samples are processed in
@@ -234,7 +236,8 @@ fn morton3(x: u64, y: u64, z: u64) -> u64 {
 }
 
 /// The whole acquisition stage for one recording: gaze rays into the mesh frame with the
-/// scene's poses, then [`sample_recording`]. `mesh` is in the file's frame.
+/// scene's poses, then [`sample_recording`], and the [`AlignmentReport`] of the run. `mesh`
+/// is in the file's frame.
 pub fn acquire(
     mesh: &Mesh,
     caster: &Caster,
@@ -243,7 +246,8 @@ pub fn acquire(
     params: &SamplingParams,
     progress: &(dyn Fn(u64) + Sync),
 ) -> (FaceHits, SamplingSummary) {
-    let rays = recording.mesh_rays(scene, mesh.aabb_diagonal() as f64);
+    let diagonal = mesh.aabb_diagonal() as f64;
+    let rays = recording.mesh_rays(scene, diagonal);
     let (hits, counts) = sample_recording(
         mesh,
         caster,
@@ -251,6 +255,14 @@ pub fn acquire(
         &rays,
         params,
         progress,
+    );
+    let alignment = AlignmentReport::new(
+        mesh,
+        &rays,
+        &counts,
+        &hits.face_hits,
+        scene.pose(0.0, diagonal).scale,
+        *scene == Scene::default(),
     );
     let summary = SamplingSummary {
         faces: mesh.faces.len(),
@@ -264,6 +276,7 @@ pub fn acquire(
         coverage: hits.coverage(),
         strategy: params.strategy,
         params: params.clone(),
+        alignment,
     };
     (hits, summary)
 }

@@ -3,6 +3,7 @@
 //! ([`Caster`]); hits that pass the grazing filter (Eq. 5) accumulate per face
 //! ([`FaceHits`], Eq. 8).
 
+pub mod alignment;
 mod caster;
 pub mod grazing;
 mod hits;
@@ -15,6 +16,7 @@ pub mod rng;
 mod test_support;
 pub mod view_cone;
 
+pub use alignment::AlignmentReport;
 pub use caster::{Caster, Hit};
 pub use hits::{acquire, sample_recording, FaceHits, RayCounts, SampleRay, SamplingSummary};
 pub use params::{SamplingParams, Spread, Strategy};

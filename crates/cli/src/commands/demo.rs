@@ -91,6 +91,7 @@ pub fn run(args: Args) -> Result<()> {
             gaze: Path::new("recording.csv"),
             scene: Some(Path::new("scene.toml")),
         },
+        false,
     )?;
     let cast_s = secs(t_cast);
     let t_gt = Instant::now();

@@ -121,13 +121,15 @@ pub fn compare_table(rows: &[CompareRow]) -> String {
     s
 }
 
-/// Samples `strategies` and writes each one's hits into `dir/hits_<strategy>/`.
+/// Samples `strategies` and writes each one's hits into `dir/hits_<strategy>/`; with
+/// `strict`, an alignment warning is an error.
 pub fn sample_strategies(
     dir: &Path,
     inputs: &Inputs,
     sampling: &SamplingArgs,
     strategies: &[Strategy],
     sources: &SamplingSources,
+    strict: bool,
 ) -> Result<Vec<Sampled>> {
     let t = Instant::now();
     let caster = Caster::new(&inputs.prepared.mesh);
@@ -136,11 +138,12 @@ pub fn sample_strategies(
     for &strategy in strategies {
         let params = sampling.params(strategy)?;
         let (hits, summary, cast_s) = cast(inputs, &caster, &params);
+        println!("{}", sample::describe(&summary));
+        super::alignment::report(&summary, strict)?;
         let sub = dir.join(format!("hits_{strategy:?}").to_lowercase());
         std::fs::create_dir_all(&sub)?;
         let record = sources.record(inputs, &summary, bvh_s, cast_s);
         write_hits(&sub, &hits, &record)?;
-        println!("{}", sample::describe(&summary));
         out.push(Sampled {
             strategy,
             hits,
@@ -167,7 +170,14 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         vec![a.strategy.into()]
     };
-    let sampled = sample_strategies(out.path(), &inputs, &a.sampling, &strategies, &sources)?;
+    let sampled = sample_strategies(
+        out.path(),
+        &inputs,
+        &a.sampling,
+        &strategies,
+        &sources,
+        a.strict,
+    )?;
     // === Ground truth
     if args.compare {
         let seed = a.sampling.seed.unwrap_or(0);

@@ -27,6 +27,10 @@ pub struct Args {
     pub strategy: StrategyArg,
     #[command(flatten)]
     pub sampling: SamplingArgs,
+    /// Turn alignment warnings (rays missing the mesh, observers inside it, ...) into an
+    /// error: non-zero exit, nothing written.
+    #[arg(long)]
+    pub strict: bool,
     /// Output folder (created; written whole or not at all).
     #[arg(long)]
     pub out: PathBuf,
@@ -61,6 +65,8 @@ pub fn run(args: Args) -> Result<()> {
     let caster = Caster::new(&inputs.prepared.mesh);
     let bvh_s = secs(t);
     let (hits, summary, cast_s) = cast(&inputs, &caster, &params);
+    println!("{}", describe(&summary));
+    super::alignment::report(&summary, args.strict)?;
     // === Write
     let sources = SamplingSources {
         mesh: &args.mesh.mesh,
@@ -70,7 +76,6 @@ pub fn run(args: Args) -> Result<()> {
     let record = sources.record(&inputs, &summary, bvh_s, cast_s);
     write_hits(out.path(), &hits, &record)?;
     let dir = out.commit()?;
-    println!("{}", describe(&summary));
     println!(
         "BVH {:.3} s, casting {:.3} s ({:.2} M rays/s); wrote {}",
         bvh_s,
