@@ -30,6 +30,9 @@ enum Command {
     Eval(commands::eval::Args),
     /// Recording to finished ground truth in one go; `--compare` builds all six pipelines.
     Run(commands::run::Args),
+    /// The set-up of a recording at a glance: mesh in the world, eyes, rays and hits as PLY
+    /// and PNG, with the alignment report.
+    Align(commands::align::Args),
     /// Simulate realistic observers looking at a mesh: a recording with known truth.
     Simulate(commands::simulate::Args),
     /// The built-in demo: a procedural scene, simulated observers, VCS and SRS.
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Sample(a) => commands::sample::run(a),
         Command::Simulate(a) => commands::simulate::run(a),
+        Command::Align(a) => commands::align::run(a),
         Command::Diffuse(a) => commands::diffuse::run(a),
         Command::Eval(a) => commands::eval::run(a),
         Command::Run(a) => commands::run::run(a),

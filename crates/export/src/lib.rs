@@ -5,6 +5,7 @@
 mod npy;
 mod output;
 mod ply;
+mod ply_points;
 
 pub use npy::{
     read_array, read_npy_f32, read_npy_u32, read_npz_u32, read_values, write_npy, write_npz, Array,
@@ -12,6 +13,7 @@ pub use npy::{
 };
 pub use output::{write_atomic, OutputDir};
 pub use ply::{write_mesh_ply, write_ply, PlyMesh};
+pub use ply_points::write_points_ply;
 
 /// An export problem, naming the file.
 #[derive(Debug, thiserror::Error)]

@@ -23,6 +23,7 @@
 
 mod camera;
 mod layout;
+mod overlay;
 mod params;
 mod raster;
 mod text;
@@ -38,6 +39,7 @@ pub use image::{Rgb, RgbImage};
 pub use layout::{Layout, Rect};
 pub use meshgaze_gaze::UpAxis;
 pub use meshgaze_map::{Colormap, MapParams};
+pub use overlay::{render_overlay, Overlay};
 pub use params::RenderParams;
 
 use raster::{Geometry, Palette, Values};

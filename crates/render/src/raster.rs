@@ -130,6 +130,14 @@ pub(crate) struct VisBuffer {
     pub samples: Vec<Sample>,
 }
 
+impl VisBuffer {
+    /// 1 / depth of the nearest surface at sample `(x, y)` (0: nothing there).
+    #[inline]
+    pub fn inv_depth(&self, x: usize, y: usize) -> f32 {
+        self.samples[y * self.width + x].inv_depth
+    }
+}
+
 /// A vertex seen from the camera: image position, 1 / depth and the Lambert cosines of its
 /// normal with both lights.
 #[derive(Clone, Copy)]

@@ -1,5 +1,6 @@
 //! One module per subcommand; shared arguments and writers in [`common`].
 
+pub mod align;
 pub mod alignment;
 pub mod common;
 pub mod demo;

@@ -234,3 +234,22 @@ pub struct SimulationSource<'a> {
     pub truth: Option<&'a Path>,
     pub elapsed_s: f64,
 }
+
+/// `alignment.json` of `meshgaze align`: the inputs, what was drawn, and the alignment report
+/// of a full sampling run.
+#[derive(Debug, Clone, Serialize)]
+pub struct AlignRecord<'a> {
+    #[serde(flatten)]
+    pub provenance: Provenance,
+    pub mesh: MeshRecord<'a>,
+    pub gaze: &'a Path,
+    pub scene: SceneRecord<'a>,
+    pub strategy: meshgaze_sampling::Strategy,
+    /// Samples whose gaze ray was drawn (one ray each).
+    pub rays_drawn: usize,
+    /// World length per mesh-file unit (metres) and the turntable yaw (degrees) of the frame
+    /// the files are in.
+    pub metres_per_mesh_unit: f64,
+    pub frame_yaw_deg: f64,
+    pub alignment: &'a meshgaze_sampling::AlignmentReport,
+}
