@@ -75,15 +75,8 @@ fn sample_without_its_scene_warns_and_strict_writes_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let (mesh, gaze, _) = fixture(tmp.path());
     let out = tmp.path().join("hits");
-    let o = meshgaze(&[
-        "sample",
-        "--mesh",
-        s(&mesh),
-        "--gaze",
-        s(&gaze),
-        "--out",
-        s(&out),
-    ]);
+    #[rustfmt::skip]
+    let o = meshgaze(&["sample", "--mesh", s(&mesh), "--gaze", s(&gaze), "--out", s(&out)]);
     ok(&o);
     let w = warnings(&o);
     assert_eq!(w.len(), 2, "{w:?}");
@@ -115,6 +108,10 @@ fn sample_without_its_scene_warns_and_strict_writes_nothing() {
             strict.display()
         );
     }
+    let strict = tmp.path().join("strict-align");
+    #[rustfmt::skip]
+    let o = meshgaze(&["align", "--mesh", s(&mesh), "--gaze", s(&gaze), "--strict", "--out", s(&strict)]);
+    assert!(!o.status.success() && !strict.exists(), "align --strict");
     // Nothing but the inputs and the first output folder.
     assert_eq!(listing(tmp.path()), ["demo.ply", "hits", "sim"]);
 }

@@ -2,8 +2,6 @@
 //! world, the eyes, a subsample of the gaze rays and where they land, as PLY and as a PNG, with
 //! the alignment report of a full sampling run.
 
-use std::path::PathBuf;
-
 use anyhow::Result;
 use glam::{DVec3, Vec3};
 use meshgaze_export::{write_json, write_mesh_ply, write_points_ply};
@@ -12,34 +10,22 @@ use meshgaze_mesh::Mesh;
 use meshgaze_render::{render_overlay, save_png, Overlay, RenderParams};
 use meshgaze_sampling::{grazing::keep_hit, Caster, SampleRay, SamplingParams};
 
-use super::common::{cast, load_inputs, output_dir, MeshArgs, SamplingArgs, StrategyArg};
+use super::common::{cast, load_inputs, output_dir};
 use super::records::{AlignRecord, MeshRecord, Provenance, SceneRecord};
+use super::sample;
 
 #[derive(clap::Args)]
 pub struct Args {
+    /// The inputs and flags of `sample`; `--strict` fails on alignment warnings, writing
+    /// nothing.
     #[command(flatten)]
-    pub mesh: MeshArgs,
-    /// Gaze recording in the canonical CSV format (docs/formats.md).
-    #[arg(long)]
-    pub gaze: PathBuf,
-    /// Scene file (TOML): how the mesh was shown. Without it the mesh sits in world space as
-    /// stored, unrotated.
-    #[arg(long)]
-    pub scene: Option<PathBuf>,
-    /// Strategy of the sampling run behind the alignment report.
-    #[arg(long, value_enum, default_value = "vcs")]
-    pub strategy: StrategyArg,
-    #[command(flatten)]
-    pub sampling: SamplingArgs,
+    pub sample: sample::Args,
     /// Gaze rays drawn in rays.ply and the picture, evenly spread over the recording.
     #[arg(long, default_value_t = 150)]
     pub rays: usize,
     /// Side of each view of setup.png in pixels.
     #[arg(long, default_value_t = 512)]
     pub size: u32,
-    /// Output folder (created; written whole or not at all).
-    #[arg(long)]
-    pub out: PathBuf,
 }
 
 /// Colours of the marks: eyes, kept hits and rays, hits dropped by the grazing filter, misses.
@@ -99,13 +85,16 @@ fn spread(len: usize, n: usize) -> impl Iterator<Item = usize> {
 
 pub fn run(args: Args) -> Result<()> {
     // === Parse
-    let params = args.sampling.params(args.strategy.into())?;
-    let inputs = load_inputs(&args.mesh, &args.gaze, args.scene.as_deref())?;
-    let out = output_dir(&args.out)?;
+    let a = &args.sample;
+    let params = a.sampling.params(a.strategy.into())?;
+    let inputs = load_inputs(&a.mesh, &a.gaze, a.scene.as_deref())?;
+    let out = output_dir(&a.out)?;
     let mesh = &inputs.prepared.mesh;
     // === Sample (for the report) and trace the drawn rays
     let caster = Caster::new(mesh);
     let (_, summary, _) = cast(&inputs, &caster, &params);
+    println!("{}", sample::describe(&summary));
+    super::alignment::report(&summary, a.strict)?;
     let diagonal = mesh.aabb_diagonal() as f64;
     let frame_yaw_deg = 0.0;
     let pose = inputs.scene.pose(frame_yaw_deg, diagonal);
@@ -194,10 +183,10 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     let record = AlignRecord {
         provenance: Provenance::now(),
-        mesh: MeshRecord::new(&args.mesh.mesh, &inputs.prepared),
-        gaze: &args.gaze,
+        mesh: MeshRecord::new(&a.mesh.mesh, &inputs.prepared),
+        gaze: &a.gaze,
         scene: SceneRecord {
-            path: args.scene.as_deref(),
+            path: a.scene.as_deref(),
             values: &inputs.scene,
         },
         strategy: params.strategy,
@@ -208,8 +197,6 @@ pub fn run(args: Args) -> Result<()> {
     };
     write_json(&out.file("alignment.json"), &record)?;
     let dir = out.commit()?;
-    println!("{}", super::sample::describe(&summary));
-    super::alignment::report(&summary, false)?;
     println!(
         "wrote {} (mesh_world.ply, eyes.ply, rays.ply, hits.ply, setup.png, alignment.json)",
         dir.display()
