@@ -33,6 +33,9 @@ enum Command {
     /// Convert an eye-tracker log (Tobii, SRanipal, Varjo, OpenXR, Quest Pro, Pico, Pupil) to
     /// canonical CSV.
     Convert(commands::convert::Args),
+    /// The set-up of a recording at a glance: mesh in the world, eyes, rays and hits as PLY
+    /// and PNG, with the alignment report.
+    Align(commands::align::Args),
     /// Simulate realistic observers looking at a mesh: a recording with known truth.
     Simulate(commands::simulate::Args),
     /// The built-in demo: a procedural scene, simulated observers, VCS and SRS.
@@ -63,6 +66,7 @@ fn main() -> ExitCode {
         Command::Sample(a) => commands::sample::run(a),
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Convert(a) => commands::convert::run(a),
+        Command::Align(a) => commands::align::run(a),
         Command::Diffuse(a) => commands::diffuse::run(a),
         Command::Eval(a) => commands::eval::run(a),
         Command::Run(a) => commands::run::run(a),

@@ -6,7 +6,7 @@ use meshgaze_mesh::Mesh;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::{grazing::keep_hit, view_cone::sample_bundle, Caster, SamplingParams};
+use crate::{grazing::keep_hit, view_cone::sample_bundle, AlignmentReport, Caster, SamplingParams};
 
 /// Kept hits of one chunk of samples, bucketed by face range: (face, subject << 1 | parity).
 type FaceBuckets = Vec<Vec<(u32, u32)>>;
@@ -66,6 +66,8 @@ pub struct SamplingSummary {
     pub coverage: f64,
     pub strategy: crate::Strategy,
     pub params: SamplingParams,
+    /// Where the rays start and land relative to the mesh, with warnings.
+    pub alignment: AlignmentReport,
 }
 
 /// Casts every sample's rays and accumulates the kept hits per face. Samples are processed in
@@ -287,7 +289,8 @@ fn morton3(x: u64, y: u64, z: u64) -> u64 {
 }
 
 /// The whole acquisition stage for one recording: gaze rays into the mesh frame with the
-/// scene's poses, then [`sample_recording`]. `mesh` is in the file's frame.
+/// scene's poses, then [`sample_recording`], and the [`AlignmentReport`] of the run. `mesh`
+/// is in the file's frame.
 pub fn acquire(
     mesh: &Mesh,
     caster: &Caster,
@@ -296,10 +299,12 @@ pub fn acquire(
     params: &SamplingParams,
     progress: &(dyn Fn(u64) + Sync),
 ) -> (FaceHits, SamplingSummary) {
-    let rays = recording.mesh_rays(scene, mesh.aabb_diagonal() as f64);
+    let diagonal = mesh.aabb_diagonal() as f64;
+    let rays = recording.mesh_rays(scene, diagonal);
     let subjects = recording.subjects.len();
     let (hits, counts) = sample_recording(mesh, caster, subjects, &rays, params, progress);
-    let summary = summarize(mesh, recording, params, counts, hits.coverage());
+    let alignment = alignment_report(mesh, scene, &rays, &counts, &hits.face_hits);
+    let summary = summarize(mesh, recording, params, counts, hits.coverage(), alignment);
     (hits, summary)
 }
 
@@ -314,7 +319,8 @@ pub fn acquire_weighted(
     params: &SamplingParams,
     progress: &(dyn Fn(u64) + Sync),
 ) -> (FaceHits<f64>, SamplingSummary) {
-    let rays = recording.mesh_rays(scene, mesh.aabb_diagonal() as f64);
+    let diagonal = mesh.aabb_diagonal() as f64;
+    let rays = recording.mesh_rays(scene, diagonal);
     // A mesh ray names its sample by (subject, index): the weight table in that layout.
     let mut table: Vec<Vec<f64>> = vec![Vec::new(); recording.subjects.len()];
     for (s, &w) in recording.samples.iter().zip(weights) {
@@ -346,8 +352,21 @@ pub fn acquire_weighted(
         params,
         progress,
     );
-    let summary = summarize(mesh, recording, params, counts, hits.coverage());
+    let alignment = alignment_report(mesh, scene, &rays, &counts, &hits.face_hits);
+    let summary = summarize(mesh, recording, params, counts, hits.coverage(), alignment);
     (hits, summary)
+}
+
+/// The [`AlignmentReport`] of one acquisition, with the scene's scale from mesh units to metres.
+fn alignment_report(
+    mesh: &Mesh,
+    scene: &Scene,
+    rays: &[SampleRay],
+    counts: &RayCounts,
+    face_hits: &[impl Copy + Into<f64>],
+) -> AlignmentReport {
+    let scale = scene.pose(0.0, mesh.aabb_diagonal() as f64).scale;
+    AlignmentReport::new(mesh, rays, counts, face_hits, scale, *scene == Scene::default())
 }
 
 /// The summary of one acquisition.
@@ -357,6 +376,7 @@ fn summarize(
     params: &SamplingParams,
     counts: RayCounts,
     coverage: f64,
+    alignment: AlignmentReport,
 ) -> SamplingSummary {
     SamplingSummary {
         faces: mesh.faces.len(),
@@ -370,5 +390,6 @@ fn summarize(
         coverage,
         strategy: params.strategy,
         params: params.clone(),
+        alignment,
     }
 }

@@ -3,6 +3,7 @@
 //! ([`Caster`]); hits that pass the grazing filter (Eq. 5) accumulate per face
 //! ([`FaceHits`], Eq. 8).
 
+pub mod alignment;
 mod caster;
 pub mod grazing;
 mod hits;
@@ -16,6 +17,7 @@ mod test_support;
 pub mod view_cone;
 mod visibility;
 
+pub use alignment::AlignmentReport;
 pub use caster::{Caster, Hit};
 pub use hits::{
     acquire, acquire_weighted, sample_recording, sample_recording_weighted, FaceHits, RayCounts,

@@ -1,6 +1,8 @@
 //! One module per subcommand; shared arguments and writers in [`common`].
 
 pub mod acquisition;
+pub mod align;
+pub mod alignment;
 pub mod common;
 pub mod convert;
 pub mod demo;

@@ -123,13 +123,14 @@ pub fn compare_table(rows: &[CompareRow]) -> String {
 }
 
 /// Samples `strategies` and writes each one's hits and visibility masks into
-/// `dir/hits_<strategy>/`.
+/// `dir/hits_<strategy>/`; with `strict`, an alignment warning is an error.
 pub fn sample_strategies(
     dir: &Path,
     inputs: &Inputs,
     sampling: &SamplingArgs,
     strategies: &[Strategy],
     sources: &SamplingSources,
+    strict: bool,
 ) -> Result<Vec<Sampled>> {
     let t = Instant::now();
     let caster = Caster::new(&inputs.prepared.mesh);
@@ -137,7 +138,10 @@ pub fn sample_strategies(
     let mut cast_all = Vec::new();
     for &strategy in strategies {
         let params = sampling.params(strategy)?;
-        cast_all.push((params.clone(), cast(inputs, &caster, &params)));
+        let (hits, summary, cast_s) = cast(inputs, &caster, &params);
+        println!("{}", sample::describe(&summary));
+        super::alignment::report(&summary, strict)?;
+        cast_all.push((params.clone(), (hits, summary, cast_s)));
     }
     let hits: Vec<&Hits> = cast_all.iter().map(|(_, (h, _, _))| h).collect();
     let params = sampling.params(Strategy::default())?;
@@ -153,7 +157,6 @@ pub fn sample_strategies(
         let record = sources.record(inputs, &summary, bvh_s, cast_s, vis_record);
         write_hits(&sub, &hits, &record)?;
         write_visibility(&sub, vis)?;
-        println!("{}", sample::describe(&summary));
         out.push(Sampled {
             strategy,
             hits,
@@ -181,7 +184,14 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         vec![a.strategy.into()]
     };
-    let sampled = sample_strategies(out.path(), &inputs, &a.sampling, &strategies, &sources)?;
+    let sampled = sample_strategies(
+        out.path(),
+        &inputs,
+        &a.sampling,
+        &strategies,
+        &sources,
+        a.strict,
+    )?;
     // === Ground truth
     if args.compare {
         let seed = a.sampling.seed.unwrap_or(0);

@@ -32,6 +32,10 @@ pub struct Args {
     pub sampling: SamplingArgs,
     #[command(flatten)]
     pub fixations: FixationArgs,
+    /// Turn alignment warnings (rays missing the mesh, observers inside it, ...) into an
+    /// error: non-zero exit, nothing written.
+    #[arg(long)]
+    pub strict: bool,
     /// Output folder (created; written whole or not at all).
     #[arg(long)]
     pub out: PathBuf,
@@ -72,6 +76,8 @@ pub fn run(args: Args) -> Result<()> {
     let caster = Caster::new(&inputs.prepared.mesh);
     let bvh_s = secs(t);
     let (hits, summary, cast_s) = cast(&inputs, &caster, &params);
+    println!("{}", describe(&summary));
+    super::alignment::report(&summary, args.strict)?;
     let mesh = &inputs.prepared.mesh;
     let (vis, vis_record) = visibility_of(mesh, &caster, &inputs, &params, &[&hits]);
     // === Write
@@ -84,7 +90,6 @@ pub fn run(args: Args) -> Result<()> {
     write_hits(out.path(), &hits, &record)?;
     write_visibility(out.path(), &vis[0])?;
     let dir = out.commit()?;
-    println!("{}", describe(&summary));
     println!(
         "BVH {:.3} s, casting {:.3} s ({:.2} M rays/s); wrote {}",
         bvh_s,
