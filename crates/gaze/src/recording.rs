@@ -175,18 +175,19 @@ impl Recording {
                     .collect())
             }
         };
-        let missing = |m: Vec<String>| GazeError::MissingColumns {
-            path: path.to_path_buf(),
-            missing: m.join(", "),
-            head: HEAD_COLUMNS.join(","),
-            world: WORLD_COLUMNS.join(","),
-        };
-        let base = required(&["subject", "t"]).map_err(missing)?;
+        // The eye offset is optional: neither needed nor named as missing.
         let head_needed: Vec<&str> = HEAD_COLUMNS
             .iter()
             .copied()
             .filter(|c| !c.starts_with("eye_"))
             .collect();
+        let missing = |m: Vec<String>| GazeError::MissingColumns {
+            path: path.to_path_buf(),
+            missing: m.join(", "),
+            head: head_needed.join(","),
+            world: WORLD_COLUMNS.join(","),
+        };
+        let base = required(&["subject", "t"]).map_err(missing)?;
         enum Form {
             Head(Vec<usize>, Option<[usize; 3]>),
             World(Vec<usize>),
@@ -459,6 +460,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("missing column") && e.contains("head_qw"), "{e}");
+        assert!(
+            !e.contains("eye_") && !e.contains("valid"),
+            "optional columns: {e}"
+        );
         let e = read("subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z\nA,0,0,0\n")
             .unwrap_err()
             .to_string();
