@@ -41,7 +41,39 @@ const PAD: u32 = 4;
 const BAR_WIDTH: u32 = 12;
 const TICK: u32 = 3;
 const LABEL_GAP: u32 = 4;
-const LABELS: [(f64, &str); 3] = [(1.0, "1"), (0.5, "0.5"), (0.0, "0")];
+/// Where the bar's labels go, as fractions of its height.
+const TICKS: [f64; 3] = [1.0, 0.5, 0.0];
+
+/// The bar's labels at [`TICKS`]: 1, 0.5 and 0, or the values of `range` there.
+fn labels(range: Option<[f64; 2]>) -> [(f64, String); 3] {
+    let [lo, hi] = range.unwrap_or([0.0, 1.0]);
+    TICKS.map(|t| (t, short_number(lo + t * (hi - lo))))
+}
+
+/// `v` in at most four significant digits, as the colour bar labels it: `812`, `0.5`,
+/// `0.00312`, `1.25e6`.
+pub fn short_number(v: f64) -> String {
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    let a = v.abs();
+    if a == 0.0 || !a.is_finite() {
+        return if a == 0.0 { "0".into() } else { format!("{v}") };
+    }
+    if (1e-3..1e5).contains(&a) {
+        let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+        return trim(format!("{v:.decimals$}"));
+    }
+    let s = format!("{v:.3e}");
+    match s.split_once('e') {
+        Some((m, e)) => format!("{}e{e}", trim(m.to_string())),
+        None => s,
+    }
+}
 
 /// `gamma 0.5`, with at most three decimals.
 fn caption(gamma: f64) -> Option<String> {
@@ -65,7 +97,7 @@ impl Layout {
         let caption = params.colorbar.then(|| caption(params.gamma)).flatten();
         let (colorbar, column) = if params.colorbar {
             let cs = (s / 2).max(1);
-            let label_w = LABELS
+            let label_w = labels(params.bar_range)
                 .iter()
                 .map(|(_, l)| text_width(l, s))
                 .max()
@@ -191,14 +223,14 @@ pub(crate) fn draw_colorbar(image: &mut RgbImage, layout: &Layout, params: &Rend
     }
     let thick = (s / 2).max(1) as i64;
     let label_x = (bar.x + bar.width + (TICK + LABEL_GAP) * s) as i64;
-    for (value, label) in LABELS {
+    for (value, label) in labels(params.bar_range) {
         let y = bar.y as i64 + ((1.0 - value) * (h - 1) as f64).round() as i64;
         for dy in 0..thick {
             for x in x1..x1 + (TICK * s) as i64 {
                 put(image, x, y - thick / 2 + dy);
             }
         }
-        draw_text(image, (label_x, y - (GLYPH * s / 2) as i64), label, s, ink);
+        draw_text(image, (label_x, y - (GLYPH * s / 2) as i64), &label, s, ink);
     }
     if let Some(caption) = &layout.caption {
         let cs = (s / 2).max(1);
@@ -242,6 +274,26 @@ mod tests {
         let l = Layout::new(&p, 1, false);
         assert_eq!((l.width, l.height), (4 * 512, 512));
         assert_eq!(l.colorbar, None);
+    }
+
+    #[test]
+    fn bar_labels_show_the_range_in_four_digits() {
+        let texts = |r| labels(r).map(|(_, l)| l);
+        assert_eq!(texts(None), ["1", "0.5", "0"]);
+        assert_eq!(texts(Some([0.0, 812.0])), ["812", "406", "0"]);
+        assert_eq!(texts(Some([-0.5, 0.25])), ["0.25", "-0.125", "-0.5"]);
+        assert_eq!(short_number(0.003125), "0.003125");
+        assert_eq!(short_number(0.0031256), "0.003126");
+        assert_eq!(short_number(1_250_000.0), "1.25e6");
+        assert_eq!(short_number(2.5e-5), "2.5e-5");
+        assert_eq!(short_number(12345.6), "12346");
+        // Wider labels widen the bar's column.
+        let p = RenderParams::default();
+        let wide = RenderParams {
+            bar_range: Some([0.0, 1.25e6]),
+            ..p.clone()
+        };
+        assert!(Layout::new(&wide, 1, false).width > Layout::new(&p, 1, false).width);
     }
 
     #[test]

@@ -35,7 +35,7 @@ use rayon::prelude::*;
 
 pub use camera::{orbit_axes, BoundingSphere, Camera, Orbit};
 pub use image::{Rgb, RgbImage};
-pub use layout::{Layout, Rect};
+pub use layout::{short_number, Layout, Rect};
 pub use meshgaze_gaze::UpAxis;
 pub use meshgaze_map::{Colormap, MapParams};
 pub use params::RenderParams;

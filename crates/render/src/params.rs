@@ -32,6 +32,9 @@ pub struct RenderParams {
     pub gamma: f64,
     /// Draw the colour bar (true).
     pub colorbar: bool,
+    /// The data values the colour bar's ends stand for, `[bottom, top]`, when the maps were
+    /// normalized for display; its labels show them. `None`: the maps are in [0, 1] as given.
+    pub bar_range: Option<[f64; 2]>,
 }
 
 impl Default for RenderParams {
@@ -49,6 +52,7 @@ impl Default for RenderParams {
             colormap: map.colormap,
             gamma: map.gamma,
             colorbar: true,
+            bar_range: None,
         }
     }
 }
