@@ -27,7 +27,15 @@ pub fn heat_diffuse_phases(
     let mut phases = Vec::new();
     let sigma = params.sigma * mesh.aabb_diagonal() as f64;
     let options = HeatOptions::fitted(params.heat_steps);
-    let out = diffuse_with_options(mesh, topology, face_hits, sigma, options, Some(&mut phases));
+    let out = diffuse_with_options(
+        mesh,
+        topology,
+        face_hits,
+        sigma,
+        options,
+        Some(&mut phases),
+        &|_, _| {},
+    );
     (out, phases)
 }
 

@@ -613,6 +613,7 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluste
 /// `d_G <= cutoff`, with `sigma` and `cutoff` in mesh units and clusters of radius `merge_radius`.
 /// Clusters that use the expansion cut the kernel where the seed's distance passes `cutoff`,
 /// smaller ones where each member's does. The result does not depend on the number of threads.
+/// `progress(searched, clusters)` is called after each batch of searches.
 pub(crate) fn geodesic_diffuse(
     mesh: &Mesh,
     topology: &Topology,
@@ -620,6 +621,7 @@ pub(crate) fn geodesic_diffuse(
     sigma: f64,
     cutoff: f64,
     merge_radius: f64,
+    progress: &dyn Fn(u64, u64),
 ) -> Vec<f64> {
     let nf = values.len();
     let graph = FaceGraph::new(mesh, topology);
@@ -703,6 +705,7 @@ pub(crate) fn geodesic_diffuse(
     };
     // Chunks of clusters are searched in parallel; their sparse results are added in cluster
     // order, so the sum is the same for any number of threads.
+    let mut searched = 0u64;
     for chunk in clusters.chunks(256) {
         let parts: Vec<Vec<(u32, f64)>> = chunk
             .par_iter()
@@ -716,6 +719,8 @@ pub(crate) fn geodesic_diffuse(
             })
             .collect();
         add_parts(&mut out, parts);
+        searched += chunk.len() as u64;
+        progress(searched, clusters.len() as u64);
     }
     out
 }
@@ -811,7 +816,15 @@ mod tests {
                 panic!("no thread pool");
             };
             pool.install(|| {
-                geodesic_diffuse(&mesh, &topo, &values, sigma, 3.0 * sigma, 0.5 * sigma)
+                geodesic_diffuse(
+                    &mesh,
+                    &topo,
+                    &values,
+                    sigma,
+                    3.0 * sigma,
+                    0.5 * sigma,
+                    &|_, _| {},
+                )
             })
         };
         let one = run(1);
@@ -866,8 +879,8 @@ mod tests {
             .map(|(f, p)| if p.z > 0.8 { 1.0 + (f % 3) as f64 } else { 0.0 })
             .collect();
         let sigma = 0.02 * m.aabb_diagonal() as f64;
-        let exact = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.0);
-        let fast = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.5 * sigma);
+        let exact = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.0, &|_, _| {});
+        let fast = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.5 * sigma, &|_, _| {});
         let peak = exact.iter().cloned().fold(0.0, f64::max);
         let worst = exact
             .iter()

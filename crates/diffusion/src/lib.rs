@@ -29,12 +29,33 @@ pub fn diffuse(
     face_hits: &[f64],
     params: &DiffusionParams,
 ) -> Vec<f64> {
+    diffuse_with_progress(mesh, topology, face_hits, params, &|_, _| {})
+}
+
+/// [`diffuse`], calling `progress(done, total)` as it goes: after each batch of geodesic
+/// searches (HCD geodesic), after each phase (HCD heat), once at the end otherwise. The result
+/// is the same as [`diffuse`]'s.
+pub fn diffuse_with_progress(
+    mesh: &Mesh,
+    topology: &Topology,
+    face_hits: &[f64],
+    params: &DiffusionParams,
+    progress: &dyn Fn(u64, u64),
+) -> Vec<f64> {
     let diag = mesh.aabb_diagonal() as f64;
     let sigma = params.sigma * diag;
     let cutoff = params.cutoff_sigmas * sigma;
+    let once = || progress(1, 1);
     match params.method {
-        Method::Direct => face_hits.to_vec(),
-        Method::Euclidean => euclidean::euclidean_diffuse(mesh, face_hits, sigma, cutoff),
+        Method::Direct => {
+            once();
+            face_hits.to_vec()
+        }
+        Method::Euclidean => {
+            let out = euclidean::euclidean_diffuse(mesh, face_hits, sigma, cutoff);
+            once();
+            out
+        }
         Method::Hcd => match params.hcd_mode {
             HcdMode::Geodesic => geodesic::geodesic_diffuse(
                 mesh,
@@ -43,11 +64,57 @@ pub fn diffuse(
                 sigma,
                 cutoff,
                 params.merge_radius_sigmas * sigma,
+                progress,
             ),
             HcdMode::Heat => {
                 let options = heat::HeatOptions::fitted(params.heat_steps);
-                heat::diffuse_with_options(mesh, topology, face_hits, sigma, options, None)
+                heat::diffuse_with_options(
+                    mesh, topology, face_hits, sigma, options, None, progress,
+                )
             }
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Mutex;
+
+    use meshgaze_mesh::{procedural, Topology};
+
+    use super::*;
+
+    #[test]
+    fn progress_ends_at_its_total_and_leaves_the_result_unchanged() {
+        let mesh = procedural::icosphere(1.0, 3);
+        let topo = Topology::build(&mesh);
+        let hits: Vec<f64> = (0..mesh.faces.len()).map(|f| (f % 3) as f64).collect();
+        for (method, hcd_mode) in [
+            (Method::Direct, HcdMode::Geodesic),
+            (Method::Euclidean, HcdMode::Geodesic),
+            (Method::Hcd, HcdMode::Geodesic),
+            (Method::Hcd, HcdMode::Heat),
+        ] {
+            let params = DiffusionParams {
+                method,
+                hcd_mode,
+                ..DiffusionParams::default()
+            };
+            let calls = Mutex::new(Vec::new());
+            let reported = diffuse_with_progress(&mesh, &topo, &hits, &params, &|d, t| {
+                calls.lock().unwrap().push((d, t))
+            });
+            assert_eq!(
+                reported,
+                diffuse(&mesh, &topo, &hits, &params),
+                "{method:?}"
+            );
+            let calls = calls.into_inner().unwrap();
+            let &(done, total) = calls.last().expect("progress is reported");
+            assert_eq!(done, total, "{method:?} {hcd_mode:?}");
+            assert!(calls
+                .windows(2)
+                .all(|w| w[0].0 < w[1].0 && w[0].1 == w[1].1));
+        }
     }
 }

@@ -353,7 +353,15 @@ pub fn heat_diffuse_reference(
         mass: kernel_mass_fine,
         ..HeatOptions::fitted(steps)
     };
-    diffuse_with_options(mesh, topology, face_values, sigma_abs, options, None)
+    diffuse_with_options(
+        mesh,
+        topology,
+        face_values,
+        sigma_abs,
+        options,
+        None,
+        &|_, _| {},
+    )
 }
 
 /// Side of the cells that `kernel_mass_fine` lumps faces into, in sigma.

@@ -92,6 +92,10 @@ pub(crate) enum Integrator {
 /// the kernel is not cut at 3 sigma (heat has no hard front; beyond it the Gaussian is below
 /// 1.1 % of its peak).
 ///
+/// The phases [`diffuse_with_options`] reports: support, operators, kernel masses and
+/// analysis, factorisation, solves, face values.
+pub(crate) const PHASES: u64 = 6;
+
 /// Each face's S_raw goes to its three vertices (1/3 each), diffuses for t = sigma^2 / 2 with
 /// `steps` solves (1 to 32; 4 is a good default, 6 is more accurate for 50 % more solve time)
 /// of one Cholesky factorisation (see the module doc), and each face reads the mean of its
@@ -101,7 +105,8 @@ pub(crate) enum Integrator {
 /// below 0 in the far tail (-3e-4 of the peak).
 ///
 /// `options` say how (see [`HeatOptions::fitted`] for the heat mode's); with `phases`, the wall
-/// and CPU time of each phase are appended there.
+/// and CPU time of each phase are appended there; `progress(phase, PHASES)` is called as each
+/// of the [`PHASES`] phases ends.
 pub(crate) fn diffuse_with_options(
     mesh: &Mesh,
     topology: &Topology,
@@ -109,6 +114,7 @@ pub(crate) fn diffuse_with_options(
     sigma_abs: f64,
     options: HeatOptions,
     phases: Option<&mut Vec<Phase>>,
+    progress: &dyn Fn(u64, u64),
 ) -> Vec<f64> {
     let HeatOptions {
         restrict,
@@ -140,8 +146,10 @@ pub(crate) fn diffuse_with_options(
         None
     };
     clock.lap("support");
+    progress(1, PHASES);
     let laplacian = CotanLaplacian::assemble(mesh, &topology.face_component, region.as_deref());
     clock.lap("cotan Laplacian, lumped mass");
+    progress(2, PHASES);
     let t = 0.5 * sigma_abs * sigma_abs;
     // The resolvent's shift and the polynomial's coefficients (backward Euler: n steps of t / n).
     let (tau, coeffs) = match integrator {
@@ -168,17 +176,21 @@ pub(crate) fn diffuse_with_options(
         || analyse(mesh, &laplacian, tau),
     );
     clock.lap("kernel masses | ordering, symbolic analysis");
+    progress(3, PHASES);
     // === Numeric factorisation
     let solver = analysed.factorize();
     clock.lap("numeric factorisation");
+    progress(4, PHASES);
     // === Solves
     let rhs = heat_sources(&laplacian, &values, &z);
     let density = propagate(&solver, &laplacian.lumped_mass, rhs, integrator, &coeffs);
     drop(solver);
     clock.lap("solves");
+    progress(5, PHASES);
     // === Faces read their corners
     let out = corner_means(&laplacian, &density);
     clock.lap("face values");
+    progress(6, PHASES);
     out
 }
 

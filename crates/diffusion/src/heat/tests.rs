@@ -20,12 +20,12 @@ fn diffuse_with(
         integrator: i,
         mass: kernel_mass,
     };
-    diffuse_with_options(m, t, v, s, options, None)
+    diffuse_with_options(m, t, v, s, options, None, &|_, _| {})
 }
 
 /// The heat mode as [`crate::diffuse`] runs it.
 fn heat_diffuse(m: &Mesh, t: &Topology, v: &[f64], s: f64, steps: u32) -> Vec<f64> {
-    diffuse_with_options(m, t, v, s, HeatOptions::fitted(steps), None)
+    diffuse_with_options(m, t, v, s, HeatOptions::fitted(steps), None, &|_, _| {})
 }
 
 /// The faces within 4 sigma of a hit (`distance(f)`) and, beside their values in `out`, Eq. 9's
