@@ -335,7 +335,7 @@ fn diffuse_and_run_write_the_ground_truth() {
         ("direct", "geodesic"),
     ] {
         let out = tmp.path().join(format!("gt-{method}-{mode}"));
-        let o = meshgaze(&[
+        let mut args = vec![
             "diffuse",
             "--mesh",
             s(&mesh),
@@ -343,11 +343,13 @@ fn diffuse_and_run_write_the_ground_truth() {
             s(&hp),
             "--method",
             method,
-            "--hcd-mode",
-            mode,
-            "--out",
-            s(&out),
-        ]);
+        ];
+        // The HCD mode is an error with the other methods, which have none.
+        if method == "hcd" {
+            args.extend_from_slice(&["--hcd-mode", mode]);
+        }
+        args.extend_from_slice(&["--out", s(&out)]);
+        let o = meshgaze(&args);
         assert!(o.status.success(), "{method}: {}", stderr(&o));
         let v = read_npy_f32(&out.join("vertex_saliency.npy")).unwrap();
         let f = read_npy_f32(&out.join("face_saliency.npy")).unwrap();

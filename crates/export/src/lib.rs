@@ -10,7 +10,7 @@ pub use npy::{
     read_array, read_npy_f32, read_npy_u32, read_npz_u32, read_values, write_npy, write_npz, Array,
     Values,
 };
-pub use output::{write_atomic, OutputDir};
+pub use output::{write_atomic, Existing, OutputDir};
 pub use ply::{write_mesh_ply, write_ply, PlyMesh};
 
 /// An export problem, naming the file.
@@ -22,11 +22,27 @@ pub enum ExportError {
         #[source]
         source: std::io::Error,
     },
+    /// An output folder that already holds `entries` (sorted; folders end in `/`).
+    #[error("{} is not empty (it holds {})", path.display(), list_entries(entries))]
+    NotEmpty {
+        path: std::path::PathBuf,
+        entries: Vec<String>,
+    },
     #[error("{path}: {message}")]
     Format {
         path: std::path::PathBuf,
         message: String,
     },
+}
+
+/// The first few of `entries`, then "..." for the rest.
+fn list_entries(entries: &[String]) -> String {
+    const SHOWN: usize = 4;
+    let mut s = entries[..entries.len().min(SHOWN)].join(", ");
+    if entries.len() > SHOWN {
+        s += ", ...";
+    }
+    s
 }
 
 impl ExportError {

@@ -407,13 +407,21 @@ pub fn read_npz_u32(path: &Path) -> Result<Vec<(String, Vec<u32>)>, ExportError>
     Ok(out)
 }
 
-/// Reads a 1-D float array as `f32`: a `.npy` as [`read_npy_f32`] does, or a text file of one
-/// value per line as [`read_array`] does. Errors name the file and, for text, the line.
+/// Reads a 1-D numeric array as `f32`: a `.npy` of any numeric dtype (float as
+/// [`read_npy_f32`] does; integers such as `face_hits.npy` and bools converted), or a text file
+/// of one value per line as [`read_array`] does. Errors name the file and, for text, the line.
 pub fn read_values(path: &Path) -> Result<Vec<f32>, ExportError> {
     let bytes = read_all(path)?;
     if is_npy(path, &bytes) {
         return parse_npy(&bytes)
-            .and_then(Array::into_f32)
+            .and_then(|a| {
+                a.expect_1d()?;
+                Ok(match a.values {
+                    Values::Int(v) => v.into_iter().map(|x| x as f32).collect(),
+                    Values::Bool(v) => v.into_iter().map(|x| f32::from(u8::from(x))).collect(),
+                    Values::Float(v) => v.into_iter().map(|x| x as f32).collect(),
+                })
+            })
             .map_err(|m| format_error(path, m));
     }
     // Parsed as f32 directly: the nearest f32 to each decimal, never rounded twice.
@@ -727,6 +735,9 @@ mod tests {
         let npy = dir.path().join("v.npy");
         write_npy(&npy, &[1.5f32, 2.0]).unwrap();
         assert_eq!(read_values(&npy).unwrap(), vec![1.5, 2.0]);
+        // Integer counts (raw hits) as they are.
+        write_npy(&npy, &[0u32, 7, 1 << 20]).unwrap();
+        assert_eq!(read_values(&npy).unwrap(), vec![0.0, 7.0, 1048576.0]);
         let csv = dir.path().join("v.csv");
         std::fs::write(&csv, "saliency\n0.25\n\n# note\n1e-3\n").unwrap();
         assert_eq!(read_values(&csv).unwrap(), vec![0.25, 0.001]);

@@ -1,6 +1,7 @@
 //! Atomic outputs: single files are written to a temporary file and renamed; output folders are
 //! filled in a hidden staging folder beside the target and renamed into place on success, so an
-//! error never leaves a half-written result.
+//! error never leaves a half-written result. Files and folders get the modes the process's
+//! umask asks for (0666 and 0777 less the umask), as `open(2)` and `mkdir(2)` would give them.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -19,6 +20,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ExportError> {
         .tempfile_in(dir)
         .map_err(ExportError::io(path))?;
     tmp.write_all(bytes).map_err(ExportError::io(path))?;
+    mode::set(tmp.as_file(), mode::FILE).map_err(ExportError::io(path))?;
     tmp.as_file().sync_all().map_err(ExportError::io(path))?;
     tmp.persist(path).map_err(|e| ExportError::Io {
         path: path.to_path_buf(),
@@ -27,29 +29,39 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ExportError> {
     Ok(())
 }
 
+/// What [`OutputDir::new`] does with a target folder that already holds something.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Existing {
+    /// Refuse it ([`ExportError::NotEmpty`]); an empty folder is used.
+    Refuse,
+    /// Replace it whole on commit: none of its files survive, and it stays intact until then.
+    Replace,
+}
+
 /// A staging folder for one command's outputs. Files go to [`OutputDir::path`]; [`commit`]
-/// moves the folder to its final place (replacing the files of a previous run there). Dropped
-/// without commit, the staging folder is deleted and the target is left untouched.
+/// moves the folder to its final place. Dropped without commit, the staging folder is deleted
+/// and the target is left untouched.
 ///
 /// [`commit`]: OutputDir::commit
 pub struct OutputDir {
     target: PathBuf,
+    existing: Existing,
     staging: Option<tempfile::TempDir>,
 }
 
 impl OutputDir {
-    /// Creates the staging folder beside `target` (whose parent is created if needed).
-    pub fn new(target: &Path) -> Result<OutputDir, ExportError> {
+    /// Creates the staging folder beside `target` (whose parent is created if needed). A
+    /// non-empty `target` is refused unless `existing` is [`Existing::Replace`].
+    pub fn new(target: &Path, existing: Existing) -> Result<OutputDir, ExportError> {
         let parent = match target.parent() {
             Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
             _ => PathBuf::from("."),
         };
         std::fs::create_dir_all(&parent).map_err(ExportError::io(&parent))?;
-        if target.exists() && !target.is_dir() {
-            return Err(ExportError::Format {
-                path: target.to_path_buf(),
-                message: "exists and is not a folder".into(),
-            });
+        if existing == Existing::Refuse {
+            refuse_non_empty(target)?;
+        } else if target.exists() && !target.is_dir() {
+            return Err(not_a_folder(target));
         }
         let staging = tempfile::Builder::new()
             .prefix(".meshgaze-staging-")
@@ -57,6 +69,7 @@ impl OutputDir {
             .map_err(ExportError::io(&parent))?;
         Ok(OutputDir {
             target: target.to_path_buf(),
+            existing,
             staging: Some(staging),
         })
     }
@@ -76,27 +89,143 @@ impl OutputDir {
         &self.target
     }
 
-    /// Moves the outputs into place. A target folder that exists keeps files this run did not
-    /// write; files of the same name are replaced, each by a rename.
+    /// Moves the outputs into place. An existing target (empty, or any with
+    /// [`Existing::Replace`]) is renamed aside first, and put back if the move fails, so the
+    /// target holds either its old contents or exactly this run's outputs.
     pub fn commit(mut self) -> Result<PathBuf, ExportError> {
         let Some(staging) = self.staging.take() else {
             return Ok(self.target.clone());
         };
-        if !self.target.exists() {
-            let path = staging.keep();
-            std::fs::rename(&path, &self.target).map_err(ExportError::io(&self.target))?;
-            return Ok(self.target.clone());
+        let target = self.target.clone();
+        mode::set_dir(staging.path()).map_err(ExportError::io(staging.path()))?;
+        if !target.exists() {
+            std::fs::rename(staging.path(), &target).map_err(ExportError::io(&target))?;
+            let _ = staging.keep();
+            return Ok(target);
         }
-        let entries = std::fs::read_dir(staging.path()).map_err(ExportError::io(staging.path()))?;
-        for entry in entries {
-            let entry = entry.map_err(ExportError::io(staging.path()))?;
-            let dest = self.target.join(entry.file_name());
-            if dest.is_dir() {
-                std::fs::remove_dir_all(&dest).map_err(ExportError::io(&dest))?;
-            }
-            std::fs::rename(entry.path(), &dest).map_err(ExportError::io(&dest))?;
+        if self.existing == Existing::Refuse {
+            // Something may have been written there since `new`.
+            refuse_non_empty(&target)?;
+        } else if !target.is_dir() {
+            return Err(not_a_folder(&target));
         }
-        Ok(self.target.clone())
+        let mut aside = staging.path().as_os_str().to_owned();
+        aside.push("-replaced");
+        let aside = PathBuf::from(aside);
+        std::fs::rename(&target, &aside).map_err(ExportError::io(&target))?;
+        if let Err(e) = std::fs::rename(staging.path(), &target) {
+            // Put the old folder back; the staging folder is dropped with `staging`.
+            let _ = std::fs::rename(&aside, &target);
+            return Err(ExportError::Io {
+                path: target,
+                source: e,
+            });
+        }
+        let _ = staging.keep();
+        std::fs::remove_dir_all(&aside).map_err(|e| ExportError::Format {
+            path: aside.clone(),
+            message: format!(
+                "the new outputs are in {}, but the folder they replaced could not be removed: {e}",
+                target.display()
+            ),
+        })?;
+        Ok(target)
+    }
+}
+
+fn not_a_folder(path: &Path) -> ExportError {
+    ExportError::Format {
+        path: path.to_path_buf(),
+        message: "exists and is not a folder".into(),
+    }
+}
+
+/// Errors if `target` is a file or a folder with anything in it.
+fn refuse_non_empty(target: &Path) -> Result<(), ExportError> {
+    if !target.exists() {
+        return Ok(());
+    }
+    if !target.is_dir() {
+        return Err(not_a_folder(target));
+    }
+    let mut entries = Vec::new();
+    for entry in std::fs::read_dir(target).map_err(ExportError::io(target))? {
+        let entry = entry.map_err(ExportError::io(target))?;
+        let mut name = entry.file_name().to_string_lossy().into_owned();
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            name.push('/');
+        }
+        entries.push(name);
+    }
+    if entries.is_empty() {
+        return Ok(());
+    }
+    entries.sort();
+    Err(ExportError::NotEmpty {
+        path: target.to_path_buf(),
+        entries,
+    })
+}
+
+/// The modes new files and folders get: 0666 and 0777 less the umask.
+mod mode {
+    use std::fs::File;
+    use std::path::Path;
+
+    #[cfg(unix)]
+    pub const FILE: u32 = 0o666;
+
+    /// The process's umask, read once from `/proc/self/status` or, where there is none, from
+    /// the mode the kernel gives a probe folder (never by `umask(2)`, which would change it for
+    /// every thread while it is read).
+    #[cfg(unix)]
+    pub fn umask() -> u32 {
+        static UMASK: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+        *UMASK.get_or_init(|| from_proc().or_else(probe).unwrap_or(0o022))
+    }
+
+    #[cfg(unix)]
+    pub(super) fn from_proc() -> Option<u32> {
+        let status = std::fs::read_to_string("/proc/self/status").ok()?;
+        let line = status.lines().find_map(|l| l.strip_prefix("Umask:"))?;
+        u32::from_str_radix(line.trim(), 8).ok()
+    }
+
+    #[cfg(unix)]
+    pub(super) fn probe() -> Option<u32> {
+        use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+        let tmp = tempfile::tempdir().ok()?;
+        let dir = tmp.path().join("probe");
+        std::fs::DirBuilder::new().mode(0o777).create(&dir).ok()?;
+        let m = std::fs::metadata(&dir).ok()?.permissions().mode();
+        Some(!m & 0o777)
+    }
+
+    /// Gives `file` the mode `base` less the umask.
+    #[cfg(unix)]
+    pub fn set(file: &File, base: u32) -> std::io::Result<()> {
+        use std::os::unix::fs::PermissionsExt;
+        file.set_permissions(std::fs::Permissions::from_mode(base & !umask()))
+    }
+
+    /// Gives the folder `dir` the mode 0777 less the umask.
+    #[cfg(unix)]
+    pub fn set_dir(dir: &Path) -> std::io::Result<()> {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o777 & !umask()))
+    }
+
+    #[cfg(not(unix))]
+    pub const FILE: u32 = 0;
+
+    #[cfg(not(unix))]
+    pub fn set(_file: &File, _base: u32) -> std::io::Result<()> {
+        Ok(())
+    }
+
+    #[cfg(not(unix))]
+    pub fn set_dir(_dir: &Path) -> std::io::Result<()> {
+        Ok(())
     }
 }
 
@@ -104,12 +233,18 @@ impl OutputDir {
 mod tests {
     use super::*;
 
+    fn write(target: &Path, existing: Existing, name: &str, bytes: &[u8]) -> PathBuf {
+        let out = OutputDir::new(target, existing).unwrap();
+        write_atomic(&out.file(name), bytes).unwrap();
+        out.commit().unwrap()
+    }
+
     #[test]
     fn dropped_output_leaves_nothing_and_commit_moves_everything() {
         let root = tempfile::tempdir().unwrap();
         let target = root.path().join("out");
         {
-            let out = OutputDir::new(&target).unwrap();
+            let out = OutputDir::new(&target, Existing::Refuse).unwrap();
             write_atomic(&out.file("a.txt"), b"half").unwrap();
         }
         assert!(!target.exists());
@@ -118,17 +253,76 @@ mod tests {
             0,
             "staging removed"
         );
-        let out = OutputDir::new(&target).unwrap();
-        write_atomic(&out.file("a.txt"), b"one").unwrap();
-        out.commit().unwrap();
+        write(&target, Existing::Refuse, "a.txt", b"one");
         assert_eq!(std::fs::read(target.join("a.txt")).unwrap(), b"one");
-        // A second run replaces a.txt, keeps an unrelated file.
-        std::fs::write(target.join("notes.md"), b"mine").unwrap();
-        let out = OutputDir::new(&target).unwrap();
-        write_atomic(&out.file("a.txt"), b"two").unwrap();
-        out.commit().unwrap();
-        assert_eq!(std::fs::read(target.join("a.txt")).unwrap(), b"two");
-        assert_eq!(std::fs::read(target.join("notes.md")).unwrap(), b"mine");
         assert_eq!(std::fs::read_dir(root.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_non_empty_folder_is_refused_and_replaced_whole_with_replace() {
+        let root = tempfile::tempdir().unwrap();
+        let target = root.path().join("out");
+        // An empty folder is fine.
+        std::fs::create_dir(&target).unwrap();
+        write(&target, Existing::Refuse, "a.txt", b"one");
+        std::fs::create_dir(target.join("vcs_hcd")).unwrap();
+        std::fs::write(target.join("vcs_hcd/old.npy"), b"old").unwrap();
+        let Err(e) = OutputDir::new(&target, Existing::Refuse) else {
+            panic!("a non-empty folder is refused");
+        };
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "{} is not empty (it holds a.txt, vcs_hcd/)",
+                target.display()
+            )
+        );
+        assert_eq!(std::fs::read_dir(root.path()).unwrap().count(), 1);
+        write(&target, Existing::Replace, "b.txt", b"two");
+        let mut names: Vec<_> = std::fs::read_dir(&target)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["b.txt"], "nothing of the old folder survives");
+        assert_eq!(std::fs::read_dir(root.path()).unwrap().count(), 1);
+        // A file in the way is refused either way.
+        let file = root.path().join("file");
+        std::fs::write(&file, b"x").unwrap();
+        for existing in [Existing::Refuse, Existing::Replace] {
+            assert!(OutputDir::new(&file, existing).is_err());
+        }
+    }
+
+    #[test]
+    fn an_uncommitted_replacement_leaves_the_old_folder_intact() {
+        let root = tempfile::tempdir().unwrap();
+        let target = root.path().join("out");
+        write(&target, Existing::Refuse, "a.txt", b"one");
+        {
+            let out = OutputDir::new(&target, Existing::Replace).unwrap();
+            write_atomic(&out.file("b.txt"), b"half").unwrap();
+        }
+        assert_eq!(std::fs::read(target.join("a.txt")).unwrap(), b"one");
+        assert!(!target.join("b.txt").exists());
+        assert_eq!(std::fs::read_dir(root.path()).unwrap().count(), 1);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn modes_follow_the_umask() {
+        use std::os::unix::fs::PermissionsExt;
+        let umask = mode::umask();
+        assert_eq!(umask & !0o777, 0);
+        let root = tempfile::tempdir().unwrap();
+        let target = root.path().join("out");
+        write(&target, Existing::Refuse, "a.txt", b"one");
+        let m = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(m(&target), 0o777 & !umask);
+        assert_eq!(m(&target.join("a.txt")), 0o666 & !umask);
+        // The probe agrees with /proc where both exist.
+        if let (Some(a), Some(b)) = (mode::from_proc(), mode::probe()) {
+            assert_eq!(a, b);
+        }
     }
 }

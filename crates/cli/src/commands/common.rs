@@ -3,9 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::ValueEnum;
-use meshgaze_export::{write_json, write_npy, write_npz, OutputDir};
+use meshgaze_export::{write_json, write_npy, write_npz, Existing, ExportError, OutputDir};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_sampling::{FaceHits, SamplingParams, SamplingSummary, Spread, Strategy};
 
@@ -33,7 +33,10 @@ impl MeshArgs {
             weld_tolerance: self.weld,
             keep_orientation: self.keep_orientation,
         };
-        Ok(PreparedMesh::open(&self.mesh, &options)?)
+        let spinner = crate::progress::spinner(&format!("loading {}", self.mesh.display()));
+        let prepared = PreparedMesh::open(&self.mesh, &options);
+        spinner.finish_and_clear();
+        Ok(prepared?)
     }
 }
 
@@ -76,6 +79,27 @@ pub struct SamplingArgs {
 }
 
 impl SamplingArgs {
+    /// Errors on view-cone flags that `strategy` would ignore: SRS casts the gaze ray alone.
+    pub fn check_for(&self, strategy: Strategy) -> Result<()> {
+        if strategy != Strategy::Srs {
+            return Ok(());
+        }
+        let cone = [
+            ("--rays-per-sample", self.rays_per_sample.is_some()),
+            ("--view-cone-deg", self.view_cone_deg.is_some()),
+            ("--sigma-deg", self.sigma_deg.is_some()),
+            ("--spread", self.spread.is_some()),
+        ];
+        let set: Vec<&str> = cone.iter().filter(|f| f.1).map(|f| f.0).collect();
+        if !set.is_empty() {
+            anyhow::bail!(
+                "{} would be ignored: --strategy srs casts one ray per sample, along the gaze (drop them, or use --strategy vcs)",
+                set.join(", ")
+            );
+        }
+        Ok(())
+    }
+
     /// The parameters for `strategy`, flags applied over the defaults.
     pub fn params(&self, strategy: Strategy) -> Result<SamplingParams> {
         let d = SamplingParams::default();
@@ -128,9 +152,40 @@ pub fn write_hits(dir: &Path, hits: &FaceHits, record: &SamplingRecord) -> Resul
     Ok(())
 }
 
-/// Creates the staging folder for `out`.
-pub fn output_dir(out: &Path) -> Result<OutputDir> {
-    OutputDir::new(out).with_context(|| format!("cannot prepare output folder {}", out.display()))
+/// The output folder of a command and whether an existing one may be replaced.
+#[derive(clap::Args, Debug, Clone)]
+pub struct OutArgs {
+    /// Output folder: written whole or not at all; an existing one must be empty.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace an existing output folder whole: none of its old files survive, and it is left
+    /// as it was if the command fails.
+    #[arg(long)]
+    pub force: bool,
+}
+
+impl OutArgs {
+    /// Creates the staging folder for `--out`.
+    pub fn open(&self) -> Result<OutputDir> {
+        output_dir(&self.out, self.force)
+    }
+}
+
+/// Creates the staging folder for `out`; a non-empty `out` is refused unless `force`.
+pub fn output_dir(out: &Path, force: bool) -> Result<OutputDir> {
+    let existing = if force {
+        Existing::Replace
+    } else {
+        Existing::Refuse
+    };
+    OutputDir::new(out, existing).map_err(|e| match e {
+        ExportError::NotEmpty { .. } => {
+            anyhow::anyhow!("{e}: pass --force to replace it, or choose another --out")
+        }
+        e => {
+            anyhow::Error::new(e).context(format!("cannot prepare output folder {}", out.display()))
+        }
+    })
 }
 
 /// A mesh, a recording and its scene, loaded and checked.

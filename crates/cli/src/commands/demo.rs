@@ -15,12 +15,16 @@ use super::common::{output_dir, secs, Inputs, SamplingArgs, SamplingSources};
 use super::gt::GtArgs;
 use super::run::{compare, compare_table, sample_strategies, CompareRow, Sampled};
 use super::simulate::{run_simulation, write_simulation, SimulatorArgs};
+use crate::progress::Stages;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Output folder.
+    /// Output folder; an existing one must be empty.
     #[arg(long, default_value = "meshgaze-demo")]
     out: PathBuf,
+    /// Replace an existing output folder whole.
+    #[arg(long)]
+    force: bool,
     #[command(flatten)]
     sim: SimulatorArgs,
     /// Sampling flags; `--seed` seeds the simulation too.
@@ -58,7 +62,7 @@ pub fn run(args: Args) -> Result<()> {
         mesh.faces.len(),
         t.components
     );
-    let out = output_dir(&args.out)?;
+    let out = output_dir(&args.out, args.force)?;
     write_mesh_ply(
         &out.file("demo_scene.ply"),
         mesh,
@@ -122,7 +126,16 @@ pub fn run(args: Args) -> Result<()> {
         &dir,
         [sim_s, cast_s, gt_s, fig_s],
     );
-    println!("\nwrote {} in {:.1} s", dir.display(), secs(start));
+    let mut stages = Stages::since(start);
+    for (name, s) in [
+        ("simulation", sim_s),
+        ("sampling", cast_s),
+        ("ground truths", gt_s),
+        ("figure", fig_s),
+    ] {
+        stages.add(name, s);
+    }
+    println!("\nwrote {}; {}", dir.display(), stages.summary());
     Ok(())
 }
 

@@ -1,14 +1,15 @@
 //! `meshgaze diffuse`: per-face hits to the saliency ground truth (Eqs. 9-11).
 
 use std::path::PathBuf;
+use std::time::Instant;
 
 use anyhow::{Context, Result};
-use meshgaze_diffusion::Method;
 use meshgaze_export::read_npy_u32;
 
-use super::common::{output_dir, MeshArgs};
-use super::gt::{ground_truth, gt_record, write_ground_truth, GtArgs, MethodArg};
+use super::common::{secs, MeshArgs, OutArgs};
+use super::gt::{ground_truth, gt_record, method_name, write_ground_truth, GtArgs, MethodArg};
 use super::records::{GtRecord, MeshRecord};
+use crate::progress::Stages;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -22,18 +23,22 @@ pub struct Args {
     method: MethodArg,
     #[command(flatten)]
     gt: GtArgs,
-    /// Output folder: vertex_saliency.npy, face_saliency.npy, saliency.ply, summary.json.
-    #[arg(long)]
-    out: PathBuf,
+    // The output folder: vertex_saliency.npy, face_saliency.npy, saliency.ply, summary.json.
+    #[command(flatten)]
+    out: OutArgs,
 }
 
 pub fn run(args: Args) -> Result<()> {
     // === Parse
+    let mut stages = Stages::start();
+    args.gt.check_for(args.method.into())?;
     let diffusion = args.gt.diffusion(args.method.into())?;
     let map = args.gt.map()?;
+    let t = Instant::now();
     let prepared = args.mesh.open()?;
     let hits = read_npy_u32(&args.hits)?;
-    let out = output_dir(&args.out)?;
+    stages.add("load", secs(t));
+    let out = args.out.open()?;
     // === Diffuse and map
     let (gt, timings) = ground_truth(&prepared, &hits, &diffusion, &map)
         .with_context(|| format!("{} on {}", args.hits.display(), args.mesh.mesh.display()))?;
@@ -51,15 +56,13 @@ pub fn run(args: Args) -> Result<()> {
     };
     write_ground_truth(out.path(), &prepared, &gt, &record)?;
     let dir = out.commit()?;
-    let method = match diffusion.method {
-        Method::Hcd => format!("HCD ({:?})", diffusion.hcd_mode).to_lowercase(),
-        m => format!("{m:?}").to_lowercase(),
-    };
+    stages.add("diffusion", timings.diffusion_s);
+    stages.add("map", timings.map_s);
     println!(
-        "{method}: diffusion {:.3} s, map {:.3} s; wrote {}",
-        timings.diffusion_s,
-        timings.map_s,
-        dir.display()
+        "{}: wrote {}; {}",
+        method_name(&diffusion),
+        dir.display(),
+        stages.summary()
     );
     Ok(())
 }

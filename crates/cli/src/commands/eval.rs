@@ -174,8 +174,8 @@ struct Domain {
     n: usize,
     name: &'static str,
     unit: &'static str,
-    /// What to pass when a map has the other domain's length.
-    hint: &'static str,
+    /// The other domain's length and how to choose it: `or 1280 faces with --per-face`.
+    hint: String,
 }
 
 impl Domain {
@@ -185,14 +185,14 @@ impl Domain {
                 n: mesh.face_count(),
                 name: "face",
                 unit: "faces",
-                hint: "per-vertex maps need no --per-face",
+                hint: format!("or {} vertices without --per-face", mesh.vertex_count()),
             }
         } else {
             Domain {
                 n: mesh.vertex_count(),
                 name: "vertex",
                 unit: "vertices",
-                hint: "per-face maps need --per-face",
+                hint: format!("or {} faces with --per-face", mesh.face_count()),
             }
         }
     }

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Result};
 use clap::ValueEnum;
-use meshgaze_diffusion::{diffuse, DiffusionParams, HcdMode, Method};
+use meshgaze_diffusion::{diffuse_with_progress, DiffusionParams, HcdMode, Method};
 use meshgaze_export::{write_json, write_mesh_ply, write_npy};
 use meshgaze_map::{build_map, Colormap, MapParams, SaliencyMap};
 use meshgaze_mesh::PreparedMesh;
@@ -42,7 +42,8 @@ pub enum ColormapArg {
 /// [`MapParams`].
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct GtArgs {
-    /// HCD evaluation: truncated geodesics (faithful to Eq. 9) or the heat kernel.
+    /// HCD evaluation: truncated geodesics (faithful to Eq. 9) or the heat kernel
+    /// [default: geodesic].
     #[arg(long, value_enum)]
     pub hcd_mode: Option<HcdModeArg>,
     /// sigma_2 as a fraction of the AABB diagonal [default: 0.02].
@@ -55,7 +56,7 @@ pub struct GtArgs {
     /// search, 0 searches from every hit face [default: 0.5].
     #[arg(long)]
     pub merge_radius_sigmas: Option<f64>,
-    /// Heat mode: implicit time steps.
+    /// Heat mode: linear solves with one factorisation [default: 4].
     #[arg(long)]
     pub heat_steps: Option<u32>,
     /// lambda of the Laplacian smoothing, Eq. 11 [default: 0.5].
@@ -73,6 +74,45 @@ pub struct GtArgs {
 }
 
 impl GtArgs {
+    /// Errors on flags that `method` would ignore (a recorded parameter that did nothing), for
+    /// the commands that build one method; `--compare` and the studies use them all.
+    pub fn check_for(&self, method: Method) -> Result<()> {
+        let kernel = [
+            ("--sigma", self.sigma.is_some()),
+            ("--cutoff-sigmas", self.cutoff_sigmas.is_some()),
+        ];
+        let hcd = [
+            ("--hcd-mode", self.hcd_mode.is_some()),
+            ("--merge-radius-sigmas", self.merge_radius_sigmas.is_some()),
+            ("--heat-steps", self.heat_steps.is_some()),
+        ];
+        let (ignored, why): (Vec<&str>, &str) = match method {
+            Method::Direct => (
+                kernel.iter().chain(&hcd).filter(|f| f.1).map(|f| f.0).collect(),
+                "--method direct has no kernel",
+            ),
+            Method::Euclidean => (
+                hcd.iter().filter(|f| f.1).map(|f| f.0).collect(),
+                "they set how HCD evaluates its kernel, and --method euclidean is not HCD",
+            ),
+            Method::Hcd => match self.hcd_mode {
+                Some(HcdModeArg::Heat) if self.merge_radius_sigmas.is_some() => (
+                    vec!["--merge-radius-sigmas"],
+                    "it clusters the geodesic searches, and --hcd-mode heat has none",
+                ),
+                Some(HcdModeArg::Geodesic) | None if self.heat_steps.is_some() => (
+                    vec!["--heat-steps"],
+                    "it sets the heat method's solves, and the HCD mode is geodesic (pass --hcd-mode heat)",
+                ),
+                _ => (Vec::new(), ""),
+            },
+        };
+        if !ignored.is_empty() {
+            bail!("{} would be ignored: {why}", ignored.join(", "));
+        }
+        Ok(())
+    }
+
     pub fn diffusion(&self, method: Method) -> Result<DiffusionParams> {
         let d = DiffusionParams::default();
         let p = DiffusionParams {
@@ -125,6 +165,14 @@ impl From<MethodArg> for Method {
     }
 }
 
+/// `hcd (geodesic)`, `euclidean`, `direct`.
+pub fn method_name(diffusion: &DiffusionParams) -> String {
+    match diffusion.method {
+        Method::Hcd => format!("HCD ({:?})", diffusion.hcd_mode).to_lowercase(),
+        m => format!("{m:?}").to_lowercase(),
+    }
+}
+
 /// Seconds spent in each ground-truth stage.
 #[derive(Debug, Clone, Copy, Serialize, Default)]
 pub struct GtTimings {
@@ -148,10 +196,22 @@ pub fn ground_truth(
     }
     let raw: Vec<f64> = face_hits.iter().map(|&h| h as f64).collect();
     let t = Instant::now();
-    let s_diff = diffuse(&prepared.mesh, &prepared.topology, &raw, diffusion);
+    let bar = crate::progress::bar(0, &method_name(diffusion));
+    let s_diff = diffuse_with_progress(
+        &prepared.mesh,
+        &prepared.topology,
+        &raw,
+        diffusion,
+        &|d, n| {
+            bar.set_length(n);
+            bar.set_position(d);
+        },
+    );
     let diffusion_s = t.elapsed().as_secs_f64();
+    bar.set_message("mapping");
     let t = Instant::now();
     let gt = build_map(&prepared.topology, &s_diff, map);
+    bar.finish_and_clear();
     Ok((
         gt,
         GtTimings {

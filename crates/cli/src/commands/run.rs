@@ -11,15 +11,14 @@ use meshgaze_mesh::PreparedMesh;
 use meshgaze_sampling::{Caster, FaceHits, SamplingSummary, Strategy};
 use serde::Serialize;
 
-use super::common::{
-    cast, load_inputs, output_dir, secs, write_hits, Inputs, SamplingArgs, SamplingSources,
-};
+use super::common::{cast, load_inputs, secs, write_hits, Inputs, SamplingArgs, SamplingSources};
 use super::gt::{
     consistency, ground_truth, gt_record, pipeline_name, write_ground_truth, Consistency, GtArgs,
     MethodArg,
 };
 use super::records::{CompareRecord, GtRecord, MeshRecord, Provenance};
 use super::sample;
+use crate::progress::Stages;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -31,9 +30,9 @@ pub struct Args {
     #[command(flatten)]
     gt: GtArgs,
     /// Build all six pipelines (SRS/VCS x Direct/Euclidean/HCD) with their internal consistency.
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["method", "strategy"])]
     compare: bool,
-    /// Random subject halves for the split-half consistency [default: 5].
+    /// Random subject halves for the split-half consistency.
     #[arg(long, default_value_t = 5)]
     splits: usize,
 }
@@ -56,6 +55,9 @@ pub struct Sampled {
     pub strategy: Strategy,
     pub hits: FaceHits,
     pub summary: SamplingSummary,
+    /// Seconds building the BVH (shared by all strategies) and casting this one.
+    pub bvh_s: f64,
+    pub cast_s: f64,
 }
 
 /// Builds the ground truth of every (strategy, method) pair into `dir/<strategy>_<method>/`,
@@ -70,10 +72,12 @@ pub fn compare(
 ) -> Result<Vec<CompareRow>> {
     let map = gt_args.map()?;
     let mut rows = Vec::new();
+    let bar = crate::progress::bar(3 * sampled.len() as u64, "pipelines");
     for s in sampled {
         for method in [Method::Direct, Method::Euclidean, Method::Hcd] {
             let diffusion = gt_args.diffusion(method)?;
             let name = pipeline_name(s.strategy, method);
+            bar.set_message(name.clone());
             let (gt, timings) = ground_truth(prepared, &s.hits.face_hits, &diffusion, &map)?;
             let sub = dir.join(&name);
             std::fs::create_dir_all(&sub)?;
@@ -89,8 +93,10 @@ pub fn compare(
                 diffusion_s: timings.diffusion_s,
                 consistency,
             });
+            bar.inc(1);
         }
     }
+    bar.finish_and_clear();
     let record = CompareRecord {
         provenance: Provenance::now(),
         splits,
@@ -130,7 +136,9 @@ pub fn sample_strategies(
     sources: &SamplingSources,
 ) -> Result<Vec<Sampled>> {
     let t = Instant::now();
+    let spinner = crate::progress::spinner("building the BVH");
     let caster = Caster::new(&inputs.prepared.mesh);
+    spinner.finish_and_clear();
     let bvh_s = secs(t);
     let mut out = Vec::new();
     for &strategy in strategies {
@@ -145,6 +153,8 @@ pub fn sample_strategies(
             strategy,
             hits,
             summary,
+            bvh_s,
+            cast_s,
         });
     }
     Ok(out)
@@ -152,10 +162,14 @@ pub fn sample_strategies(
 
 pub fn run(args: Args) -> Result<()> {
     // === Parse
-    let start = Instant::now();
+    let mut stages = Stages::start();
     let a = &args.sample;
+    if !args.compare {
+        a.sampling.check_for(a.strategy.into())?;
+        args.gt.check_for(args.method.into())?;
+    }
     let inputs = load_inputs(&a.mesh, &a.gaze, a.scene.as_deref())?;
-    let out = output_dir(&a.out)?;
+    let out = a.out.open()?;
     let sources = SamplingSources {
         mesh: &a.mesh.mesh,
         gaze: &a.gaze,
@@ -168,8 +182,14 @@ pub fn run(args: Args) -> Result<()> {
         vec![a.strategy.into()]
     };
     let sampled = sample_strategies(out.path(), &inputs, &a.sampling, &strategies, &sources)?;
+    stages.add("load", inputs.load_s);
+    stages.add("BVH", sampled[0].bvh_s);
+    for s in &sampled {
+        stages.add("casting", s.cast_s);
+    }
     // === Ground truth
     if args.compare {
+        let t = Instant::now();
         let seed = a.sampling.seed.unwrap_or(0);
         let rows = compare(
             out.path(),
@@ -179,9 +199,10 @@ pub fn run(args: Args) -> Result<()> {
             args.splits,
             seed,
         )?;
+        stages.add("ground truths and consistency", secs(t));
         let dir = out.commit()?;
         println!("\n{}", compare_table(&rows));
-        println!("wrote {} in {:.1} s", dir.display(), secs(start));
+        println!("wrote {}; {}", dir.display(), stages.summary());
         return Ok(());
     }
     let s = &sampled[0];
@@ -199,14 +220,15 @@ pub fn run(args: Args) -> Result<()> {
     };
     write_ground_truth(out.path(), &inputs.prepared, &gt, &record)?;
     let dir: PathBuf = out.commit()?;
+    stages.add("diffusion", timings.diffusion_s);
+    stages.add("map", timings.map_s);
     println!(
-        "{}: diffusion {:.2} s; wrote {} in {:.1} s",
+        "{}: wrote {}; {}",
         pipeline_name(s.strategy, diffusion.method)
             .to_uppercase()
             .replace('_', " + "),
-        timings.diffusion_s,
         dir.display(),
-        secs(start)
+        stages.summary()
     );
     Ok(())
 }

@@ -6,8 +6,10 @@ use std::time::Instant;
 use anyhow::Result;
 use meshgaze_sampling::{Caster, SamplingSummary};
 
+use crate::progress::Stages;
+
 use super::common::{
-    cast, load_inputs, output_dir, secs, write_hits, MeshArgs, SamplingArgs, SamplingSources,
+    cast, load_inputs, secs, write_hits, MeshArgs, OutArgs, SamplingArgs, SamplingSources,
     StrategyArg,
 };
 
@@ -27,9 +29,8 @@ pub struct Args {
     pub strategy: StrategyArg,
     #[command(flatten)]
     pub sampling: SamplingArgs,
-    /// Output folder (created; written whole or not at all).
-    #[arg(long)]
-    pub out: PathBuf,
+    #[command(flatten)]
+    pub out: OutArgs,
 }
 
 /// One line about a sampling run for the terminal.
@@ -53,9 +54,11 @@ pub fn describe(summary: &SamplingSummary) -> String {
 
 pub fn run(args: Args) -> Result<()> {
     // === Parse
+    let mut stages = Stages::start();
+    args.sampling.check_for(args.strategy.into())?;
     let params = args.sampling.params(args.strategy.into())?;
     let inputs = load_inputs(&args.mesh, &args.gaze, args.scene.as_deref())?;
-    let out = output_dir(&args.out)?;
+    let out = args.out.open()?;
     // === Cast
     let t = Instant::now();
     let caster = Caster::new(&inputs.prepared.mesh);
@@ -68,15 +71,23 @@ pub fn run(args: Args) -> Result<()> {
         scene: args.scene.as_deref(),
     };
     let record = sources.record(&inputs, &summary, bvh_s, cast_s);
+    let t = Instant::now();
     write_hits(out.path(), &hits, &record)?;
     let dir = out.commit()?;
+    for (name, s) in [
+        ("load", inputs.load_s),
+        ("BVH", bvh_s),
+        ("casting", cast_s),
+        ("writing", secs(t)),
+    ] {
+        stages.add(name, s);
+    }
     println!("{}", describe(&summary));
     println!(
-        "BVH {:.3} s, casting {:.3} s ({:.2} M rays/s); wrote {}",
-        bvh_s,
-        cast_s,
+        "{:.2} M rays/s; wrote {}; {}",
         record.timings_s.rays_per_s / 1e6,
-        dir.display()
+        dir.display(),
+        stages.summary()
     );
     Ok(())
 }

@@ -11,7 +11,7 @@ use meshgaze_map::face_to_vertex;
 use meshgaze_mesh::{Mesh, PreparedMesh};
 use meshgaze_simulate::{simulate, Simulation, SimulatorParams};
 
-use super::common::{output_dir, secs, MeshArgs};
+use super::common::{secs, MeshArgs, OutArgs};
 use super::records::{MeshRecord, Provenance, SimulationRecord, SimulationSource};
 use crate::progress;
 
@@ -116,9 +116,9 @@ pub struct Args {
     /// Seed of the simulation [default: 0].
     #[arg(long)]
     seed: Option<u64>,
-    /// Output folder: recording.csv, scene.toml, truth.npy, fixations.csv, simulation.json.
-    #[arg(long)]
-    out: PathBuf,
+    // The output folder: recording.csv, scene.toml, truth.npy, fixations.csv, simulation.json.
+    #[command(flatten)]
+    out: OutArgs,
 }
 
 /// Runs the simulator with a progress bar.
@@ -220,7 +220,7 @@ pub fn run(args: Args) -> Result<()> {
         Some(p) => Some(truth_per_vertex(&prepared, p, &args.mesh.mesh)?),
         None => None,
     };
-    let out = output_dir(&args.out)?;
+    let out = args.out.open()?;
     // === Simulate
     let sim = run_simulation(&prepared.mesh, truth.as_deref(), &params)?;
     // === Write
