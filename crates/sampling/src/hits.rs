@@ -366,7 +366,14 @@ fn alignment_report(
     face_hits: &[impl Copy + Into<f64>],
 ) -> AlignmentReport {
     let scale = scene.pose(0.0, mesh.aabb_diagonal() as f64).scale;
-    AlignmentReport::new(mesh, rays, counts, face_hits, scale, *scene == Scene::default())
+    AlignmentReport::new(
+        mesh,
+        rays,
+        counts,
+        face_hits,
+        scale,
+        *scene == Scene::default(),
+    )
 }
 
 /// The summary of one acquisition.

@@ -11,7 +11,7 @@ use meshgaze_render::{render_overlay, save_png, Overlay, RenderParams};
 use meshgaze_sampling::{grazing::keep_hit, Caster, SampleRay, SamplingParams};
 
 use super::acquisition::apply_fixations;
-use super::common::{cast, load_inputs, output_dir};
+use super::common::{cast, load_inputs};
 use super::records::{AlignRecord, MeshRecord, Provenance, SceneRecord};
 use super::sample;
 
@@ -90,7 +90,7 @@ pub fn run(args: Args) -> Result<()> {
     let params = a.sampling.params(a.strategy.into())?;
     let mut inputs = load_inputs(&a.mesh, &a.gaze, &a.gaze_format, a.scene.as_deref())?;
     apply_fixations(&mut inputs, &a.fixations)?;
-    let out = output_dir(&a.out)?;
+    let out = a.out.open()?;
     let mesh = &inputs.prepared.mesh;
     // === Sample (for the report) and trace the drawn rays
     let caster = Caster::new(mesh);

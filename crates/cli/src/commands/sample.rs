@@ -7,8 +7,10 @@ use anyhow::Result;
 use meshgaze_sampling::{Caster, SamplingSummary};
 
 use super::acquisition::{apply_fixations, visibility_of, write_visibility, FixationArgs};
+use crate::progress::Stages;
+
 use super::common::{
-    cast, load_inputs, output_dir, secs, write_hits, MeshArgs, SamplingArgs, SamplingSources,
+    cast, load_inputs, secs, write_hits, MeshArgs, OutArgs, SamplingArgs, SamplingSources,
     StrategyArg,
 };
 
@@ -36,9 +38,8 @@ pub struct Args {
     /// error: non-zero exit, nothing written.
     #[arg(long)]
     pub strict: bool,
-    /// Output folder (created; written whole or not at all).
-    #[arg(long)]
-    pub out: PathBuf,
+    #[command(flatten)]
+    pub out: OutArgs,
 }
 
 /// One line about a sampling run for the terminal.
@@ -62,6 +63,8 @@ pub fn describe(summary: &SamplingSummary) -> String {
 
 pub fn run(args: Args) -> Result<()> {
     // === Parse
+    let mut stages = Stages::start();
+    args.sampling.check_for(args.strategy.into())?;
     let params = args.sampling.params(args.strategy.into())?;
     let mut inputs = load_inputs(
         &args.mesh,
@@ -70,7 +73,7 @@ pub fn run(args: Args) -> Result<()> {
         args.scene.as_deref(),
     )?;
     apply_fixations(&mut inputs, &args.fixations)?;
-    let out = output_dir(&args.out)?;
+    let out = args.out.open()?;
     // === Cast
     let t = Instant::now();
     let caster = Caster::new(&inputs.prepared.mesh);
@@ -86,16 +89,26 @@ pub fn run(args: Args) -> Result<()> {
         gaze: &args.gaze,
         scene: args.scene.as_deref(),
     };
+    let vis_s = vis_record[0].time_s;
     let record = sources.record(&inputs, &summary, bvh_s, cast_s, vis_record[0]);
+    let t = Instant::now();
     write_hits(out.path(), &hits, &record)?;
     write_visibility(out.path(), &vis[0])?;
     let dir = out.commit()?;
+    for (name, s) in [
+        ("load", inputs.load_s),
+        ("BVH", bvh_s),
+        ("casting", cast_s),
+        ("visibility", vis_s),
+        ("writing", secs(t)),
+    ] {
+        stages.add(name, s);
+    }
     println!(
-        "BVH {:.3} s, casting {:.3} s ({:.2} M rays/s); wrote {}",
-        bvh_s,
-        cast_s,
+        "{:.2} M rays/s; wrote {}; {}",
         record.timings_s.rays_per_s / 1e6,
-        dir.display()
+        dir.display(),
+        stages.summary()
     );
     Ok(())
 }
