@@ -16,9 +16,9 @@ if [[ $CASES == *" acquisition "* ]]; then
 echo "== acquisition: VCS replay of 22 subjects x 2250 samples"
 for m in 600k_900k/dragon_vrip.ply 200k_300k/igea.ply; do
   name=$(basename "$m" .ply)
-  $BIN simulate --mesh "$MESHES/$m" --seed 1 --out "$OUT/$name-sim" >/dev/null
+  $BIN simulate --mesh "$MESHES/$m" --seed 1 --force --out "$OUT/$name-sim" >/dev/null
   /usr/bin/time -f "  wall %e s, peak RSS %M KB" $BIN sample --mesh "$MESHES/$m" \
-    --gaze "$OUT/$name-sim/recording.csv" --scene "$OUT/$name-sim/scene.toml" --out "$OUT/$name-vcs" 2>&1 \
+    --gaze "$OUT/$name-sim/recording.csv" --scene "$OUT/$name-sim/scene.toml" --force --out "$OUT/$name-vcs" 2>&1 \
     | sed "s/^/  $name: /"
 done
 
@@ -29,14 +29,14 @@ echo "== ground truth: each method on the VCS hits"
 for m in 200k_300k/igea.ply gt900k/igea_loop1.ply; do
   name=$(basename "$m" .ply)
   if [ ! -f "$OUT/$name-vcs/face_hits.npy" ]; then
-    $BIN simulate --mesh "$MESHES/$m" --seed 1 --out "$OUT/$name-sim" >/dev/null
+    $BIN simulate --mesh "$MESHES/$m" --seed 1 --force --out "$OUT/$name-sim" >/dev/null
     $BIN sample --mesh "$MESHES/$m" --gaze "$OUT/$name-sim/recording.csv" \
-      --scene "$OUT/$name-sim/scene.toml" --out "$OUT/$name-vcs" >/dev/null
+      --scene "$OUT/$name-sim/scene.toml" --force --out "$OUT/$name-vcs" >/dev/null
   fi
-  for method in "direct --hcd-mode geodesic" "euclidean --hcd-mode geodesic" "hcd --hcd-mode heat" "hcd --hcd-mode geodesic"; do
+  for method in "direct" "euclidean" "hcd --hcd-mode heat" "hcd --hcd-mode geodesic"; do
     # shellcheck disable=SC2086
     /usr/bin/time -f "    wall %e s, peak RSS %M KB" $BIN diffuse --mesh "$MESHES/$m" \
-      --hits "$OUT/$name-vcs/face_hits.npy" --method $method --out "$OUT/$name-gt" 2>&1 | sed "s/^/  $name: /"
+      --hits "$OUT/$name-vcs/face_hits.npy" --method $method --force --out "$OUT/$name-gt" 2>&1 | sed "s/^/  $name: /"
   done
 done
 fi
@@ -45,12 +45,12 @@ if [[ $CASES == *" gaze "* ]]; then
 echo "== gaze adapters: casting a 22-subject VCS recording from canonical CSV vs converted OpenXR logs"
 m=200k_300k/igea.ply
 name=$(basename "$m" .ply)
-[ -f "$OUT/$name-sim/recording.csv" ] || $BIN simulate --mesh "$MESHES/$m" --seed 1 --out "$OUT/$name-sim" >/dev/null
+[ -f "$OUT/$name-sim/recording.csv" ] || $BIN simulate --mesh "$MESHES/$m" --seed 1 --force --out "$OUT/$name-sim" >/dev/null
 cargo run --release -q -p meshgaze-gaze --example openxr_logs -- "$OUT/$name-sim/recording.csv" "$OUT/$name-openxr"
 for round in 1 2 3; do
   start=$(date +%s.%N)
   $BIN sample --mesh "$MESHES/$m" --gaze "$OUT/$name-sim/recording.csv" --scene "$OUT/$name-sim/scene.toml" \
-    --out "$OUT/$name-canonical" >/dev/null
+    --force --out "$OUT/$name-canonical" >/dev/null
   mid=$(date +%s.%N)
   : >"$OUT/$name-converted.csv"
   for log in "$OUT/$name-openxr"/*.csv; do
@@ -59,7 +59,7 @@ for round in 1 2 3; do
     if [ -s "$OUT/$name-converted.csv" ]; then grep -v '^#' "$OUT/$name-one.csv" | tail -n +2; else grep -v '^#' "$OUT/$name-one.csv"; fi >>"$OUT/$name-converted.csv"
   done
   $BIN sample --mesh "$MESHES/$m" --gaze "$OUT/$name-converted.csv" --scene "$OUT/$name-sim/scene.toml" \
-    --out "$OUT/$name-converted" >/dev/null
+    --force --out "$OUT/$name-converted" >/dev/null
   end=$(date +%s.%N)
   echo "  round $round: canonical $(echo "$mid - $start" | bc) s, convert + cast $(echo "$end - $mid" | bc) s, ratio $(echo "scale=3; ($end - $mid) / ($mid - $start)" | bc)"
   if cmp -s "$OUT/$name-canonical/face_hits.npy" "$OUT/$name-converted/face_hits.npy"; then

@@ -313,6 +313,35 @@ fn demo_runs_and_prints_the_table() {
         covered(&vcs) > 2 * covered(&srs),
         "VCS covers more faces than SRS"
     );
+    // The README's first command can be run again: a rerun replaces the previous demo whole
+    // (a stray file is gone), while a folder the demo did not write is refused.
+    std::fs::write(out.join("stray.txt"), "old").unwrap();
+    let again = meshgaze(&[
+        "demo",
+        "--observers",
+        "2",
+        "--duration",
+        "3",
+        "--out",
+        s(&out),
+    ]);
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(out.join("compare.json").is_file() && !out.join("stray.txt").exists());
+    let other = tmp.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::write(other.join("notes.txt"), "mine").unwrap();
+    let refused = meshgaze(&[
+        "demo",
+        "--observers",
+        "2",
+        "--duration",
+        "3",
+        "--out",
+        s(&other),
+    ]);
+    assert!(!refused.status.success());
+    assert!(stderr(&refused).contains("--force"), "{}", stderr(&refused));
+    assert!(other.join("notes.txt").is_file());
 }
 
 #[test]

@@ -222,8 +222,11 @@ fn help_options(cmd: &[&str]) -> Vec<String> {
 
 #[test]
 fn help_shows_every_default_once() {
-    let commands: [&[&str]; 10] = [
+    let commands: [&[&str]; 13] = [
         &["sample"],
+        &["align"],
+        &["convert"],
+        &["view"],
         &["diffuse"],
         &["eval"],
         &["run"],

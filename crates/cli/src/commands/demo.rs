@@ -19,7 +19,7 @@ use crate::progress::Stages;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Output folder; an existing one must be empty.
+    /// Output folder; an existing one must be empty or hold a previous demo (which is replaced).
     #[arg(long, default_value = "meshgaze-demo")]
     out: PathBuf,
     /// Replace an existing output folder whole.
@@ -62,7 +62,9 @@ pub fn run(args: Args) -> Result<()> {
         mesh.faces.len(),
         t.components
     );
-    let out = output_dir(&args.out, args.force)?;
+    // A rerun of the demo replaces its own previous output; any other folder needs --force.
+    let previous_demo = args.out.join("demo_scene.ply").is_file();
+    let out = output_dir(&args.out, args.force || previous_demo)?;
     write_mesh_ply(
         &out.file("demo_scene.ply"),
         mesh,
