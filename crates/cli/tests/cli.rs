@@ -274,15 +274,18 @@ fn info_reports_topology() {
 fn demo_runs_and_prints_the_table() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("demo");
-    let o = meshgaze(&[
-        "demo",
-        "--observers",
-        "2",
-        "--duration",
-        "3",
-        "--out",
-        s(&out),
-    ]);
+    let demo = |out: &Path| {
+        meshgaze(&[
+            "demo",
+            "--observers",
+            "2",
+            "--duration",
+            "3",
+            "--out",
+            s(out),
+        ])
+    };
+    let o = demo(&out);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
@@ -316,29 +319,13 @@ fn demo_runs_and_prints_the_table() {
     // The README's first command can be run again: a rerun replaces the previous demo whole
     // (a stray file is gone), while a folder the demo did not write is refused.
     std::fs::write(out.join("stray.txt"), "old").unwrap();
-    let again = meshgaze(&[
-        "demo",
-        "--observers",
-        "2",
-        "--duration",
-        "3",
-        "--out",
-        s(&out),
-    ]);
+    let again = demo(&out);
     assert!(again.status.success(), "{}", stderr(&again));
     assert!(out.join("compare.json").is_file() && !out.join("stray.txt").exists());
     let other = tmp.path().join("other");
     std::fs::create_dir(&other).unwrap();
     std::fs::write(other.join("notes.txt"), "mine").unwrap();
-    let refused = meshgaze(&[
-        "demo",
-        "--observers",
-        "2",
-        "--duration",
-        "3",
-        "--out",
-        s(&other),
-    ]);
+    let refused = demo(&other);
     assert!(!refused.status.success());
     assert!(stderr(&refused).contains("--force"), "{}", stderr(&refused));
     assert!(other.join("notes.txt").is_file());
