@@ -219,10 +219,12 @@ fn fixations_are_cast_recorded_and_duration_weighted() {
         meshgaze(&a)
     };
     let (fix, weighted) = (tmp.path().join("fix"), tmp.path().join("weighted"));
-    ok(&run(
+    let o = run(
         &["--samples", "fixations", "--fixation-detector", "idt"],
         &fix,
-    ));
+    );
+    ok(&o);
+    assert!(!stderr(&o).contains("fall in fixations"), "{}", stderr(&o));
     let v = json(&fix.join("summary.json"));
     let f = &v["fixations"];
     assert_eq!(f["params"]["detector"], "idt");
@@ -283,6 +285,23 @@ fn fixations_are_cast_recorded_and_duration_weighted() {
         stderr(&o).contains("add --samples fixations"),
         "{}",
         stderr(&o)
+    );
+}
+
+#[test]
+fn fixations_lost_in_tracker_noise_are_warned_about() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mesh = sphere_with_isolated(tmp.path(), 0);
+    // The simulator's default noise, 0.5 deg per axis: about 80 deg/s between samples at 90 Hz.
+    let [gaze, scene, _] = simulate_with(tmp.path(), &mesh, "2", "4", &[]);
+    #[rustfmt::skip]
+    let o = meshgaze(&["sample", "--mesh", s(&mesh), "--gaze", s(&gaze), "--scene", s(&scene),
+        "--samples", "fixations", "--out", s(&tmp.path().join("fix"))]);
+    ok(&o);
+    let err = stderr(&o);
+    assert!(
+        err.contains("fall in fixations") && err.contains("--velocity-threshold (now 30 deg/s)"),
+        "{err}"
     );
 }
 

@@ -137,9 +137,43 @@ pub fn apply_fixations(inputs: &mut Inputs, args: &FixationArgs) -> Result<()> {
         record.counts.samples_raw,
         1e3 * record.counts.mean_duration_s
     );
+    if let Some(w) = fixation_warning(&record) {
+        eprintln!("warning: {w}");
+    }
     inputs.weights = args.duration_weighting.then_some(found.durations);
     inputs.fixations = Some(record);
     Ok(())
+}
+
+/// Below this share of the samples inside fixations, the detection most likely failed: in
+/// free viewing most of the time is spent fixating.
+const MIN_SHARE_IN_FIXATIONS: f64 = 0.3;
+
+/// A warning when few samples fall in fixations, naming the likely cause and the flag to change.
+fn fixation_warning(record: &FixationRecord) -> Option<String> {
+    let c = &record.counts;
+    let share = c.samples_in_fixations as f64 / c.samples_raw.max(1) as f64;
+    if c.samples_raw == 0 || share >= MIN_SHARE_IN_FIXATIONS {
+        return None;
+    }
+    let flag = match record.params.detector {
+        Detector::Ivt => format!(
+            "--velocity-threshold (now {} deg/s)",
+            record.params.velocity_threshold_deg_s
+        ),
+        Detector::Idt => format!(
+            "--dispersion-threshold (now {} deg)",
+            record.params.dispersion_threshold_deg
+        ),
+    };
+    Some(format!(
+        "only {:.0}% of the {} samples fall in fixations ({} found): the tracker's noise is \
+         probably above the detector's threshold; raise {flag} or check the recording \
+         (docs/formats.md, Fixations)",
+        100.0 * share,
+        c.samples_raw,
+        c.fixations
+    ))
 }
 
 /// Per-face hits of one strategy: counts, or duration-weighted sums.
