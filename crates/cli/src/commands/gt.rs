@@ -93,7 +93,7 @@ impl GtArgs {
             ),
             Method::Euclidean => (
                 hcd.iter().filter(|f| f.1).map(|f| f.0).collect(),
-                "they set how HCD evaluates its kernel, and --method euclidean is not HCD",
+                "these set how HCD evaluates its kernel, and --method euclidean is not HCD (drop them, or use --method hcd)",
             ),
             Method::Hcd => match self.hcd_mode {
                 Some(HcdModeArg::Heat) if self.merge_radius_sigmas.is_some() => (
