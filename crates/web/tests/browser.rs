@@ -14,16 +14,22 @@ use meshgaze_mesh::procedural::icosphere;
 use meshgaze_mesh::Mesh;
 use meshgaze_web::{start_viewer, Catalog};
 use serde_json::{json, Value};
-use support::{request, write_obj};
+use support::{request, try_request, write_obj};
 
 const CHROMIUM: &str = "/usr/bin/chromium";
 const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
+
+/// One Chromium at a time: the tests of this file run in parallel threads, and several
+/// software-rendering browsers starting at once on a small machine made chromedriver drop
+/// connections.
+static ONE_BROWSER: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// A chromedriver process and one headless session; both end when dropped.
 struct Browser {
     driver: Child,
     addr: SocketAddr,
     session: String,
+    _turn: std::sync::MutexGuard<'static, ()>,
 }
 
 impl Browser {
@@ -36,25 +42,7 @@ impl Browser {
             );
             return None;
         }
-        let port = TcpListener::bind("127.0.0.1:0")
-            .and_then(|l| l.local_addr())
-            .expect("a free port")
-            .port();
-        let driver = Command::new(CHROMEDRIVER)
-            .arg(format!("--port={port}"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("start chromedriver");
-        let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-        let t0 = Instant::now();
-        while std::net::TcpStream::connect(addr).is_err() {
-            assert!(
-                t0.elapsed() < Duration::from_secs(30),
-                "chromedriver did not start"
-            );
-            std::thread::sleep(Duration::from_millis(100));
-        }
+        let turn = ONE_BROWSER.lock().unwrap_or_else(|e| e.into_inner());
         let caps = json!({"capabilities": {"alwaysMatch": {
             "browserName": "chrome",
             "goog:chromeOptions": {"binary": CHROMIUM, "args": [
@@ -62,17 +50,38 @@ impl Browser {
                 "--window-size=1200,800", "--force-device-scale-factor=1",
                 "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
             ]},
-        }}});
-        let mut b = Browser {
+        }}})
+        .to_string();
+        // A driver that drops the session request (it happens while it is still starting
+        // Chromium) is replaced by a fresh one, twice at most.
+        let mut attempt = 0;
+        let (mut driver, addr, reply) = loop {
+            attempt += 1;
+            let (mut driver, addr) = spawn_driver();
+            match try_request(addr, "POST", "/session", Some(&caps)) {
+                Ok(reply) => break (driver, addr, reply),
+                Err(e) if attempt < 3 => {
+                    eprintln!("chromedriver dropped the session request ({e}); starting another");
+                    let _ = driver.kill();
+                    let _ = driver.wait();
+                }
+                Err(e) => {
+                    let _ = driver.kill();
+                    panic!("chromedriver dropped the session request {attempt} times: {e}");
+                }
+            }
+        };
+        let v = reply.json();
+        let Some(session) = v["value"]["sessionId"].as_str() else {
+            let _ = driver.kill();
+            panic!("no session: {v}");
+        };
+        let b = Browser {
             driver,
             addr,
-            session: String::new(),
+            session: session.to_string(),
+            _turn: turn,
         };
-        let r = b.call("POST", "/session", Some(caps));
-        b.session = r["sessionId"]
-            .as_str()
-            .unwrap_or_else(|| panic!("no session: {r}"))
-            .to_string();
         // Software WebGL on a busy machine: a million-face frame can take seconds.
         b.cmd(
             "POST",
@@ -151,6 +160,30 @@ impl Browser {
                 "parameters": {"pointerType": "mouse"}, "actions": actions}]}),
         );
     }
+}
+
+/// Starts chromedriver on a free port and waits until it accepts connections.
+fn spawn_driver() -> (Child, SocketAddr) {
+    let port = TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port();
+    let driver = Command::new(CHROMEDRIVER)
+        .arg(format!("--port={port}"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start chromedriver");
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let t0 = Instant::now();
+    while std::net::TcpStream::connect(addr).is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "chromedriver did not start"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    (driver, addr)
 }
 
 impl Drop for Browser {

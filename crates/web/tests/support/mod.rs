@@ -34,28 +34,38 @@ impl Reply {
 
 /// Sends one request with `path` exactly as given and reads the whole reply.
 pub fn request(addr: SocketAddr, method: &str, path: &str, body: Option<&str>) -> Reply {
-    let mut s = TcpStream::connect(addr).expect("connect");
-    s.set_read_timeout(Some(Duration::from_secs(300))).unwrap();
+    try_request(addr, method, path, body).unwrap_or_else(|e| panic!("{method} {path}: {e}"))
+}
+
+/// [`request`], with a transport error (refused, reset) returned instead of a panic.
+pub fn try_request(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    body: Option<&str>,
+) -> std::io::Result<Reply> {
+    let mut s = TcpStream::connect(addr)?;
+    s.set_read_timeout(Some(Duration::from_secs(300)))?;
     let body = body.unwrap_or("");
     let head = format!(
         "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\
          Content-Type: application/json\r\nContent-Length: {}\r\n\r\n",
         body.len()
     );
-    s.write_all(head.as_bytes()).unwrap();
-    s.write_all(body.as_bytes()).unwrap();
-    parse(&read_reply(&mut s))
+    s.write_all(head.as_bytes())?;
+    s.write_all(body.as_bytes())?;
+    Ok(parse(&read_reply(&mut s)?))
 }
 
 /// The reply's bytes: up to its `Content-Length`, or to the closing chunk or the end of the
 /// stream (some servers keep the connection open despite `Connection: close`).
-fn read_reply(s: &mut TcpStream) -> Vec<u8> {
+fn read_reply(s: &mut TcpStream) -> std::io::Result<Vec<u8>> {
     let mut raw = Vec::new();
     let mut buf = [0u8; 65536];
     loop {
-        let n = s.read(&mut buf).expect("read reply");
+        let n = s.read(&mut buf)?;
         if n == 0 {
-            return raw;
+            return Ok(raw);
         }
         raw.extend_from_slice(&buf[..n]);
         let Some(split) = raw.windows(4).position(|w| w == b"\r\n\r\n") else {
@@ -67,8 +77,8 @@ fn read_reply(s: &mut TcpStream) -> Vec<u8> {
             .find_map(|l| l.strip_prefix("content-length:"))
             .and_then(|v| v.trim().parse::<usize>().ok());
         match length {
-            Some(len) if raw.len() >= split + 4 + len => return raw,
-            None if head.contains("chunked") && raw.ends_with(b"0\r\n\r\n") => return raw,
+            Some(len) if raw.len() >= split + 4 + len => return Ok(raw),
+            None if head.contains("chunked") && raw.ends_with(b"0\r\n\r\n") => return Ok(raw),
             _ => {}
         }
     }
