@@ -22,10 +22,8 @@ fn demo_mesh(dir: &Path, name: &str, scale: f32) -> PathBuf {
 /// A short simulated recording of the demo scene, shown 0.8 m across: (mesh, recording, scene).
 fn fixture(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
     let mesh = demo_mesh(dir, "demo.ply", 1.0);
-    let sim = dir.join("sim");
-    #[rustfmt::skip]
-    ok(&meshgaze(&["simulate", "--mesh", s(&mesh), "--up-axis", "z", "--observers", "3", "--duration", "4", "--out", s(&sim)]));
-    (mesh, sim.join("recording.csv"), sim.join("scene.toml"))
+    let [gaze, scene, _] = common::simulate(dir, &mesh, "3", "4", &["--up-axis", "z"]);
+    (mesh, gaze, scene)
 }
 
 /// `scene` with its `key = ...` line replaced by `line` (or dropped when `line` is empty),

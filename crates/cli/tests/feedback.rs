@@ -8,22 +8,11 @@ use std::process::{Command, Output};
 mod common;
 use common::{listing, meshgaze, ok, s, stderr};
 
-/// A sphere, and a recording of 3 simulated observers looking at it.
+/// A sphere, and the folder of a recording of 3 simulated observers looking at it.
 fn simulated(dir: &Path) -> (PathBuf, PathBuf) {
     let mesh = common::sphere_ply(dir, 3);
-    let sim = dir.join("sim");
-    ok(&meshgaze(&[
-        "simulate",
-        "--mesh",
-        s(&mesh),
-        "--observers",
-        "3",
-        "--duration",
-        "3",
-        "--out",
-        s(&sim),
-    ]));
-    (mesh, sim)
+    common::simulate(dir, &mesh, "3", "3", &[]);
+    (mesh, dir.join("sim"))
 }
 
 /// `meshgaze run` on the simulation, with `extra` flags.

@@ -33,39 +33,11 @@ fn sphere_with_isolated(dir: &Path, extra: usize) -> PathBuf {
     p
 }
 
-/// `simulate` on `mesh` into `dir/sim` with `extra` flags: (recording, scene, truth).
-fn simulate_with(
-    dir: &Path,
-    mesh: &Path,
-    observers: &str,
-    duration: &str,
-    extra: &[&str],
-) -> [PathBuf; 3] {
-    let sim = dir.join("sim");
-    let mut a = vec![
-        "simulate",
-        "--mesh",
-        s(mesh),
-        "--observers",
-        observers,
-        "--duration",
-        duration,
-    ];
-    a.extend(extra);
-    a.extend(["--out", s(&sim)]);
-    ok(&meshgaze(&a));
-    ["recording.csv", "scene.toml", "truth.npy"].map(|f| sim.join(f))
-}
-
-fn simulate(dir: &Path, mesh: &Path, observers: &str, duration: &str) -> [PathBuf; 3] {
-    simulate_with(dir, mesh, observers, duration, &[])
-}
-
 #[test]
 fn sample_writes_masks_that_hold_every_hit_and_no_isolated_vertex() {
     let tmp = tempfile::tempdir().unwrap();
     let mesh = sphere_with_isolated(tmp.path(), 5);
-    let [gaze, scene, _] = simulate(tmp.path(), &mesh, "2", "2");
+    let [gaze, scene, _] = common::simulate(tmp.path(), &mesh, "2", "2", &[]);
     let out = tmp.path().join("hits");
     #[rustfmt::skip]
     ok(&meshgaze(&["sample", "--mesh", s(&mesh), "--gaze", s(&gaze), "--scene", s(&scene), "--out", s(&out)]));
@@ -180,7 +152,7 @@ fn bunny_isolated_vertices_are_reported() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let [gaze, scene, truth] = simulate(tmp.path(), &bunny, "4", "6");
+    let [gaze, scene, truth] = common::simulate(tmp.path(), &bunny, "4", "6", &[]);
     let run = tmp.path().join("run");
     #[rustfmt::skip]
     ok(&meshgaze(&["run", "--mesh", s(&bunny), "--gaze", s(&gaze), "--scene", s(&scene), "--method", "euclidean", "--out", s(&run)]));
@@ -209,7 +181,7 @@ fn fixations_are_cast_recorded_and_duration_weighted() {
     let tmp = tempfile::tempdir().unwrap();
     let mesh = sphere_with_isolated(tmp.path(), 0);
     // Tracker noise well below the detectors' thresholds (0.05 deg per axis).
-    let [gaze, scene, _] = simulate_with(tmp.path(), &mesh, "2", "4", &["--noise-deg", "0.05"]);
+    let [gaze, scene, _] = common::simulate(tmp.path(), &mesh, "2", "4", &["--noise-deg", "0.05"]);
     let base = ["--mesh", s(&mesh), "--gaze", s(&gaze), "--scene", s(&scene)];
     let run = |extra: &[&str], out: &Path| {
         let mut a = vec!["sample"];
@@ -293,7 +265,7 @@ fn fixations_lost_in_tracker_noise_are_warned_about() {
     let tmp = tempfile::tempdir().unwrap();
     let mesh = sphere_with_isolated(tmp.path(), 0);
     // The simulator's default noise, 0.5 deg per axis: about 80 deg/s between samples at 90 Hz.
-    let [gaze, scene, _] = simulate_with(tmp.path(), &mesh, "2", "4", &[]);
+    let [gaze, scene, _] = common::simulate(tmp.path(), &mesh, "2", "4", &[]);
     #[rustfmt::skip]
     let o = meshgaze(&["sample", "--mesh", s(&mesh), "--gaze", s(&gaze), "--scene", s(&scene),
         "--samples", "fixations", "--out", s(&tmp.path().join("fix"))]);

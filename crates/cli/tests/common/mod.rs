@@ -51,6 +51,31 @@ pub fn sphere_ply(dir: &Path, subdivisions: u32) -> PathBuf {
     p
 }
 
+/// `meshgaze simulate` of `observers` x `duration` s on `mesh` into `dir/sim`, with `extra`
+/// flags: the paths of its recording, scene and truth.
+pub fn simulate(
+    dir: &Path,
+    mesh: &Path,
+    observers: &str,
+    duration: &str,
+    extra: &[&str],
+) -> [PathBuf; 3] {
+    let sim = dir.join("sim");
+    let mut a = vec![
+        "simulate",
+        "--mesh",
+        s(mesh),
+        "--observers",
+        observers,
+        "--duration",
+        duration,
+    ];
+    a.extend(extra);
+    a.extend(["--out", s(&sim)]);
+    ok(&meshgaze(&a));
+    ["recording.csv", "scene.toml", "truth.npy"].map(|f| sim.join(f))
+}
+
 /// The names of the entries of `dir`, sorted.
 pub fn listing(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
