@@ -1,5 +1,6 @@
 // Drives MeshgazeRecorder through a scripted two-trial session against the UnityEngine stub and
-// writes recording.csv and scenes/ into the folder given as the first argument. The Rust test
+// writes recording.csv and scenes/ into the folder given as the first argument, with
+// rendered.csv: the stimulus' pose at each frame of its trial. The Rust test
 // crates/cli/tests/unity.rs builds and runs this program and checks what it wrote; the scenario's
 // constants are repeated there. Also checks the XR input provider and the recorder's refusals;
 // exits 1 on a failed check.
@@ -146,6 +147,8 @@ static class SessionTest
         Check(rec.Recording, "the session starts in Start()");
         string partial = Path.Combine(dir, "recording.csv.partial");
 
+        var rendered = new StreamWriter(Path.Combine(dir, "rendered.csv"));
+        rendered.WriteLine("stimulus,time,px,py,pz,qx,qy,qz,qw");
         for (int k = 0; k <= TrialBEnd; k++)
         {
             Frame(k, head, turntables);
@@ -182,8 +185,20 @@ static class SessionTest
                 rec.BeginTrial("box_b", b.transform, turnB);
             }
             if (k == TrialBEnd) rec.EndTrial();
+            // The pose the stimulus is rendered at this frame, for the Rust test to compare with
+            // the scene file's reading of the recorded yaw.
+            Transform shown = k >= TrialAStart && k <= TrialAEnd ? a.transform
+                            : k >= TrialBStart && k <= TrialBEnd ? b.transform : null;
+            if (shown != null)
+            {
+                Vector3 p = shown.position;
+                Quaternion q = shown.rotation;
+                rendered.WriteLine(shown.name + "," + CanonicalCsvWriter.D(Time.unscaledTimeAsDouble) + "," +
+                                   string.Join(",", Array.ConvertAll(new[] { p.x, p.y, p.z, q.x, q.y, q.z, q.w }, CanonicalCsvWriter.F)));
+            }
             MonoBehaviour.SendMessageTo(rec, "LateUpdate");
         }
+        rendered.Close();
         MonoBehaviour.SendMessageTo(rec, "OnApplicationQuit");
         Check(!rec.Recording, "the session ends on quit");
         Check(File.Exists(Path.Combine(dir, "recording.csv")) && !File.Exists(partial), "recording.csv is renamed into place");
