@@ -15,6 +15,7 @@ use glam::{DQuat, DVec3};
 use meshgaze_export::read_npy_u32;
 use meshgaze_gaze::{Recording, Scene};
 use meshgaze_mesh::io::{load, LoadOptions};
+use meshgaze_mesh::Mesh;
 
 // The scenario of integrations/unity/Tests~/SessionTest.cs, in Unity's frame and conventions.
 const FRAME_RATE: f64 = 90.0;
@@ -193,6 +194,15 @@ fn run_session(dir: &Path) -> Option<PathBuf> {
     Some(dir.join("session"))
 }
 
+/// A mesh file with its faces wound as written (as `--keep-orientation` casts it).
+fn load_as_written(path: &Path) -> Mesh {
+    let options = LoadOptions {
+        keep_orientation: true,
+        ..Default::default()
+    };
+    load(path, &options).unwrap().0
+}
+
 fn near(a: DVec3, b: DVec3, tol: f64, what: &str) {
     assert!((a - b).length() < tol, "{what}: {a} vs {b}");
 }
@@ -329,14 +339,7 @@ fn the_unity_recorder_writes_rows_and_scenes_that_meshgaze_casts_as_scripted() {
 
     // The exported box: the file's vertices are the Unity ones with z mirrored, faces facing out.
     let (half, centre) = (v(BOX.0), v(BOX.1));
-    let (boxed, _) = load(
-        &session.join("scenes/box_b.obj"),
-        &LoadOptions {
-            keep_orientation: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let boxed = load_as_written(&session.join("scenes/box_b.obj"));
     assert_eq!((boxed.positions.len(), boxed.faces.len()), (8, 12));
     for (j, p) in boxed.positions.iter().enumerate() {
         let sign = |bit: usize| if j & bit != 0 { 1.0 } else { -1.0 };
@@ -375,14 +378,7 @@ fn the_unity_recorder_writes_rows_and_scenes_that_meshgaze_casts_as_scripted() {
             "--out",
             s(&out),
         ]));
-        let (mesh, _) = load(
-            &meshes[k],
-            &LoadOptions {
-                keep_orientation: true,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let mesh = load_as_written(&meshes[k]);
         let positions: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
         let mut want = vec![0u32; mesh.faces.len()];
         let mut valid = 0;
