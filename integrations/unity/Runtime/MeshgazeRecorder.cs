@@ -73,7 +73,7 @@ namespace Meshgaze.Recorder
         string trialName;
         double trialStart;
         MeshgazeTurntable trialTurntable;
-        bool reportedNoHead;
+        bool reportedNoHead, reportedNoProvider;
 
         void Start()
         {
@@ -187,10 +187,16 @@ namespace Meshgaze.Recorder
             };
             Vector3 p = d.position;
             Quaternion q = d.rotation;
-            bool finite = !(float.IsNaN(p.x + p.y + p.z + q.x + q.y + q.z + q.w + d.turntableSpeedDegPerSecond + d.turntableStartYawDeg)
-                            || float.IsInfinity(p.x + p.y + p.z + d.turntableSpeedDegPerSecond + d.turntableStartYawDeg));
-            if (!finite) throw new ArgumentException("stimulus '" + name + "' has a non-finite pose or turntable");
+            if (!Finite(p.x, p.y, p.z, q.x, q.y, q.z, q.w, d.turntableSpeedDegPerSecond, d.turntableStartYawDeg))
+                throw new ArgumentException("stimulus '" + name + "' has a non-finite pose or turntable");
             return d;
+        }
+
+        static bool Finite(params float[] values)
+        {
+            foreach (float v in values)
+                if (float.IsNaN(v) || float.IsInfinity(v)) return false;
+            return true;
         }
 
         void LateUpdate()
@@ -220,6 +226,12 @@ namespace Meshgaze.Recorder
             }
             history.Add(now, head.position, head.rotation);
             buffer.Clear();
+            if (GazeProvider == null)
+            {
+                if (!reportedNoProvider) Debug.LogError("meshgaze: the recorder has no gaze provider; nothing is recorded");
+                reportedNoProvider = true;
+                return;
+            }
             GazeProvider.Poll(now, buffer);
             if (!InTrial) return;
             var nan = new Vector3(float.NaN, float.NaN, float.NaN);

@@ -159,6 +159,9 @@ static class SessionTest
                 a.transform.localScale = new Vector3(0.6f, 0.6f, 0.61f);
                 ExpectThrows<ArgumentException>(() => rec.BeginTrial("sphere_a", a.transform, turnA), "a non-uniform scale");
                 a.transform.localScale = new Vector3(0.6f, 0.6f, 0.6f);
+                a.transform.position = new Vector3(float.NaN, 0f, 0f);
+                ExpectThrows<ArgumentException>(() => rec.BeginTrial("sphere_a", a.transform, turnA), "a NaN position");
+                a.transform.position = CentreA;
                 // The icosphere given to meshgaze is the file Unity imported (x negated by the importer).
                 rec.BeginTrial("sphere_a", a.transform, turnA, MeshgazeRecorder.MeshAxes.ImportedRightHanded);
                 ExpectThrows<InvalidOperationException>(() => rec.BeginTrial("box_b", b.transform, turnB), "a trial inside a trial");
