@@ -5,6 +5,7 @@
 
 pub mod catalog;
 pub mod files;
+pub mod study;
 pub mod viewer;
 
 mod assets;

@@ -17,4 +17,5 @@ pub mod run;
 pub mod sample;
 pub mod simulate;
 pub mod study;
+pub mod study_report;
 pub mod view;

@@ -27,6 +27,8 @@ enum Study {
     Ablation(Box<AblationArgs>),
     /// Table 2: VCS and SRS coverage by face-count bucket.
     Coverage(Box<CoverageArgs>),
+    /// The subjective study's statistics from its database: report.md, report.json, figures.
+    Report(Box<super::study_report::ReportArgs>),
 }
 
 #[derive(clap::Args)]
@@ -108,6 +110,7 @@ pub fn run(args: Args) -> Result<()> {
     match args.study {
         Study::Ablation(a) => ablation(*a),
         Study::Coverage(a) => coverage(*a),
+        Study::Report(a) => super::study_report::run(*a),
     }
 }
 
