@@ -79,21 +79,26 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
     (be(16), be(20))
 }
 
+/// Runs `study report --db db --out out extra...`.
+fn report(db: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["study", "report", "--db", s(db), "--out", s(out)];
+    args.extend(extra);
+    meshgaze(&args)
+}
+
+/// The stderr of a report run that must fail.
+fn refused(db: &Path, out: &Path, extra: &[&str]) -> String {
+    let o = report(db, out, extra);
+    assert!(!o.status.success(), "{extra:?} succeeded");
+    stderr(&o)
+}
+
 #[test]
 fn report_end_to_end() {
     let tmp = tempfile::tempdir().unwrap();
     let (db, _) = study_db(tmp.path());
     let out = tmp.path().join("report");
-    let stdout = ok(&meshgaze(&[
-        "study",
-        "report",
-        "--db",
-        s(&db),
-        "--out",
-        s(&out),
-        "--bootstrap",
-        "300",
-    ]));
+    let stdout = ok(&report(&db, &out, &["--bootstrap", "300"]));
     assert!(
         stdout.contains("VCS + HCD vs SRS + Euclidean: 14 answers from 2 raters"),
         "{stdout}"
@@ -152,19 +157,8 @@ fn report_end_to_end() {
     );
 
     // A non-empty --out is refused, replaced whole with --force; --interval overrides.
-    let again = meshgaze(&["study", "report", "--db", s(&db), "--out", s(&out)]);
-    assert!(!again.status.success() && stderr(&again).contains("--force"));
-    ok(&meshgaze(&[
-        "study",
-        "report",
-        "--db",
-        s(&db),
-        "--out",
-        s(&out),
-        "--force",
-        "--interval",
-        "-0.5,0.25",
-    ]));
+    assert!(refused(&db, &out, &[]).contains("--force"));
+    ok(&report(&db, &out, &["--force", "--interval", "-0.5,0.25"]));
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(json["parameters"]["interval_source"], "flag");
@@ -177,57 +171,31 @@ fn report_refuses_what_it_cannot_trust() {
     let tmp = tempfile::tempdir().unwrap();
     let (db, conn) = study_db(tmp.path());
     let out = tmp.path().join("report");
+    let empty = tmp.path().join("empty.sqlite");
+    write_db(&empty, CONFIG, &[]).unwrap();
     // Answer 4 with its corrected score flipped, as a server with the polarity wrong would store.
     conn.execute("UPDATE answers SET corrected = -corrected WHERE id = 4", ())
         .expect("the update runs");
-    let o = meshgaze(&["study", "report", "--db", s(&db), "--out", s(&out)]);
-    assert!(!o.status.success());
-    let e = stderr(&o);
+    let e = refused(&db, &out, &[]);
     assert!(
         e.contains("answer id 4 (rater 'P01', trial 'igea')") && e.contains("disagrees"),
         "{e}"
     );
-    assert!(!out.exists(), "nothing is written");
-    let o = meshgaze(&[
-        "study",
-        "report",
-        "--db",
-        s(&tmp.path().join("none.sqlite")),
-        "--out",
-        s(&out),
-    ]);
-    assert!(
-        stderr(&o).contains("no such study database"),
-        "{}",
-        stderr(&o)
-    );
-    let empty = tmp.path().join("empty.sqlite");
-    write_db(&empty, CONFIG, &[]).unwrap();
-    let o = meshgaze(&["study", "report", "--db", s(&empty), "--out", s(&out)]);
-    assert!(stderr(&o).contains("no answers yet"), "{}", stderr(&o));
-    let o = meshgaze(&[
-        "study",
-        "report",
-        "--db",
-        s(&db),
-        "--out",
-        s(&out),
-        "--interval",
-        "0.7,0.2",
-    ]);
-    assert!(stderr(&o).contains("low <= high"), "{}", stderr(&o));
-    for bad in ["0.3", "0.3,x", "0.1,0.2,0.3"] {
-        let o = meshgaze(&[
-            "study",
-            "report",
-            "--db",
-            s(&db),
-            "--out",
-            s(&out),
-            "--interval",
-            bad,
-        ]);
-        assert!(stderr(&o).contains("LOW,HIGH"), "{bad}: {}", stderr(&o));
+    conn.execute("UPDATE answers SET corrected = -corrected WHERE id = 4", ())
+        .expect("the update runs");
+    let none = tmp.path().join("none.sqlite");
+    for (db, extra, why) in [
+        (&none, &[][..], "no such study database"),
+        (&empty, &[], "no answers yet"),
+        (&db, &["--interval", "0.7,0.2"], "low <= high"),
+        (&db, &["--interval", "0.3"], "LOW,HIGH"),
+        (&db, &["--interval", "0.3,x"], "LOW,HIGH"),
+        (&db, &["--interval", "0.1,0.2,0.3"], "LOW,HIGH"),
+        (&db, &["--confidence", "1.5"], "confidence in (0, 1)"),
+    ] {
+        let e = refused(db, &out, extra);
+        assert!(e.contains(why), "{extra:?}: {e}");
     }
-    assert!(!out.exists());
+    assert!(!out.exists(), "nothing is written");
+    assert!(!none.exists(), "the database is never created");
 }

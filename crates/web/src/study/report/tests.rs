@@ -328,48 +328,49 @@ fn refuses_bad_databases_with_the_row_named() {
     let dir = tempfile::tempdir().unwrap();
     let path = db_with(dir.path(), &answers(5), CONFIG);
     let conn = rusqlite::Connection::open(&path).unwrap();
-    conn.execute("UPDATE answers SET corrected = -corrected WHERE id = 3", [])
-        .unwrap();
-    let e = load(&path).unwrap_err().to_string();
-    assert!(
-        e.contains("answer id 3 (rater 'r2', trial 'mesh2#0')") && e.contains("disagrees"),
-        "{e}"
-    );
-    conn.execute("UPDATE answers SET corrected = -corrected WHERE id = 3", [])
-        .unwrap();
-    conn.execute("UPDATE answers SET right_method = 'B' WHERE id = 2", [])
-        .unwrap();
-    let e = load(&path).unwrap_err().to_string();
-    assert!(
-        e.contains("answer id 2") && e.contains("both sides show method B"),
-        "{e}"
-    );
-    conn.execute("UPDATE answers SET left_method = 'C' WHERE id = 2", [])
-        .unwrap();
-    assert!(load(&path)
-        .unwrap_err()
-        .to_string()
-        .contains("neither 'A' nor 'B'"));
+    // Each change is undone by the next line's `undo` before the following one.
+    let cases = [
+        (
+            "UPDATE answers SET corrected = -corrected WHERE id = 3",
+            "UPDATE answers SET corrected = -corrected WHERE id = 3",
+            "answer id 3 (rater 'r2', trial 'mesh2#0'): corrected = ",
+        ),
+        (
+            "UPDATE answers SET right_method = 'B' WHERE id = 2",
+            "UPDATE answers SET right_method = 'A' WHERE id = 2",
+            "answer id 2 (rater 'r1', trial 'mesh1#0'): both sides show method B",
+        ),
+        (
+            "UPDATE answers SET left_method = 'C' WHERE id = 2",
+            "UPDATE answers SET left_method = 'B' WHERE id = 2",
+            "side 'C' is neither 'A' nor 'B'",
+        ),
+        (
+            "UPDATE answers SET mesh = 'cow' WHERE id = 5",
+            "UPDATE answers SET mesh = 'mesh1' WHERE id = 5",
+            "answer id 5 (rater 'r0', trial 'mesh1#0'): mesh 'cow' but the trial's mesh is 'mesh1'",
+        ),
+        (
+            "UPDATE study SET value = '2' WHERE key = 'schema_version'",
+            "UPDATE study SET value = '1' WHERE key = 'schema_version'",
+            "schema_version 2, this meshgaze reads 1",
+        ),
+    ];
+    for (change, undo, want) in cases {
+        conn.execute(change, []).unwrap();
+        let e = load(&path).unwrap_err().to_string();
+        assert!(e.contains(want), "{change}: {e}");
+        conn.execute(undo, []).unwrap();
+        assert!(load(&path).is_ok(), "{undo}");
+    }
     conn.execute("DELETE FROM answers", []).unwrap();
     let data = load(&path).unwrap();
-    let e = build(&data, &path, &ReportParams::default())
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("no answers yet"), "{e}");
-    conn.execute(
-        "UPDATE study SET value = '2' WHERE key = 'schema_version'",
-        [],
-    )
-    .unwrap();
-    assert!(load(&path)
-        .unwrap_err()
-        .to_string()
-        .contains("schema_version 2"));
-    assert!(load(&dir.path().join("none.sqlite"))
-        .unwrap_err()
-        .to_string()
-        .contains("no such study database"));
-    assert!(!dir.path().join("none.sqlite").exists());
+    let e = build(&data, &path, &ReportParams::default()).unwrap_err();
+    assert!(e.to_string().contains("no answers yet"), "{e}");
+    let none = dir.path().join("none.sqlite");
+    let e = load(&none).unwrap_err();
+    assert!(e.to_string().contains("no such study database"), "{e}");
+    assert!(!none.exists());
     for (bad, why) in [
         (r#"{"methods": ["A"]}"#, "two names"),
         (r#"{"methods": ["A", "A"]}"#, "twice"),
