@@ -373,6 +373,9 @@ pub const KDE_GRID: usize = 4000;
 
 /// Counts of `x` in `bins` equal bins over [-1, 1]; the last bin is closed, so +1 counts.
 pub fn histogram(x: &[f64], bins: usize) -> Vec<usize> {
+    if bins == 0 {
+        return Vec::new();
+    }
     let mut counts = vec![0usize; bins];
     let width = (SCALE[1] - SCALE[0]) / bins as f64;
     for &v in x {
