@@ -20,7 +20,7 @@ pub use ablation::{discover, StudyMesh};
 pub use figure::qualitative;
 pub use params::{AblationParams, CoverageParams};
 pub use report::table2_markdown;
-pub use resample::{random_halves, stream};
+pub use resample::{bootstrap, percentile_interval, quantile_sorted, random_halves, stream};
 pub use runner::{run_ablation, run_coverage, FigureFn, Progress, Silent};
 
 /// Why a study could not run.

@@ -47,25 +47,31 @@ pub fn mean(values: &[f64]) -> Option<f64> {
     (!finite.is_empty()).then(|| finite.iter().sum::<f64>() / finite.len() as f64)
 }
 
+/// The `p` quantile of ascending `sorted` values by linear interpolation between order
+/// statistics (Hyndman and Fan's type 7, NumPy's default); NaN for no values.
+pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
+    let Some(last) = sorted.len().checked_sub(1) else {
+        return f64::NAN;
+    };
+    let x = p * last as f64;
+    let (i, f) = (x.floor() as usize, x - x.floor());
+    if i < last {
+        sorted[i] * (1.0 - f) + sorted[i + 1] * f
+    } else {
+        sorted[last]
+    }
+}
+
 /// The central `level` percentile interval of the finite values (e.g. 0.95 -> [2.5%, 97.5%]),
-/// by linear interpolation between order statistics; `None` with fewer than two values.
+/// by [`quantile_sorted`]; `None` with fewer than two values.
 pub fn percentile_interval(values: &[f64], level: f64) -> Option<[f64; 2]> {
     let mut v: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
     if v.len() < 2 {
         return None;
     }
     v.sort_by(f64::total_cmp);
-    let q = |p: f64| {
-        let x = p * (v.len() - 1) as f64;
-        let (i, f) = (x.floor() as usize, x - x.floor());
-        if i + 1 < v.len() {
-            v[i] * (1.0 - f) + v[i + 1] * f
-        } else {
-            v[i]
-        }
-    };
     let tail = (1.0 - level) / 2.0;
-    Some([q(tail), q(1.0 - tail)])
+    Some([quantile_sorted(&v, tail), quantile_sorted(&v, 1.0 - tail)])
 }
 
 /// A bootstrap interval for `estimate`: the central `level` percentile interval of the

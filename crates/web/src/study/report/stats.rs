@@ -3,8 +3,8 @@
 //! Gaussian kernel density estimate reflected at the ends of the scale, and seeded bootstrap
 //! percentile intervals over answers and over raters (on meshgaze-study's seeded streams).
 
-use meshgaze_study::stream;
-use rand::Rng;
+use meshgaze_study::{bootstrap, percentile_interval, quantile_sorted, stream};
+use rand_pcg::Pcg64;
 use serde::Serialize;
 
 /// Location, spread and shares of a set of scores.
@@ -62,20 +62,12 @@ pub fn sample_sd(x: &[f64]) -> f64 {
     (x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
 }
 
-/// The `p` quantile by linear interpolation between order statistics (Hyndman and Fan's type
-/// 7, NumPy's default); NaN for no scores.
+/// The `p` quantile by linear interpolation between order statistics (type 7, NumPy's
+/// default); NaN for no scores.
 pub fn quantile(x: &[f64], p: f64) -> f64 {
-    if x.is_empty() {
-        return f64::NAN;
-    }
     let mut v = x.to_vec();
     v.sort_by(f64::total_cmp);
-    let h = p * (v.len() - 1) as f64;
-    let (i, f) = (h.floor() as usize, h - h.floor());
-    match v.get(i + 1) {
-        Some(next) => v[i] + f * (next - v[i]),
-        None => v[i],
-    }
+    quantile_sorted(&v, p)
 }
 
 /// The two-sided sign test of "positive and negative scores are equally likely".
@@ -405,18 +397,8 @@ pub struct Bootstrap {
 }
 
 /// `k` indices of `0..n` drawn with replacement (empty for `n` = 0).
-fn draw(n: usize, k: usize, rng: &mut impl Rng) -> Vec<usize> {
-    if n == 0 {
-        return Vec::new();
-    }
-    (0..k).map(|_| rng.random_range(0..n)).collect()
-}
-
-/// The central `level` percentile interval of `replicates` ([2.5%, 97.5%] for 0.95), by the
-/// same interpolation as [`quantile`]; `None` with fewer than two replicates.
-pub fn percentile_interval(replicates: &[f64], level: f64) -> Option<[f64; 2]> {
-    let tail = (1.0 - level) / 2.0;
-    (replicates.len() >= 2).then(|| [quantile(replicates, tail), quantile(replicates, 1.0 - tail)])
+fn draw(n: usize, k: usize, rng: &mut Pcg64) -> Vec<usize> {
+    bootstrap(&(0..n).collect::<Vec<_>>(), k, rng)
 }
 
 /// Random-stream ids of the resampling schemes, so that each has its own numbers.
