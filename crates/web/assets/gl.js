@@ -121,6 +121,26 @@ class OrbitCamera {
   }
 }
 
+// Centre and radius of the bounding box of packed xyz positions.
+function bounds(p) {
+  const lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
+  for (let i = 0; i < p.length; i += 3) {
+    for (let k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], p[i + k]); hi[k] = Math.max(hi[k], p[i + k]); }
+  }
+  const center = [0, 1, 2].map((k) => (lo[k] + hi[k]) / 2);
+  return { center, radius: Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) / 2 || 1 };
+}
+
+// The largest finite value of a map; values that are not finite become 0 in place.
+function finiteMax(values) {
+  let max = 0;
+  for (let i = 0; i < values.length; i++) {
+    if (!Number.isFinite(values[i])) values[i] = 0;
+    else if (values[i] > max) max = values[i];
+  }
+  return max;
+}
+
 // Area-weighted vertex normals (the cross products are twice the face areas).
 function vertexNormals(pos, idx) {
   const n = new Float32Array(pos.length);

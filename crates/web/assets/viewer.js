@@ -57,24 +57,10 @@ function map(id) {
     state.maps[id] = (async () => {
       const r = await fetchOk(`/api/maps/${id}`);
       const values = new Float32Array(await r.arrayBuffer());
-      let max = 0;
-      for (let i = 0; i < values.length; i++) {
-        if (!Number.isFinite(values[i])) values[i] = 0;
-        else if (values[i] > max) max = values[i];
-      }
-      return { id, values, max, domain: r.headers.get("x-meshgaze-domain") };
+      return { id, values, max: finiteMax(values), domain: r.headers.get("x-meshgaze-domain") };
     })();
   }
   return state.maps[id];
-}
-
-function bounds(p) {
-  const lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
-  for (let i = 0; i < p.length; i += 3) {
-    for (let k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], p[i + k]); hi[k] = Math.max(hi[k], p[i + k]); }
-  }
-  const center = [0, 1, 2].map((k) => (lo[k] + hi[k]) / 2);
-  return { center, radius: Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) / 2 || 1 };
 }
 
 // Shows the ticked maps side by side; cameras carry over where views stay.

@@ -5,7 +5,7 @@ use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 
 /// Name, content type and contents of every asset.
-const ASSETS: [(&str, &str, &str); 4] = [
+const ASSETS: [(&str, &str, &str); 7] = [
     (
         "index.html",
         "text/html; charset=utf-8",
@@ -25,6 +25,21 @@ const ASSETS: [(&str, &str, &str); 4] = [
         "gl.js",
         "text/javascript; charset=utf-8",
         include_str!("../assets/gl.js"),
+    ),
+    (
+        "study.html",
+        "text/html; charset=utf-8",
+        include_str!("../assets/study.html"),
+    ),
+    (
+        "study.css",
+        "text/css; charset=utf-8",
+        include_str!("../assets/study.css"),
+    ),
+    (
+        "study.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../assets/study.js"),
     ),
 ];
 

@@ -166,7 +166,7 @@ async fn catalog(State(v): State<Arc<Viewer>>) -> Response {
 
 /// Every colormap as `COLORMAP_STOPS` RGB triples in [0, 1], sampled from meshgaze-map so the
 /// page and the PNG figures share one definition.
-async fn colormaps() -> Response {
+pub(crate) async fn colormaps() -> Response {
     let all = [
         ("jet", Colormap::Jet),
         ("turbo", Colormap::Turbo),
@@ -212,9 +212,14 @@ struct MeshInfo {
 }
 
 async fn mesh_info(State(v): State<Arc<Viewer>>, UrlPath(id): UrlPath<String>) -> Response {
-    let Some(id) = id_in(&id, v.catalog.meshes.len()) else {
-        return not_found("mesh");
-    };
+    match id_in(&id, v.catalog.meshes.len()) {
+        Some(id) => mesh_info_of(v, id).await,
+        None => not_found("mesh"),
+    }
+}
+
+/// Vertex and face counts of mesh `id` (an index into the catalog), loading it on first use.
+pub(crate) async fn mesh_info_of(v: Arc<Viewer>, id: usize) -> Response {
     let texture = v.catalog.meshes[id].texture.is_some();
     match blocking(move || v.mesh(id)).await {
         Some(Ok(m)) => Json(MeshInfo {
@@ -237,9 +242,14 @@ async fn mesh_part(
     State(v): State<Arc<Viewer>>,
     UrlPath((id, part)): UrlPath<(String, String)>,
 ) -> Response {
-    let Some(id) = id_in(&id, v.catalog.meshes.len()) else {
-        return not_found("mesh");
-    };
+    match id_in(&id, v.catalog.meshes.len()) {
+        Some(id) => mesh_part_of(v, id, &part).await,
+        None => not_found("mesh"),
+    }
+}
+
+/// `positions`, `faces`, `uvs` or `texture` of mesh `id` (an index into the catalog).
+pub(crate) async fn mesh_part_of(v: Arc<Viewer>, id: usize, part: &str) -> Response {
     if part == "texture" {
         return texture(&v.catalog.meshes[id]).await;
     }
@@ -248,7 +258,7 @@ async fn mesh_part(
         Some(Err(e)) => return unprocessable(e),
         None => return unprocessable("the mesh could not be loaded".into()),
     };
-    match part.as_str() {
+    match part {
         "positions" => binary(m.positions.clone()),
         "faces" => binary(m.indices.clone()),
         "uvs" => m
@@ -274,9 +284,14 @@ async fn texture(entry: &MeshEntry) -> Response {
 }
 
 async fn map_values(State(v): State<Arc<Viewer>>, UrlPath(id): UrlPath<String>) -> Response {
-    let Some(id) = id_in(&id, v.catalog.maps.len()) else {
-        return not_found("map");
-    };
+    match id_in(&id, v.catalog.maps.len()) {
+        Some(id) => map_values_of(v, id).await,
+        None => not_found("map"),
+    }
+}
+
+/// The values of map `id` (an index into the catalog) with their domain in a header.
+pub(crate) async fn map_values_of(v: Arc<Viewer>, id: usize) -> Response {
     match blocking(move || v.map(id)).await {
         Some(Ok(m)) => {
             let mut r = binary(m.values.clone());

@@ -1,5 +1,6 @@
 //! `meshgaze study`: the reproducible studies of docs/results.md. `ablation` regenerates the
-//! paper's Table 1 on real attention fields through the simulator; `coverage` its Table 2.
+//! paper's Table 1 on real attention fields through the simulator; `coverage` its Table 2;
+//! `init` and `serve` run the subjective study in the browser.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -15,6 +16,9 @@ use super::common::{secs, SamplingArgs};
 use super::gt::GtArgs;
 use super::simulate::SimulatorArgs;
 
+#[path = "study_serve.rs"]
+mod study_serve;
+
 #[derive(clap::Args)]
 pub struct Args {
     #[command(subcommand)]
@@ -27,6 +31,10 @@ enum Study {
     Ablation(Box<AblationArgs>),
     /// Table 2: VCS and SRS coverage by face-count bucket.
     Coverage(Box<CoverageArgs>),
+    /// The subjective study's trial set (study.toml) from ablation or compare output folders.
+    Init(study_serve::InitArgs),
+    /// The double-blind preference study in the browser, answers in SQLite.
+    Serve(study_serve::ServeArgs),
 }
 
 #[derive(clap::Args)]
@@ -108,6 +116,8 @@ pub fn run(args: Args) -> Result<()> {
     match args.study {
         Study::Ablation(a) => ablation(*a),
         Study::Coverage(a) => coverage(*a),
+        Study::Init(a) => study_serve::init(a),
+        Study::Serve(a) => study_serve::serve(a),
     }
 }
 

@@ -1,0 +1,9 @@
+//! The paper's subjective study: `study init` builds the trial set from output folders
+//! ([`init`], [`config`]), `study serve` runs the double-blind double-stimulus protocol
+//! ([`server`], [`trials`]) and stores every answer at once in SQLite ([`db`]).
+
+pub mod config;
+pub mod db;
+pub mod init;
+pub mod server;
+pub mod trials;
