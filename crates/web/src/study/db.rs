@@ -372,14 +372,9 @@ mod tests {
             .iter()
             .map(|a| (a.trial.as_str(), a.left_method.as_str(), a.raw, a.corrected))
             .collect();
-        assert_eq!(
-            rows,
-            [
-                ("ball", "A", -0.5, 0.5),
-                ("ball#2", "B", 1.0, 1.0)
-            ]
-        );
-        let mode: String = c
+        assert_eq!(rows, [("ball", "A", -0.5, 0.5), ("ball#2", "B", 1.0, 1.0)]);
+        let mode: String = Connection::open(&path)
+            .unwrap()
             .query_row("PRAGMA journal_mode", [], |r| r.get(0))
             .unwrap();
         assert_eq!(mode, "wal");

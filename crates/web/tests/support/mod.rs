@@ -10,6 +10,8 @@ use std::time::Duration;
 
 use meshgaze_mesh::Mesh;
 
+pub mod study;
+
 pub struct Reply {
     pub status: u16,
     pub headers: Vec<(String, String)>,
@@ -44,12 +46,23 @@ pub fn try_request(
     path: &str,
     body: Option<&str>,
 ) -> std::io::Result<Reply> {
+    try_request_with(addr, method, path, body, "")
+}
+
+/// [`try_request`] with extra header lines (each ending in `\r\n`), e.g. a `Cookie:`.
+pub fn try_request_with(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    body: Option<&str>,
+    extra: &str,
+) -> std::io::Result<Reply> {
     let mut s = TcpStream::connect(addr)?;
     s.set_read_timeout(Some(Duration::from_secs(300)))?;
     let body = body.unwrap_or("");
     let head = format!(
         "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\
-         Content-Type: application/json\r\nContent-Length: {}\r\n\r\n",
+         Content-Type: application/json\r\nContent-Length: {}\r\n{extra}\r\n",
         body.len()
     );
     s.write_all(head.as_bytes())?;
