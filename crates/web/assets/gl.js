@@ -270,6 +270,12 @@ class Renderer {
     gl.enableVertexAttribArray(loc);
     gl.vertexAttribPointer(loc, size, gl.FLOAT, false, 0, 0);
   }
+  // RGBA of the drawing buffer at CSS pixel (x, y) from the canvas's top left.
+  pixel(x, y) {
+    const gl = this.gl, c = gl.canvas, dpr = c.width / c.clientWidth, px = new Uint8Array(4);
+    gl.readPixels(Math.round(x * dpr), c.height - 1 - Math.round(y * dpr), 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    return [...px];
+  }
   // Draws every view into its rectangle of the canvas (device pixels, origin bottom left).
   draw(views, settings) {
     const gl = this.gl, cm = this.colormaps[settings.colormap];

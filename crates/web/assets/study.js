@@ -50,7 +50,7 @@ function layout() {
 // Loads the next unanswered trial: one mesh, three maps (left, reference, right).
 async function nextTrial() {
   const t = await api("/api/trial");
-  $("progress").textContent = `${t.rater}: trial ${t.done ? t.total : t.position} of ${t.total}`;
+  $("progress").textContent = t.done ? `${t.rater}: all ${t.total} trials answered` : `${t.rater}: trial ${t.position} of ${t.total}`;
   if (t.done) { state.views = []; showOnly("done"); return; }
   showOnly("trial");
   const [info, pos, idx, ...maps] = await Promise.all([
@@ -152,9 +152,18 @@ async function main() {
   }
 }
 
-// What tests can reach: the cameras, and which trial (position) is shown.
+// What tests can reach: the cameras, pixels as drawn, and which trial (position) is shown.
 window.study = {
   cameras: () => state.views.map((v) => v.camera.state()),
+  // Puts every camera at `s` ({yaw, pitch, distance, target}: any of them) and redraws.
+  setCamera(s) {
+    for (const v of state.views) Object.assign(v.camera, s);
+    draw();
+  },
+  pixel(x, y) {
+    draw();
+    return renderer.pixel(x, y);
+  },
   position: () => (state.trial ? state.trial.position : null),
   draw,
   ready: main(),

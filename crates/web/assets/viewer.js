@@ -288,9 +288,7 @@ window.meshgaze = {
   // RGBA at CSS pixel (x, y) from the canvas's top left, redrawn first.
   pixel(x, y) {
     draw();
-    const gl = renderer.gl, dpr = canvas.width / canvas.clientWidth, px = new Uint8Array(4);
-    gl.readPixels(Math.round(x * dpr), canvas.height - 1 - Math.round(y * dpr), 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
-    return [...px];
+    return renderer.pixel(x, y);
   },
   // How many pixels of the canvas, redrawn once, are none of the RGB `colours`.
   countOther(colours) {

@@ -213,3 +213,88 @@ fn unique_name(trials: &[TrialSpec], name: &str) -> String {
         .find(|n| !taken(n))
         .unwrap_or(clean)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `run --compare` folder `dir/cmp` with pipelines `a` and `b` and a `truth.npy`, on a
+    /// tetrahedron.
+    fn compare(dir: &Path) -> PathBuf {
+        let cmp = dir.join("cmp");
+        let mesh = dir.join("tet.obj");
+        std::fs::write(
+            &mesh,
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+        )
+        .unwrap();
+        for p in ["a", "b"] {
+            std::fs::create_dir_all(cmp.join(p)).unwrap();
+            let s = serde_json::json!({"mesh": {"path": mesh}, "vertices": 4, "faces": 4});
+            std::fs::write(cmp.join(p).join("summary.json"), s.to_string()).unwrap();
+            meshgaze_export::write_npy(&cmp.join(p).join("vertex_saliency.npy"), &[0.5f32; 4])
+                .unwrap();
+        }
+        meshgaze_export::write_npy(&cmp.join("truth.npy"), &[1.0f32; 4]).unwrap();
+        cmp
+    }
+
+    fn options(from: &Path, b: &str) -> InitOptions {
+        InitOptions {
+            from: vec![from.to_path_buf()],
+            methods: ["a".into(), b.into()],
+            reference: None,
+            truth: None,
+        }
+    }
+
+    #[test]
+    fn a_compare_folder_gives_one_trial_and_names_what_is_missing() {
+        let dir = tempfile::tempdir().unwrap();
+        let cmp = compare(dir.path());
+        let c = build(&options(&cmp, "b")).unwrap();
+        assert_eq!(c.trials.len(), 1);
+        let t = &c.trials[0];
+        assert_eq!(t.mesh, "tet");
+        assert_eq!(t.reference, cmp.join("truth.npy").canonicalize().unwrap());
+        assert!(t.map_b.ends_with("b/vertex_saliency.npy"));
+        let e = build(&options(&cmp, "c")).unwrap_err().to_string();
+        assert!(
+            e.contains("no pipeline c") && e.contains("pipelines here: a, b"),
+            "{e}"
+        );
+        // A pipeline as the reference.
+        let mut o = options(&cmp, "b");
+        o.reference = Some("b".into());
+        assert!(build(&o).unwrap().trials[0]
+            .reference
+            .ends_with("b/vertex_saliency.npy"));
+        std::fs::remove_file(cmp.join("truth.npy")).unwrap();
+        let e = build(&options(&cmp, "b")).unwrap_err().to_string();
+        assert!(e.contains("no reference map truth.npy"), "{e}");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn maps_symlinked_out_of_the_folder_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let cmp = compare(dir.path());
+        let outside = dir.path().join("elsewhere.npy");
+        meshgaze_export::write_npy(&outside, &[0.0f32; 4]).unwrap();
+        let b = cmp.join("b/vertex_saliency.npy");
+        std::fs::remove_file(&b).unwrap();
+        std::os::unix::fs::symlink(&outside, &b).unwrap();
+        let e = build(&options(&cmp, "b")).unwrap_err().to_string();
+        assert!(e.contains("no pipeline b"), "{e}");
+        std::fs::remove_file(cmp.join("truth.npy")).unwrap();
+        std::os::unix::fs::symlink(&outside, cmp.join("truth.npy")).unwrap();
+        let mut o = options(&cmp, "a");
+        o.methods = ["a".into(), "a2".into()];
+        std::fs::create_dir_all(cmp.join("a2")).unwrap();
+        for f in ["summary.json", "vertex_saliency.npy"] {
+            std::fs::copy(cmp.join("a").join(f), cmp.join("a2").join(f)).unwrap();
+        }
+        let e = build(&o).unwrap_err().to_string();
+        assert!(e.contains("no reference map truth.npy"), "{e}");
+    }
+}
