@@ -2,10 +2,10 @@
 //! as a child process: loopback by default, and `kill -9` in the middle of a burst of answers
 //! from several raters loses no acknowledged answer and leaves a database it restarts on.
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -133,31 +133,17 @@ fn study_init_takes_trials_from_compare_and_ablation_folders() {
 
 /// `study serve` on `config` and `db` at any free port, and the address it prints.
 fn serve(config: &Path, db: &Path) -> (Child, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_meshgaze"))
-        .args([
-            "study",
-            "serve",
-            "--port",
-            "0",
-            "--config",
-            s(config),
-            "--db",
-            s(db),
-        ])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line
-        .split("http://")
-        .nth(1)
-        .and_then(|s| s.split_whitespace().next())
-        .unwrap_or_else(|| panic!("no address in {line:?}"))
-        .to_string();
-    (child, addr)
+    let args = [
+        "study",
+        "serve",
+        "--port",
+        "0",
+        "--config",
+        s(config),
+        "--db",
+        s(db),
+    ];
+    common::spawn_server(&args)
 }
 
 /// One HTTP/1.1 exchange: the status, the `Set-Cookie` value and the JSON body.

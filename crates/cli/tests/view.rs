@@ -1,8 +1,9 @@
 //! `meshgaze view` listens on 127.0.0.1 unless `--host` says otherwise, on the port asked for.
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::process::{Command, Stdio};
+
+mod common;
 
 #[test]
 fn view_listens_on_loopback_by_default_and_serves_the_catalog() {
@@ -15,25 +16,16 @@ fn view_listens_on_loopback_by_default_and_serves_the_catalog() {
     .unwrap();
     let map = dir.path().join("m.npy");
     meshgaze_export::write_npy(&map, &[0.0f32, 0.25, 0.5, 1.0]).unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_meshgaze"))
-        .args(["view", "--port", "0", "--mesh"])
-        .arg(&mesh)
-        .arg("--map")
-        .arg(&map)
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line
-        .split("http://")
-        .nth(1)
-        .and_then(|s| s.split_whitespace().next())
-        .unwrap_or_else(|| panic!("no address in {line:?}"))
-        .to_string();
-    assert!(addr.starts_with("127.0.0.1:"), "{line}");
+    let (mut child, addr) = common::spawn_server(&[
+        "view".as_ref(),
+        "--port".as_ref(),
+        "0".as_ref(),
+        "--mesh".as_ref(),
+        mesh.as_os_str(),
+        "--map".as_ref(),
+        map.as_os_str(),
+    ]);
+    assert!(addr.starts_with("127.0.0.1:"), "{addr}");
     let mut s = TcpStream::connect(&addr).unwrap();
     write!(
         s,

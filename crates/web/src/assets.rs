@@ -1,8 +1,11 @@
 //! The page's files, compiled into the binary from `crates/web/assets/`: nothing is fetched
 //! from elsewhere at run time.
 
+use axum::extract::Path;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::Router;
 
 /// Name, content type and contents of every asset.
 const ASSETS: [(&str, &str, &str); 7] = [
@@ -49,4 +52,14 @@ pub fn response(name: &str) -> Response {
         Some((_, kind, body)) => ([(header::CONTENT_TYPE, *kind)], *body).into_response(),
         None => (StatusCode::NOT_FOUND, "not found: asset\n").into_response(),
     }
+}
+
+/// `/` (the page `page`) and `/assets/{name}`: the routes every page of the web side starts from.
+pub fn routes<S: Clone + Send + Sync + 'static>(page: &'static str) -> Router<S> {
+    Router::new()
+        .route("/", get(move || async move { response(page) }))
+        .route(
+            "/assets/{name}",
+            get(|Path(name): Path<String>| async move { response(&name) }),
+        )
 }

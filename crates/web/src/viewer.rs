@@ -145,12 +145,7 @@ fn le_u32(values: impl Iterator<Item = u32>) -> Bytes {
 
 /// The viewer's routes: the page, its assets, and the API under `/api/`.
 pub fn routes(viewer: Arc<Viewer>) -> Router {
-    Router::new()
-        .route("/", get(|| async { assets::response("index.html") }))
-        .route(
-            "/assets/{name}",
-            get(|UrlPath(name): UrlPath<String>| async move { assets::response(&name) }),
-        )
+    assets::routes("index.html")
         .route("/api/catalog", get(catalog))
         .route("/api/colormaps", get(colormaps))
         .route("/api/meshes/{id}", get(mesh_info))

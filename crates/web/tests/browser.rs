@@ -11,10 +11,9 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use meshgaze_mesh::procedural::icosphere;
-use meshgaze_mesh::Mesh;
 use meshgaze_web::{start_viewer, Catalog};
 use serde_json::{json, Value};
-use support::{request, try_request, write_obj};
+use support::{half_maps, request, try_request, write_obj};
 
 const CHROMIUM: &str = "/usr/bin/chromium";
 const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
@@ -229,22 +228,6 @@ fn base64(s: &str) -> Vec<u8> {
             bytes.into_iter().take(q.len() - 1)
         })
         .collect()
-}
-
-/// Sphere maps: 1 where x > 0 and 0 elsewhere, and the reverse, per vertex and per face.
-fn half_maps(mesh: &Mesh) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
-    let right: Vec<f32> = mesh
-        .positions
-        .iter()
-        .map(|p| if p.x > 0.0 { 1.0 } else { 0.0 })
-        .collect();
-    let left: Vec<f32> = right.iter().map(|v| 1.0 - v).collect();
-    let face: Vec<f32> = mesh
-        .face_centroids()
-        .iter()
-        .map(|c| if c.x > 0.0 { 1.0 } else { 0.0 })
-        .collect();
-    (right, left, face)
 }
 
 fn close(got: [i64; 3], want: [i64; 3], what: &str) {

@@ -67,78 +67,30 @@ fn answers_are_validated_and_stored_once_with_the_right_polarity() {
         assert!(!text.contains(leak), "{leak} in {text}");
     }
     let post = |body: &str| ann.post("/api/answer", body);
-    let bad = [
-        (
-            r#"{"token": "T", "value": NaN, "response_ms": 5}"#,
-            400,
-            "not JSON",
-        ),
-        (
-            r#"{"token": "T", "value": 2.0, "response_ms": 5}"#,
-            400,
-            "value",
-        ),
-        (
-            r#"{"token": "T", "value": -1.0001, "response_ms": 5}"#,
-            400,
-            "value",
-        ),
-        (
-            r#"{"token": "T", "value": "0.5", "response_ms": 5}"#,
-            400,
-            "value",
-        ),
-        (
-            r#"{"token": "T", "value": null, "response_ms": 5}"#,
-            400,
-            "value",
-        ),
-        (
-            r#"{"token": "T", "value": 1e999, "response_ms": 5}"#,
-            400,
-            "",
-        ),
-        (
-            r#"{"token": "T", "value": 0.5, "response_ms": -1}"#,
-            400,
-            "response_ms",
-        ),
-        (
-            r#"{"token": "T", "value": 0.5, "response_ms": 1.5}"#,
-            400,
-            "response_ms",
-        ),
-        (
-            r#"{"token": "T", "value": 0.5, "response_ms": 99999999}"#,
-            400,
-            "response_ms",
-        ),
-        (
-            r#"{"token": "T", "value": 0.5, "response_ms": 60000}"#,
-            400,
-            "longer than",
-        ),
-        (r#"{"token": "T", "value": 0.5}"#, 400, "response_ms"),
-        (
-            r#"{"token": 7, "value": 0.5, "response_ms": 5}"#,
-            400,
-            "token",
-        ),
-        (
-            r#"{"token": "T", "value": 0.5, "response_ms": 5, "method": "A"}"#,
-            400,
-            "unknown field",
-        ),
-        (r#"[0.5]"#, 400, "object"),
-        (
-            r#"{"token": "nope", "value": 0.5, "response_ms": 5}"#,
-            403,
-            "unknown trial token",
-        ),
-    ];
-    for (body, status, word) in bad {
+    // Each line: the status, a word of the message, and the body (T: the trial's token).
+    let bad = r#"
+        400 not JSON     | {"token": "T", "value": NaN, "response_ms": 5}
+        400 value        | {"token": "T", "value": 2.0, "response_ms": 5}
+        400 value        | {"token": "T", "value": -1.0001, "response_ms": 5}
+        400 value        | {"token": "T", "value": "0.5", "response_ms": 5}
+        400 value        | {"token": "T", "value": null, "response_ms": 5}
+        400 JSON         | {"token": "T", "value": 1e999, "response_ms": 5}
+        400 response_ms  | {"token": "T", "value": 0.5, "response_ms": -1}
+        400 response_ms  | {"token": "T", "value": 0.5, "response_ms": 1.5}
+        400 response_ms  | {"token": "T", "value": 0.5, "response_ms": 99999999}
+        400 longer       | {"token": "T", "value": 0.5, "response_ms": 60000}
+        400 response_ms  | {"token": "T", "value": 0.5}
+        400 token        | {"token": 7, "value": 0.5, "response_ms": 5}
+        400 unknown      | {"token": "T", "value": 0.5, "response_ms": 5, "method": "A"}
+        400 object       | [0.5]
+        403 unknown      | {"token": "nope", "value": 0.5, "response_ms": 5}
+    "#;
+    for line in bad.lines().filter(|l| !l.trim().is_empty()) {
+        let (head, body) = line.split_once('|').unwrap();
+        let (status, word) = head.trim().split_once(' ').unwrap();
         let r = post(&body.replace("\"T\"", &format!("{token:?}")));
-        assert_eq!(r.status, status, "{body}: {}", r.text());
+        assert_eq!(r.status.to_string(), status, "{body}: {}", r.text());
+        let word = word.trim();
         assert!(error_of(&r).contains(word), "{body}: {}", r.text());
     }
     // A trial not shown yet cannot be answered ahead.

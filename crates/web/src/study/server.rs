@@ -528,12 +528,7 @@ async fn answer(State(s): State<Arc<Study>>, headers: HeaderMap, body: Body) -> 
 /// The study's routes: the page, its assets, and the API under `/api/`. Nothing else is
 /// served: no request path names a file.
 pub fn routes(study: Arc<Study>) -> Router {
-    Router::new()
-        .route("/", get(|| async { assets::response("study.html") }))
-        .route(
-            "/assets/{name}",
-            get(|UrlPath(name): UrlPath<String>| async move { assets::response(&name) }),
-        )
+    assets::routes("study.html")
         .route("/api/colormaps", get(viewer::colormaps))
         .route("/api/login", post(login))
         .route("/api/trial", get(next_trial))

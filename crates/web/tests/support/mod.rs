@@ -188,3 +188,19 @@ pub fn u32s(b: &[u8]) -> Vec<u32> {
         .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect()
 }
+
+/// Sphere maps: 1 where x > 0 and 0 elsewhere, and the reverse, per vertex and per face.
+pub fn half_maps(mesh: &Mesh) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+    let right: Vec<f32> = mesh
+        .positions
+        .iter()
+        .map(|p| if p.x > 0.0 { 1.0 } else { 0.0 })
+        .collect();
+    let left: Vec<f32> = right.iter().map(|v| 1.0 - v).collect();
+    let face: Vec<f32> = mesh
+        .face_centroids()
+        .iter()
+        .map(|c| if c.x > 0.0 { 1.0 } else { 0.0 })
+        .collect();
+    (right, left, face)
+}

@@ -8,7 +8,7 @@ use meshgaze_mesh::procedural::icosphere;
 use meshgaze_web::study::config::{StudyConfig, TrialSpec};
 use serde_json::{json, Value};
 
-use super::{try_request_with, write_obj, Reply};
+use super::{half_maps, try_request_with, write_obj, Reply};
 
 /// Method names as the folders write them: A and B.
 pub const METHODS: [&str; 2] = ["vcs_hcd", "srs_euclidean"];
@@ -19,12 +19,7 @@ pub fn write_study(dir: &Path, meshes: usize, repeats: usize) -> StudyConfig {
     let mesh = icosphere(1.0, 3);
     let mesh_path = dir.join("sphere.obj");
     write_obj(&mesh_path, &mesh);
-    let right: Vec<f32> = mesh
-        .positions
-        .iter()
-        .map(|p| if p.x > 0.0 { 1.0 } else { 0.0 })
-        .collect();
-    let left: Vec<f32> = right.iter().map(|v| 1.0 - v).collect();
+    let (right, left, _) = half_maps(&mesh);
     let npy = |name: &str, v: &[f32]| -> PathBuf {
         let p = dir.join(format!("{name}.npy"));
         meshgaze_export::write_npy(&p, v).unwrap();
