@@ -225,7 +225,7 @@ fn every_acknowledged_answer_survives_kill_9_and_the_server_restarts_on_the_data
     let acked: Mutex<Vec<(usize, f64)>> = Mutex::new(Vec::new());
     let count = AtomicUsize::new(0);
     let t0 = Instant::now();
-    std::thread::scope(|sc| {
+    let killed_at = std::thread::scope(|sc| {
         for (k, cookie) in cookies.iter().enumerate() {
             let (acked, count, addr) = (&acked, &count, &addr);
             sc.spawn(move || {
@@ -253,7 +253,9 @@ fn every_acknowledged_answer_survives_kill_9_and_the_server_restarts_on_the_data
             std::thread::sleep(Duration::from_millis(1));
         }
         child.kill().unwrap(); // SIGKILL
+        let at = t0.elapsed();
         child.wait().unwrap();
+        at
     });
     let acked = acked.into_inner().unwrap();
     assert!(
@@ -262,6 +264,12 @@ fn every_acknowledged_answer_survives_kill_9_and_the_server_restarts_on_the_data
         acked.len()
     );
     let (rows, check) = read_answers(&db).unwrap();
+    eprintln!(
+        "killed after {:.2} s: {} answers acknowledged, {} in the database",
+        killed_at.as_secs_f64(),
+        acked.len(),
+        rows.len()
+    );
     assert_eq!(check, "ok", "the database is intact");
     for (k, value) in &acked {
         let rater = format!("r{k}");
