@@ -44,8 +44,8 @@ enum Command {
     Info(commands::info::Args),
     /// Render maps as a PNG figure: shaded views around the mesh with a colour bar.
     Render(commands::render::Args),
-    /// Reproducible studies: the ablation on real attention fields (Table 1) and coverage by
-    /// resolution (Table 2).
+    /// Reproducible studies: the ablation on real attention fields (Table 1), coverage by
+    /// resolution (Table 2), and the subjective study in the browser (init, serve).
     Study(commands::study::Args),
     /// Show saliency maps on their meshes in the browser: a viewer served on 127.0.0.1.
     View(commands::view::Args),

@@ -84,6 +84,12 @@ pub fn init(a: InitArgs) -> Result<()> {
 pub fn serve(a: ServeArgs) -> Result<()> {
     let config = StudyConfig::load(&a.config)?;
     let trials = config.trials.len() * config.repeats;
+    if !a.host.is_loopback() {
+        eprintln!(
+            "warning: listening on {}: other machines can reach the study and its maps",
+            a.host
+        );
+    }
     let server =
         meshgaze_web::study::server::start(config, &a.db, SocketAddr::new(a.host, a.port))?;
     println!(

@@ -93,13 +93,17 @@ impl StudyConfig {
         }
     }
 
-    /// Reads and checks `path`; relative trial paths become relative to its folder.
+    /// Reads and checks `path`; relative trial paths are taken from its folder, made absolute.
     pub fn load(path: &Path) -> Result<StudyConfig, WebError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| WebError::Input(format!("{}: {e}", path.display())))?;
         let mut c: StudyConfig = toml::from_str(&text)
             .map_err(|e| WebError::Input(format!("{}: {e}", path.display())))?;
-        let base = path.parent().unwrap_or(Path::new("."));
+        // Absolute, so the config the database records does not depend on the working folder.
+        let real = path
+            .canonicalize()
+            .map_err(|e| WebError::Input(format!("{}: {e}", path.display())))?;
+        let base = real.parent().unwrap_or(Path::new("/"));
         for t in &mut c.trials {
             for p in [
                 &mut t.mesh_path,
@@ -223,7 +227,8 @@ mod tests {
         assert_eq!(c.seed, 1);
         assert_eq!(c.interval, [0.30, 0.65]);
         assert_eq!((c.repeats, c.colormap.as_str(), c.gamma), (1, "jet", 0.5));
-        assert_eq!(c.trials[0].mesh_path, dir.path().join("m.ply"));
+        let real = dir.path().canonicalize().unwrap();
+        assert_eq!(c.trials[0].mesh_path, real.join("m.ply"));
         assert_eq!(c.trials[0].reference, Path::new("/abs/truth.npy"));
         let back: StudyConfig = toml::from_str(&c.to_toml().unwrap()).unwrap();
         assert_eq!(back, c);
