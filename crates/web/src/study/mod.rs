@@ -1,4 +1,11 @@
-//! The paper's double-blind subjective study: its database and, in [`report`], the statistics
-//! of its answers (`meshgaze study report`).
+//! The paper's subjective study: `study init` builds the trial set from output folders
+//! ([`init`], [`config`]), `study serve` runs the double-blind double-stimulus protocol
+//! ([`server`], [`trials`]) and stores every answer at once in SQLite ([`db`]); `study report`
+//! computes the statistics of the answers ([`report`]).
 
+pub mod config;
+pub mod db;
+pub mod init;
 pub mod report;
+pub mod server;
+pub mod trials;

@@ -9,34 +9,7 @@ use rusqlite::{Connection, OpenFlags};
 
 use super::ReportError;
 
-/// The database schema version this reader understands.
-pub const SCHEMA_VERSION: &str = "1";
-
-/// The tables this reader expects, as `study serve` creates them (docs/formats.md, "Study
-/// database"); tests build databases from it.
-pub const SCHEMA: &str = "
-CREATE TABLE IF NOT EXISTS study (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS trials (
-  trial TEXT PRIMARY KEY, mesh TEXT NOT NULL, reference TEXT NOT NULL,
-  map_a TEXT NOT NULL, map_b TEXT NOT NULL, mesh_path TEXT NOT NULL
-);
-CREATE TABLE IF NOT EXISTS raters (
-  rater TEXT PRIMARY KEY, secret_hash TEXT NOT NULL, seed INTEGER NOT NULL, created_at TEXT NOT NULL
-);
-CREATE TABLE IF NOT EXISTS answers (
-  id INTEGER PRIMARY KEY,
-  rater TEXT NOT NULL REFERENCES raters(rater),
-  trial TEXT NOT NULL REFERENCES trials(trial),
-  mesh TEXT NOT NULL,
-  left_method TEXT NOT NULL,
-  right_method TEXT NOT NULL,
-  raw REAL NOT NULL CHECK (raw >= -1 AND raw <= 1),
-  corrected REAL NOT NULL CHECK (corrected >= -1 AND corrected <= 1),
-  response_ms INTEGER NOT NULL,
-  answered_at TEXT NOT NULL,
-  UNIQUE (rater, trial)
-);
-";
+pub use crate::study::db::{SCHEMA, SCHEMA_VERSION};
 
 /// Which method a side showed: A (the config's first, favoured by positive scores) or B.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
