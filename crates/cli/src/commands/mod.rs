@@ -18,4 +18,5 @@ pub mod sample;
 pub mod simulate;
 pub mod study;
 pub mod study_report;
+pub mod study_serve;
 pub mod view;

@@ -16,9 +16,6 @@ use super::common::{secs, SamplingArgs};
 use super::gt::GtArgs;
 use super::simulate::SimulatorArgs;
 
-#[path = "study_serve.rs"]
-mod study_serve;
-
 #[derive(clap::Args)]
 pub struct Args {
     #[command(subcommand)]
@@ -32,9 +29,9 @@ enum Study {
     /// Table 2: VCS and SRS coverage by face-count bucket.
     Coverage(Box<CoverageArgs>),
     /// The subjective study's trial set (study.toml) from ablation or compare output folders.
-    Init(study_serve::InitArgs),
+    Init(super::study_serve::InitArgs),
     /// The double-blind preference study in the browser, answers in SQLite.
-    Serve(study_serve::ServeArgs),
+    Serve(super::study_serve::ServeArgs),
     /// The subjective study's statistics from its database: report.md, report.json, figures.
     Report(Box<super::study_report::ReportArgs>),
 }
@@ -118,8 +115,8 @@ pub fn run(args: Args) -> Result<()> {
     match args.study {
         Study::Ablation(a) => ablation(*a),
         Study::Coverage(a) => coverage(*a),
-        Study::Init(a) => study_serve::init(a),
-        Study::Serve(a) => study_serve::serve(a),
+        Study::Init(a) => super::study_serve::init(a),
+        Study::Serve(a) => super::study_serve::serve(a),
         Study::Report(a) => super::study_report::run(*a),
     }
 }
