@@ -1,14 +1,17 @@
 //! Sparse Cholesky factorisation `P A P^T = L L^T`: faer's symbolic analysis (supernodes and
-//! their row patterns) and triangular solves, with the numeric factorisation done here by
-//! left-looking supernodes (Ng and Peyton 1993) over the supernodal elimination tree, whose
-//! disjoint subtrees are independent and run in parallel (Liu 1990). Every supernode is
-//! computed by the same operations in the same order whatever the schedule (its descendants'
-//! updates in increasing order, dense kernels on one thread), so the factor does not depend on
-//! the number of threads.
+//! their row patterns), with the numeric factorisation done here by left-looking supernodes
+//! (Ng and Peyton 1993) over the supernodal elimination tree ([`super::elimination_tree`]),
+//! whose disjoint subtrees are independent and run in parallel (Liu 1990), and the triangular
+//! solves over the same tree ([`super::triangular_solve`]). Every supernode is computed by the
+//! same operations in the same order whatever the schedule (its descendants' updates in
+//! increasing order, dense kernels on one thread), so neither the factor nor a solution
+//! depends on the number of threads.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
+use super::elimination_tree::Tree;
+use super::{triangular_solve, LowerCsc};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
 use faer::linalg::matmul::matmul;
@@ -23,22 +26,16 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::SymbolicSparseColMatRef;
 use faer::{Accum, Conj, MatMut, MatRef, Par, Side};
-use rayon::prelude::*;
-
-use super::LowerCsc;
 
 /// Dense kernels run on one thread: the parallelism is over the elimination tree, and faer's
 /// parallel kernels round differently with the number of threads.
 const DENSE_PAR: Par = Par::Seq;
 
-/// Subtrees of less work than this (in multiply-adds, see [`Tree::work`]) are factorised as
-/// one task, in increasing supernode order.
-const TASK_MIN_WORK: f64 = 4e6;
-
 /// A numeric sparse `L L^T` factor in faer's supernodal layout, and its symbolic structure.
 pub(crate) struct Cholesky {
     symbolic: SymbolicCholesky<u32>,
     values: Vec<f64>,
+    tree: Tree,
 }
 
 /// The symbolic factorisation of a matrix in a given order, and the matrix in that order.
@@ -75,10 +72,12 @@ impl Analysis {
         let SymbolicCholeskyRaw::Supernodal(supernodal) = self.symbolic.raw() else {
             return None;
         };
-        let values = factorize_numeric(supernodal, &self.permuted)?;
+        let tree = Tree::of(supernodal);
+        let values = factorize_numeric(supernodal, &self.permuted, &tree)?;
         Some(Cholesky {
             symbolic: self.symbolic,
             values,
+            tree,
         })
     }
 }
@@ -90,8 +89,27 @@ impl Cholesky {
         Analysis::new(matrix, order)?.factorize()
     }
 
-    /// Solves `A x = b` in place (`b` of length n), with faer's supernodal triangular solves.
+    /// Solves `A x = b` in place (`b` of length n) by the supernodal triangular solves of
+    /// [`triangular_solve`], over the elimination tree in parallel.
     pub(crate) fn solve_in_place(&self, b: &mut [f64]) {
+        let SymbolicCholeskyRaw::Supernodal(sym) = self.symbolic.raw() else {
+            // Not made by `Analysis::factorize`, which keeps supernodal analyses only.
+            return self.faer_solve_in_place(b);
+        };
+        let Some(perm) = self.symbolic.perm() else {
+            return triangular_solve::solve_in_place(sym, &self.values, &self.tree, b);
+        };
+        let (forward, inverse) = perm.arrays();
+        let mut x: Vec<f64> = forward.iter().map(|&i| b[i as usize]).collect();
+        triangular_solve::solve_in_place(sym, &self.values, &self.tree, &mut x);
+        for (b, &i) in b.iter_mut().zip(inverse) {
+            *b = x[i as usize];
+        }
+    }
+
+    /// faer's sequential solve with the same factor: the reference for
+    /// [`Cholesky::solve_in_place`].
+    fn faer_solve_in_place(&self, b: &mut [f64]) {
         let n = b.len();
         let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, DENSE_PAR));
         LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
@@ -154,143 +172,13 @@ fn permuted_lower(a: &LowerCsc, inverse: &[u32]) -> LowerCsc {
     }
 }
 
-/// The supernodal elimination tree and what each supernode's factorisation reads.
-struct Tree {
-    /// Children of each supernode (CSR), and the roots.
-    child_ptr: Vec<usize>,
-    children: Vec<u32>,
-    roots: Vec<u32>,
-    /// The descendants whose rows reach each supernode's columns (CSR), increasing.
-    desc_ptr: Vec<usize>,
-    descendants: Vec<u32>,
-    /// Multiply-adds of each subtree's factorisation, about `cols * rows^2` per supernode.
-    work: Vec<f64>,
-}
-
-impl Tree {
-    fn of(sym: &SymbolicSupernodalCholesky<u32>) -> Self {
-        let ns = sym.n_supernodes();
-        let n = sym.nrows();
-        let mut supernode_of = vec![0u32; n];
-        for s in 0..ns {
-            let (b, e) = (
-                sym.supernode_begin()[s] as usize,
-                sym.supernode_end()[s] as usize,
-            );
-            supernode_of[b..e].fill(s as u32);
-        }
-        // (ancestor, descendant) pairs, one per ancestor whose columns a pattern reaches.
-        let mut desc_ptr = vec![0usize; ns + 1];
-        let mut parent = vec![u32::MAX; ns];
-        let mut work = vec![0.0; ns];
-        let supernode_of = &supernode_of;
-        let reached = |d: usize| {
-            let pattern = sym.supernode(d).pattern();
-            let mut last = u32::MAX;
-            pattern.iter().filter_map(move |&r| {
-                let s = supernode_of[r as usize];
-                (s != last).then(|| {
-                    last = s;
-                    s
-                })
-            })
-        };
-        for d in 0..ns {
-            for s in reached(d) {
-                desc_ptr[s as usize + 1] += 1;
-            }
-            parent[d] = sym
-                .supernode(d)
-                .pattern()
-                .first()
-                .map_or(u32::MAX, |&r| supernode_of[r as usize]);
-            let cols = (sym.supernode_end()[d] - sym.supernode_begin()[d]) as f64;
-            let rows = cols + sym.supernode(d).pattern().len() as f64;
-            work[d] += cols * rows * rows;
-        }
-        for s in 0..ns {
-            desc_ptr[s + 1] += desc_ptr[s];
-        }
-        let mut next = desc_ptr.clone();
-        let mut descendants = vec![0u32; desc_ptr[ns]];
-        for d in 0..ns {
-            for s in reached(d) {
-                descendants[next[s as usize]] = d as u32;
-                next[s as usize] += 1;
-            }
-        }
-        // Children (parents come after their children) and subtree work.
-        let mut child_ptr = vec![0usize; ns + 1];
-        let mut roots = Vec::new();
-        for (s, &p) in parent.iter().enumerate() {
-            if p == u32::MAX {
-                roots.push(s as u32);
-            } else {
-                child_ptr[p as usize + 1] += 1;
-                work[p as usize] += work[s];
-            }
-        }
-        for s in 0..ns {
-            child_ptr[s + 1] += child_ptr[s];
-        }
-        let mut next = child_ptr.clone();
-        let mut children = vec![0u32; child_ptr[ns]];
-        for (s, &p) in parent.iter().enumerate() {
-            if p != u32::MAX {
-                children[next[p as usize]] = s as u32;
-                next[p as usize] += 1;
-            }
-        }
-        Tree {
-            child_ptr,
-            children,
-            roots,
-            desc_ptr,
-            descendants,
-            work,
-        }
-    }
-
-    /// The chain of single children from `root` down, and its last supernode (the first
-    /// with no child or several).
-    fn chain(&self, root: u32) -> (Vec<u32>, u32) {
-        let mut chain = vec![root];
-        let mut last = root;
-        while let [only] = self.children(last) {
-            chain.push(*only);
-            last = *only;
-        }
-        (chain, last)
-    }
-
-    /// The subtree under `root`, in increasing order (children before parents).
-    fn members(&self, root: u32) -> Vec<u32> {
-        let mut members = Vec::new();
-        let mut stack = vec![root];
-        while let Some(s) = stack.pop() {
-            members.push(s);
-            stack.extend_from_slice(self.children(s));
-        }
-        members.sort_unstable();
-        members
-    }
-
-    fn children(&self, s: u32) -> &[u32] {
-        &self.children[self.child_ptr[s as usize]..self.child_ptr[s as usize + 1]]
-    }
-
-    fn descendants(&self, s: usize) -> &[u32] {
-        &self.descendants[self.desc_ptr[s]..self.desc_ptr[s + 1]]
-    }
-}
-
 /// What the numeric factorisation shares between its tasks: each supernode's block of the
 /// factor (column-major, its columns' rows then its pattern's), written by its own task and
 /// read, once written, by its ancestors'.
 struct Factorisation<'a> {
     sym: &'a SymbolicSupernodalCholesky<u32>,
     a: &'a LowerCsc,
-    tree: Tree,
+    tree: &'a Tree,
     blocks: Vec<Mutex<&'a mut [f64]>>,
     failed: AtomicBool,
     /// Scratch of tasks that have finished, for the next ones.
@@ -309,7 +197,11 @@ struct Scratch {
 
 /// The numeric factor in faer's supernodal layout, or `None` on a non-positive pivot or when
 /// memory runs out.
-fn factorize_numeric(sym: &SymbolicSupernodalCholesky<u32>, a: &LowerCsc) -> Option<Vec<f64>> {
+fn factorize_numeric(
+    sym: &SymbolicSupernodalCholesky<u32>,
+    a: &LowerCsc,
+    tree: &Tree,
+) -> Option<Vec<f64>> {
     let ns = sym.n_supernodes();
     // Fail (and fall back to conjugate gradients) rather than abort when the factor does not
     // fit; then take zeroed memory from the allocator, whose pages the tasks that write a
@@ -331,13 +223,19 @@ fn factorize_numeric(sym: &SymbolicSupernodalCholesky<u32>, a: &LowerCsc) -> Opt
     let run = Factorisation {
         sym,
         a,
-        tree: Tree::of(sym),
+        tree,
         blocks,
         failed: AtomicBool::new(false),
         pool: Mutex::new(Vec::new()),
         widest,
     };
-    run.forest(&run.tree.roots);
+    run.tree.bottom_up(&|supernodes| {
+        run.with_scratch(|scratch| {
+            for &s in supernodes {
+                run.supernode(s as usize, scratch);
+            }
+        })
+    });
     let failed = run.failed.load(Ordering::Relaxed);
     drop(run);
     (!failed).then_some(values)
@@ -365,41 +263,13 @@ impl Factorisation<'_> {
         }
     }
 
-    /// Factorises the subtrees under `roots`, in parallel.
-    fn forest(&self, roots: &[u32]) {
-        roots
-            .par_iter()
-            .with_max_len(1)
-            .for_each(|&r| self.subtree(r));
-    }
-
-    /// Factorises the subtree under `root`: light ones as one task, heavy ones by their
-    /// branches in parallel, then the chain of supernodes above the branching.
-    fn subtree(&self, root: u32) {
-        let (chain, last) = self.tree.chain(root);
-        if self.tree.work[root as usize] < TASK_MIN_WORK {
-            let members = self.tree.members(root);
-            self.with_scratch(|scratch| {
-                for s in members {
-                    self.supernode(s as usize, scratch);
-                }
-            });
-            return;
-        }
-        self.forest(self.tree.children(last));
-        self.with_scratch(|scratch| {
-            for &s in chain.iter().rev() {
-                self.supernode(s as usize, scratch);
-            }
-        });
-    }
-
     /// Subtracts descendant `d`'s update `L_d L_d^T` from the block `ls` of the supernode with
-    /// columns `s_start..s_end` and `s_nrows` rows (`scratch.local` holds its rows' positions);
-    /// false when `d`'s block cannot be read.
+    /// columns `s_start..s_end` and `s_nrows` rows (`scratch.local` holds its rows' positions),
+    /// `first` the position in `d`'s pattern of its first row there; false when `d`'s block
+    /// cannot be read.
     fn update(
         &self,
-        d: usize,
+        (d, first): (usize, usize),
         (s_start, s_end, s_nrows): (usize, usize, usize),
         ls: &mut [f64],
         scratch: &mut Scratch,
@@ -411,7 +281,6 @@ impl Factorisation<'_> {
         let d_pattern = sym.supernode(d).pattern();
         let d_ncols = (sym.supernode_end()[d] - sym.supernode_begin()[d]) as usize;
         let d_nrows = d_ncols + d_pattern.len();
-        let first = d_pattern.partition_point(|&r| (r as usize) < s_start);
         let mid = d_pattern[first..].partition_point(|&r| (r as usize) < s_end);
         let rows = &d_pattern[first..];
         let m = rows.len();
@@ -466,7 +335,9 @@ impl Factorisation<'_> {
             return;
         };
         let ls: &mut [f64] = &mut guard;
-        // === A's columns
+        // === A's columns (written first, not read: a read would map the allocator's zero
+        // page, and the write then fault a second time)
+        ls.fill(0.0);
         for j in s_start..s_end {
             let range = self.a.col_ptr[j] as usize..self.a.col_ptr[j + 1] as usize;
             for (&i, &v) in self.a.row_idx[range.clone()].iter().zip(&self.a.val[range]) {
@@ -480,8 +351,8 @@ impl Factorisation<'_> {
             }
         }
         // === Updates from the descendants, in increasing order
-        for &d in self.tree.descendants(s) {
-            if !self.update(d as usize, (s_start, s_end, s_nrows), ls, scratch) {
+        for pair in self.tree.descendants(s) {
+            if !self.update(pair, (s_start, s_end, s_nrows), ls, scratch) {
                 self.failed.store(true, Ordering::Relaxed);
                 return;
             }
@@ -617,6 +488,55 @@ mod tests {
         a.mul(&x, &mut ax);
         let res = max_abs_diff(&ax, &b);
         assert!(res < 1e-12, "residual {res}");
+    }
+
+    /// The block-diagonal matrix of `a` and `b` (two components), the points of `b` moved
+    /// aside by `offset`.
+    fn block_diagonal(
+        (a, pa): (LowerCsc, Vec<glam::Vec3>),
+        (b, pb): (LowerCsc, Vec<glam::Vec3>),
+        offset: glam::Vec3,
+    ) -> (LowerCsc, Vec<glam::Vec3>) {
+        let (na, nnz) = (a.n() as u32, a.row_idx.len() as u32);
+        let mut m = a;
+        m.col_ptr.extend(b.col_ptr[1..].iter().map(|&p| p + nnz));
+        m.row_idx.extend(b.row_idx.iter().map(|&i| i + na));
+        m.val.extend(b.val);
+        let points = pa.into_iter().chain(pb.into_iter().map(|p| p + offset));
+        (m, points.collect())
+    }
+
+    #[test]
+    fn tree_parallel_solve_matches_faers_sequential_solve_bit_for_bit() {
+        // Two components (a forest of two trees), one large enough for parallel branches.
+        let (a, points) = block_diagonal(grid(120, 0.9), grid(37, 0.3), glam::Vec3::X * 500.0);
+        let order = order(&a, &points);
+        let b: Vec<f64> = (0..a.n())
+            .map(|i| ((i * 104_729) % 997) as f64 - 498.0)
+            .collect();
+        for threads in [1, 2, 3] {
+            let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
+                panic!("no thread pool");
+            };
+            let (x, reference) = pool.install(|| {
+                let Some(llt) = Cholesky::factorize(&a, &order) else {
+                    panic!("the SPD matrix did not factorise");
+                };
+                let (mut x, mut reference) = (b.clone(), b.clone());
+                llt.solve_in_place(&mut x);
+                llt.faer_solve_in_place(&mut reference);
+                (x, reference)
+            });
+            let same = x
+                .iter()
+                .zip(&reference)
+                .all(|(u, v)| u.to_bits() == v.to_bits());
+            assert!(same, "{threads} threads: {}", max_abs_diff(&x, &reference));
+            let mut ax = vec![0.0; a.n()];
+            a.mul(&x, &mut ax);
+            let res = max_abs_diff(&ax, &b);
+            assert!(res < 1e-9, "residual {res}");
+        }
     }
 
     #[test]

@@ -1,12 +1,15 @@
 //! Sparse linear algebra for symmetric positive definite systems, independent of where they
 //! come from: a symmetric matrix by its lower triangle ([`LowerCsc`]), a fill-reducing order
-//! ([`nested_dissection`]), a supernodal Cholesky factorisation that runs the independent
-//! subtrees of the elimination tree in parallel ([`cholesky`]), and preconditioned conjugate
-//! gradients as the fallback ([`cg`]).
+//! ([`nested_dissection`]), a supernodal Cholesky factorisation ([`cholesky`]) and its
+//! triangular solves ([`triangular_solve`]) that run the independent subtrees of the
+//! elimination tree ([`elimination_tree`]) in parallel, and preconditioned conjugate gradients
+//! as the fallback ([`cg`]).
 
 pub(crate) mod cg;
 pub(crate) mod cholesky;
+mod elimination_tree;
 pub(crate) mod nested_dissection;
+mod triangular_solve;
 
 use cholesky::Cholesky;
 
