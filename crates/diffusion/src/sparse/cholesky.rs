@@ -10,6 +10,8 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
+use rayon::prelude::*;
+
 use super::elimination_tree::Tree;
 use super::{triangular_solve, LowerCsc};
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -30,6 +32,15 @@ use faer::{Accum, Conj, MatMut, MatRef, Par, Side};
 /// Dense kernels run on one thread: the parallelism is over the elimination tree, and faer's
 /// parallel kernels round differently with the number of threads.
 const DENSE_PAR: Par = Par::Seq;
+
+/// Supernodes of at least this many columns (the top separators of the nested dissection, on
+/// the critical path of the tree) compute their descendants' updates in parallel.
+const WIDE_COLUMNS: usize = 256;
+/// The products of those updates are computed in batches of at most this many entries (or
+/// one product).
+const BATCH_ENTRIES: usize = 1 << 22;
+/// ... and subtracted in parallel over chunks of this many columns.
+const SCATTER_COLUMNS: usize = 32;
 
 /// A numeric sparse `L L^T` factor in faer's supernodal layout, and its symbolic structure.
 pub(crate) struct Cholesky {
@@ -69,11 +80,17 @@ impl Analysis {
 
     /// The numeric factorisation; `None` on a non-positive pivot or when memory runs out.
     pub(crate) fn factorize(self) -> Option<Cholesky> {
+        self.factorize_with(WIDE_COLUMNS)
+    }
+
+    /// [`Analysis::factorize`] with the supernodes of at least `wide` columns updated in
+    /// parallel.
+    fn factorize_with(self, wide: usize) -> Option<Cholesky> {
         let SymbolicCholeskyRaw::Supernodal(supernodal) = self.symbolic.raw() else {
             return None;
         };
         let tree = Tree::of(supernodal);
-        let values = factorize_numeric(supernodal, &self.permuted, &tree)?;
+        let values = factorize_numeric(supernodal, &self.permuted, &tree, wide)?;
         Some(Cholesky {
             symbolic: self.symbolic,
             values,
@@ -185,7 +202,13 @@ struct Factorisation<'a> {
     pool: Mutex<Vec<Scratch>>,
     /// The most columns of a supernode.
     widest: usize,
+    /// Supernodes of at least this many columns take [`Factorisation::wide_updates`].
+    wide: usize,
 }
+
+/// A descendant's update of [`Factorisation::product`]: the rows, how many of them are the
+/// supernode's columns, and the values.
+type Product<'p> = (&'p [u32], usize, Vec<f64>);
 
 /// Per-task scratch: row positions within the current supernode, the update buffer and the
 /// dense Cholesky's workspace.
@@ -201,6 +224,7 @@ fn factorize_numeric(
     sym: &SymbolicSupernodalCholesky<u32>,
     a: &LowerCsc,
     tree: &Tree,
+    wide: usize,
 ) -> Option<Vec<f64>> {
     let ns = sym.n_supernodes();
     // Fail (and fall back to conjugate gradients) rather than abort when the factor does not
@@ -228,6 +252,7 @@ fn factorize_numeric(
         failed: AtomicBool::new(false),
         pool: Mutex::new(Vec::new()),
         widest,
+        wide,
     };
     run.tree.bottom_up(&|supernodes| {
         run.with_scratch(|scratch| {
@@ -263,21 +288,18 @@ impl Factorisation<'_> {
         }
     }
 
-    /// Subtracts descendant `d`'s update `L_d L_d^T` from the block `ls` of the supernode with
-    /// columns `s_start..s_end` and `s_nrows` rows (`scratch.local` holds its rows' positions),
-    /// `first` the position in `d`'s pattern of its first row there; false when `d`'s block
-    /// cannot be read.
-    fn update(
-        &self,
+    /// Descendant `d`'s update `L_d L_d^T` to the supernode with columns `s_start..s_end`,
+    /// `first` the position in `d`'s pattern of its first row there, into `out`: the rows of
+    /// the pattern from there on and how many of them are columns of the supernode; `None`
+    /// when `d`'s block cannot be read.
+    fn product<'p>(
+        &'p self,
         (d, first): (usize, usize),
-        (s_start, s_end, s_nrows): (usize, usize, usize),
-        ls: &mut [f64],
-        scratch: &mut Scratch,
-    ) -> bool {
+        s_end: usize,
+        out: &mut Vec<f64>,
+    ) -> Option<(&'p [u32], usize)> {
         let sym = self.sym;
-        let Ok(ld) = self.blocks[d].lock() else {
-            return false;
-        };
+        let ld = self.blocks[d].lock().ok()?;
         let d_pattern = sym.supernode(d).pattern();
         let d_ncols = (sym.supernode_end()[d] - sym.supernode_begin()[d]) as usize;
         let d_nrows = d_ncols + d_pattern.len();
@@ -287,27 +309,92 @@ impl Factorisation<'_> {
         let ld = MatRef::from_column_major_slice(&ld[..], d_nrows, d_ncols);
         let below = ld.subrows(d_ncols + first, m);
         let across = ld.subrows(d_ncols + first, mid);
-        scratch.update.clear();
-        scratch.update.resize(m * mid, 0.0);
+        out.clear();
+        out.resize(m * mid, 0.0);
         matmul(
-            MatMut::from_column_major_slice_mut(&mut scratch.update, m, mid),
+            MatMut::from_column_major_slice_mut(out, m, mid),
             Accum::Replace,
             below,
             across.transpose(),
             1.0,
             DENSE_PAR,
         );
-        for (j, &cj) in rows[..mid].iter().enumerate() {
-            let col = &mut ls[(cj as usize - s_start) * s_nrows..][..s_nrows];
-            let upd = &scratch.update[j * m..][..m];
+        Some((rows, mid))
+    }
+
+    /// Subtracts an update of [`Factorisation::product`] (`rows`, `mid`, `upd`) from the
+    /// columns `c0..c0 + part.len() / s_nrows` of the supernode with columns from `s_start`
+    /// and `s_nrows` rows, held in `part` (`local`: its pattern's rows' positions).
+    fn scatter(
+        (rows, mid, upd): (&[u32], usize, &[f64]),
+        part: &mut [f64],
+        (c0, s_start, s_nrows): (usize, usize, usize),
+        local: &[u32],
+    ) {
+        let m = rows.len();
+        let c1 = c0 + part.len() / s_nrows;
+        let j0 = rows[..mid].partition_point(|&r| (r as usize) < c0);
+        let j1 = rows[..mid].partition_point(|&r| (r as usize) < c1);
+        for (j, &cj) in rows.iter().enumerate().take(j1).skip(j0) {
+            let col = &mut part[(cj as usize - c0) * s_nrows..][..s_nrows];
+            let upd = &upd[j * m..][..m];
             for (i, &ri) in rows.iter().enumerate().skip(j) {
                 let row = if i < mid {
                     ri as usize - s_start
                 } else {
-                    scratch.local[ri as usize] as usize
+                    local[ri as usize] as usize
                 };
                 col[row] -= upd[i];
             }
+        }
+    }
+
+    /// The updates of the descendants of a wide supernode (block `ls`): their products in
+    /// parallel, in batches, each subtracted column by column in increasing order of the
+    /// descendants, the columns in parallel. Every entry goes through the same operations in
+    /// the same order as in the sequential loop; false when a block cannot be read.
+    fn wide_updates(
+        &self,
+        s: usize,
+        (s_start, s_end, s_nrows): (usize, usize, usize),
+        ls: &mut [f64],
+        local: &[u32],
+    ) -> bool {
+        let pairs: Vec<(usize, usize)> = self.tree.descendants(s).collect();
+        let mut rest = &pairs[..];
+        while !rest.is_empty() {
+            let mut entries = 0;
+            let len = rest
+                .iter()
+                .take_while(|&&(d, first)| {
+                    let rows = &self.sym.supernode(d).pattern()[first..];
+                    let mid = rows.partition_point(|&r| (r as usize) < s_end);
+                    entries += rows.len() * mid;
+                    entries <= BATCH_ENTRIES
+                })
+                .count()
+                .max(1);
+            let (batch, tail) = rest.split_at(len);
+            rest = tail;
+            let products: Option<Vec<Product>> = batch
+                .par_iter()
+                .map(|&pair| {
+                    let mut out = Vec::new();
+                    let (rows, mid) = self.product(pair, s_end, &mut out)?;
+                    Some((rows, mid, out))
+                })
+                .collect();
+            let Some(products) = products else {
+                return false;
+            };
+            ls.par_chunks_mut(s_nrows * SCATTER_COLUMNS)
+                .enumerate()
+                .for_each(|(c, part)| {
+                    let c0 = s_start + c * SCATTER_COLUMNS;
+                    for (rows, mid, upd) in &products {
+                        Self::scatter((rows, *mid, upd), part, (c0, s_start, s_nrows), local);
+                    }
+                });
         }
         true
     }
@@ -351,11 +438,22 @@ impl Factorisation<'_> {
             }
         }
         // === Updates from the descendants, in increasing order
-        for pair in self.tree.descendants(s) {
-            if !self.update(pair, (s_start, s_end, s_nrows), ls, scratch) {
-                self.failed.store(true, Ordering::Relaxed);
-                return;
-            }
+        let shape = (s_start, s_end, s_nrows);
+        let updated = if s_ncols >= self.wide {
+            self.wide_updates(s, shape, ls, &scratch.local)
+        } else {
+            self.tree.descendants(s).all(|pair| {
+                let Some((rows, mid)) = self.product(pair, s_end, &mut scratch.update) else {
+                    return false;
+                };
+                let upd = (rows, mid, &scratch.update[..]);
+                Self::scatter(upd, ls, (s_start, s_start, s_nrows), &scratch.local);
+                true
+            })
+        };
+        if !updated {
+            self.failed.store(true, Ordering::Relaxed);
+            return;
         }
         // === Dense factorisation of the supernode
         let block = MatMut::from_column_major_slice_mut(ls, s_nrows, s_ncols);
@@ -536,6 +634,36 @@ mod tests {
             a.mul(&x, &mut ax);
             let res = max_abs_diff(&ax, &b);
             assert!(res < 1e-9, "residual {res}");
+        }
+    }
+
+    #[test]
+    fn parallel_updates_of_wide_supernodes_give_the_sequential_factor() {
+        let (a, points) = grid(90, 0.6);
+        let order = order(&a, &points);
+        let factor = |wide: usize, threads: usize| {
+            let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
+                panic!("no thread pool");
+            };
+            pool.install(|| {
+                let analysis = Analysis::new(&a, &order).and_then(|an| an.factorize_with(wide));
+                let Some(llt) = analysis else {
+                    panic!("the SPD matrix did not factorise");
+                };
+                llt.values
+            })
+        };
+        let sequential = factor(usize::MAX, 1);
+        for threads in [1, 2, 3] {
+            // Every supernode wide, and only the top separators.
+            for wide in [1, 40] {
+                let values = factor(wide, threads);
+                let same = values
+                    .iter()
+                    .zip(&sequential)
+                    .all(|(u, v)| u.to_bits() == v.to_bits());
+                assert!(same, "wide {wide}, {threads} threads");
+            }
         }
     }
 
