@@ -309,10 +309,12 @@ impl Factorisation<'_> {
         let ld = MatRef::from_column_major_slice(&ld[..], d_nrows, d_ncols);
         let below = ld.subrows(d_ncols + first, m);
         let across = ld.subrows(d_ncols + first, mid);
-        out.clear();
-        out.resize(m * mid, 0.0);
+        // Grown, not cleared: the product replaces what is there.
+        if out.len() < m * mid {
+            out.resize(m * mid, 0.0);
+        }
         matmul(
-            MatMut::from_column_major_slice_mut(out, m, mid),
+            MatMut::from_column_major_slice_mut(&mut out[..m * mid], m, mid),
             Accum::Replace,
             below,
             across.transpose(),

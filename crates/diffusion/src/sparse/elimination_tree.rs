@@ -24,6 +24,10 @@ pub(crate) struct Tree {
     first_row: Vec<u32>,
     /// Multiply-adds of each subtree's factorisation, about `cols * rows^2` per supernode.
     work: Vec<f64>,
+    /// The lowest supernode of each subtree and the subtree's size: its members are
+    /// `lowest..=root` when the tree is postordered (as faer's analysis leaves it).
+    lowest: Vec<u32>,
+    size: Vec<u32>,
 }
 
 impl Tree {
@@ -80,15 +84,20 @@ impl Tree {
                 next[s as usize] += 1;
             }
         }
-        // Children (parents come after their children) and subtree work.
+        // Children (parents come after their children), subtree work and extent.
         let mut child_ptr = vec![0usize; ns + 1];
         let mut roots = Vec::new();
+        let mut lowest: Vec<u32> = (0..ns as u32).collect();
+        let mut size = vec![1u32; ns];
         for (s, &p) in parent.iter().enumerate() {
             if p == u32::MAX {
                 roots.push(s as u32);
             } else {
-                child_ptr[p as usize + 1] += 1;
-                work[p as usize] += work[s];
+                let p = p as usize;
+                child_ptr[p + 1] += 1;
+                work[p] += work[s];
+                lowest[p] = lowest[p].min(lowest[s]);
+                size[p] += size[s];
             }
         }
         for s in 0..ns {
@@ -110,6 +119,8 @@ impl Tree {
             descendants,
             first_row,
             work,
+            lowest,
+            size,
         }
     }
 
@@ -170,6 +181,10 @@ impl Tree {
 
     /// The subtree under `root`, in increasing order (children before parents).
     fn members(&self, root: u32) -> Vec<u32> {
+        let (lowest, size) = (self.lowest[root as usize], self.size[root as usize]);
+        if root - lowest + 1 == size {
+            return (lowest..=root).collect();
+        }
         let mut members = Vec::new();
         let mut stack = vec![root];
         while let Some(s) = stack.pop() {

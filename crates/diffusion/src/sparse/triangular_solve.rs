@@ -119,8 +119,11 @@ impl Solve<'_> {
         let (l_top, l_bottom) = block.split_at_row(ncols);
         let mut y = MatMut::from_column_major_slice_mut(top, ncols, 1);
         solve_lower_triangular_in_place_with_conj(l_top, Conj::No, y.rb_mut(), DENSE_PAR);
-        column.clear();
-        column.resize(pattern.len(), 0.0);
+        // Grown, not cleared: the product replaces what is there.
+        if column.len() < pattern.len() {
+            column.resize(pattern.len(), 0.0);
+        }
+        let column = &mut column[..pattern.len()];
         matmul_with_conj(
             MatMut::from_column_major_slice_mut(column, pattern.len(), 1),
             Accum::Replace,
