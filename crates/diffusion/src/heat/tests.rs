@@ -512,9 +512,7 @@ fn heat_cholesky_and_cg_solve_the_same_system() {
     let scale = x1.iter().map(|v| v.abs()).fold(0.0, f64::max);
     assert!(err < 1e-8 * scale, "{err} vs {scale}");
     // And the solution solves the system.
-    let mut ax = vec![0.0; b.len()];
-    matrix.mul(&x1, &mut ax);
-    let res = max_abs_diff(&ax, &b);
+    let res = matrix.residual(&x1, &b);
     assert!(res < 1e-10, "residual {res}");
 }
 

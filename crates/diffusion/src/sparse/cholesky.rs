@@ -584,9 +584,7 @@ mod tests {
         let scale = reference.iter().map(|v| v.abs()).fold(0.0, f64::max);
         let err = max_abs_diff(&x, &reference);
         assert!(err <= 1e-13 * scale, "{err} of {scale}");
-        let mut ax = vec![0.0; a.n()];
-        a.mul(&x, &mut ax);
-        let res = max_abs_diff(&ax, &b);
+        let res = a.residual(&x, &b);
         assert!(res < 1e-12, "residual {res}");
     }
 
@@ -632,9 +630,7 @@ mod tests {
                 .zip(&reference)
                 .all(|(u, v)| u.to_bits() == v.to_bits());
             assert!(same, "{threads} threads: {}", max_abs_diff(&x, &reference));
-            let mut ax = vec![0.0; a.n()];
-            a.mul(&x, &mut ax);
-            let res = max_abs_diff(&ax, &b);
+            let res = a.residual(&x, &b);
             assert!(res < 1e-9, "residual {res}");
         }
     }

@@ -40,6 +40,14 @@ impl LowerCsc {
         }
     }
 
+    /// The residual `max |A x - b|`.
+    #[cfg(test)]
+    pub(crate) fn residual(&self, x: &[f64], b: &[f64]) -> f64 {
+        let mut ax = vec![0.0; self.n()];
+        self.mul(x, &mut ax);
+        crate::test_support::max_abs_diff(&ax, b)
+    }
+
     /// The matrix's graph as symmetric CSR without the diagonal: the neighbours of `i` are
     /// `adjacency[offsets[i]..offsets[i + 1]]`.
     pub(crate) fn graph(&self) -> (Vec<u32>, Vec<u32>) {
