@@ -34,4 +34,7 @@ pub enum GazeError {
     },
     #[error("{path}: {message}")]
     Scene { path: PathBuf, message: String },
+    /// A malformed XDF file (naming the byte offset) or streams that do not fit.
+    #[error("{path}: {message}")]
+    Xdf { path: PathBuf, message: String },
 }

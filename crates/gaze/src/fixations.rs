@@ -391,6 +391,7 @@ fn fixation_sample(recording: &Recording, at: &[usize], index: u32, t: f64) -> G
         valid: true,
         gaze,
         model_yaw_deg: yaws.map(|y| y.iter().sum::<f64>() / n),
+        stimulus: samples[0].stimulus,
     }
 }
 
@@ -403,6 +404,7 @@ pub fn detect_fixations(recording: &Recording, params: &FixationParams) -> Fixat
     let mut out = Recording {
         subjects: recording.subjects.clone(),
         samples: Vec::new(),
+        stimuli: recording.stimuli.clone(),
     };
     let mut durations = Vec::new();
     let mut counts = FixationCounts {

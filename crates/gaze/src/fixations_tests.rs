@@ -28,11 +28,13 @@ fn recording(angles: &[(f64, f64, bool)]) -> Recording {
                 gaze: gaze(yaw, pitch),
             },
             model_yaw_deg: None,
+            stimulus: None,
         })
         .collect();
     Recording {
         subjects: vec!["P01".into()],
         samples,
+        stimuli: Vec::new(),
     }
 }
 
@@ -194,6 +196,7 @@ fn subjects_are_detected_separately_and_params_are_checked() {
     let mut rec = Recording {
         subjects: vec!["A".into(), "B".into()],
         samples: Vec::new(),
+        stimuli: Vec::new(),
     };
     for s in &one.samples {
         rec.samples.push(s.clone());

@@ -14,8 +14,8 @@ pub use fixations::{
     detect_fixations, Detector, Fixation, FixationCounts, FixationParams, Fixations,
 };
 pub use frames::{Handedness, Units};
-pub use recording::{GazeSample, MeshRay, Recording, SampleGaze, SkipCounts};
-pub use scene::{MeshPose, Scene, TurntableParams, UpAxis};
+pub use recording::{check_stimulus_name, GazeSample, MeshRay, Recording, SampleGaze, SkipCounts};
+pub use scene::{MeshPose, Scene, StimulusScene, TurntableOverride, TurntableParams, UpAxis};
 
 /// A ray: origin and unit direction.
 #[derive(Debug, Clone, Copy, PartialEq)]

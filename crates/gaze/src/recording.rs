@@ -76,6 +76,9 @@ pub struct GazeSample {
     pub gaze: SampleGaze,
     /// The model's yaw at this sample if the log recorded it (`model_yaw_deg`).
     pub model_yaw_deg: Option<f64>,
+    /// Index into [`Recording::stimuli`]: the stimulus shown at this sample (`stimulus`
+    /// column, or an XDF marker stream); `None` when the log names none.
+    pub stimulus: Option<u32>,
 }
 
 impl GazeSample {
@@ -120,6 +123,25 @@ impl SkipCounts {
 pub struct Recording {
     pub subjects: Vec<String>,
     pub samples: Vec<GazeSample>,
+    /// Names of the stimuli shown, in order of first appearance (empty for one-stimulus logs).
+    pub stimuli: Vec<String>,
+}
+
+/// Checks a stimulus name, which becomes an output folder name: not empty, no path separator,
+/// no `..`, no control character. Returns why not.
+pub fn check_stimulus_name(name: &str) -> Result<(), String> {
+    if name.is_empty() {
+        return Err("a stimulus name must not be empty".into());
+    }
+    if name.contains(['/', '\\']) || name.contains("..") || name == "." {
+        return Err(format!(
+            "stimulus name {name:?} would not be a plain folder name: no `/`, `\\` or `..`"
+        ));
+    }
+    if name.chars().any(char::is_control) {
+        return Err(format!("stimulus name {name:?} holds a control character"));
+    }
+    Ok(())
 }
 
 fn parse_f64(field: &str) -> Option<f64> {
@@ -204,9 +226,11 @@ impl Recording {
         };
         let valid_col = col("valid");
         let yaw_col = col("model_yaw_deg");
+        let stimulus_col = col("stimulus");
 
         let mut rec = Recording::default();
         let mut subject_index: HashMap<String, u32> = HashMap::new();
+        let mut stimulus_index: HashMap<String, u32> = HashMap::new();
         let mut counts: Vec<u32> = Vec::new();
         let mut record = csv::StringRecord::new();
         while rdr.read_record(&mut record).map_err(csv_err)? {
@@ -265,6 +289,17 @@ impl Recording {
                 Some(i) => Some(num(i)?).filter(|y| y.is_finite()),
                 None => None,
             };
+            let stimulus = match stimulus_col.map(field) {
+                Some(name) if !name.is_empty() => {
+                    check_stimulus_name(name).map_err(|message| GazeError::Csv {
+                        path: path.to_path_buf(),
+                        line,
+                        message: format!("column `stimulus`: {message}"),
+                    })?;
+                    Some(rec.stimulus_id(&mut stimulus_index, name))
+                }
+                _ => None,
+            };
             let index = counts[subject as usize];
             counts[subject as usize] += 1;
             rec.samples.push(GazeSample {
@@ -274,9 +309,82 @@ impl Recording {
                 valid,
                 gaze,
                 model_yaw_deg,
+                stimulus,
             });
         }
         Ok(rec)
+    }
+
+    /// The index of stimulus `name` in [`Recording::stimuli`], appended when new (`lookup`
+    /// caches the indices).
+    pub(crate) fn stimulus_id(&mut self, lookup: &mut HashMap<String, u32>, name: &str) -> u32 {
+        if let Some(&i) = lookup.get(name) {
+            return i;
+        }
+        let i = self.stimuli.len() as u32;
+        self.stimuli.push(name.to_string());
+        lookup.insert(name.to_string(), i);
+        i
+    }
+
+    /// The name of a sample's stimulus, if it has one.
+    pub fn stimulus_of(&self, sample: &GazeSample) -> Option<&str> {
+        sample
+            .stimulus
+            .and_then(|i| self.stimuli.get(i as usize))
+            .map(String::as_str)
+    }
+
+    /// How many samples show each stimulus of [`Recording::stimuli`], and how many none.
+    pub fn stimulus_counts(&self) -> (Vec<usize>, usize) {
+        let mut counts = vec![0; self.stimuli.len()];
+        let mut none = 0;
+        for s in &self.samples {
+            match s.stimulus.and_then(|i| counts.get_mut(i as usize)) {
+                Some(c) => *c += 1,
+                None => none += 1,
+            }
+        }
+        (counts, none)
+    }
+
+    /// The part of the recording that shows stimulus `name`, as if read from a file holding
+    /// only its rows: subjects in order of first appearance, samples renumbered per subject
+    /// from 0 (so the odd/even split and the seeds match a recording of that stimulus alone).
+    pub fn select_stimulus(&self, name: &str) -> Recording {
+        let wanted = self.stimuli.iter().position(|s| s == name);
+        let mut out = Recording {
+            subjects: Vec::new(),
+            samples: Vec::new(),
+            stimuli: vec![name.to_string()],
+        };
+        let Some(wanted) = wanted else {
+            return out;
+        };
+        let mut remap: Vec<Option<u32>> = vec![None; self.subjects.len()];
+        let mut counts: Vec<u32> = Vec::new();
+        for s in &self.samples {
+            if s.stimulus != Some(wanted as u32) {
+                continue;
+            }
+            let Some(slot) = remap.get_mut(s.subject as usize) else {
+                continue;
+            };
+            let subject = *slot.get_or_insert_with(|| {
+                out.subjects.push(self.subjects[s.subject as usize].clone());
+                counts.push(0);
+                (out.subjects.len() - 1) as u32
+            });
+            let index = counts[subject as usize];
+            counts[subject as usize] += 1;
+            out.samples.push(GazeSample {
+                subject,
+                index,
+                stimulus: Some(0),
+                ..s.clone()
+            });
+        }
+        out
     }
 
     /// Counts the samples that will be skipped, by reason.
@@ -336,13 +444,15 @@ impl Recording {
     }
 
     /// Writes the recording as canonical CSV, in head-pose form if the first sample has a head
-    /// pose, else in world-ray form, with `valid` and `model_yaw_deg` (when any sample has it).
+    /// pose, else in world-ray form, with `valid`, and `model_yaw_deg` and `stimulus` when any
+    /// sample has them.
     pub fn write_csv<W: Write>(&self, mut w: W) -> std::io::Result<()> {
         let head = matches!(
             self.samples.first().map(|s| s.gaze),
             Some(SampleGaze::Head { .. })
         );
         let yaw = self.samples.iter().any(|s| s.model_yaw_deg.is_some());
+        let stimulus = self.samples.iter().any(|s| s.stimulus.is_some());
         let cols: Vec<&str> = if head {
             HEAD_COLUMNS.to_vec()
         } else {
@@ -351,6 +461,9 @@ impl Recording {
         write!(w, "subject,t,{},valid", cols.join(","))?;
         if yaw {
             write!(w, ",model_yaw_deg")?;
+        }
+        if stimulus {
+            write!(w, ",stimulus")?;
         }
         writeln!(w)?;
         for s in &self.samples {
@@ -394,6 +507,9 @@ impl Recording {
                     Some(y) => write!(w, ",{y:.6}")?,
                     None => write!(w, ",")?,
                 }
+            }
+            if stimulus {
+                write!(w, ",{}", self.stimulus_of(s).unwrap_or(""))?;
             }
             writeln!(w)?;
         }
@@ -489,5 +605,49 @@ mod tests {
         assert_eq!(back.samples[0], r.samples[0]);
         assert!(!back.samples[1].valid);
         assert_eq!(back.samples[1].model_yaw_deg, None);
+    }
+
+    #[test]
+    fn stimulus_column_reads_selects_and_writes() {
+        let text = "subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z,stimulus\n\
+            A,0,0,0,0,0,0,-1,bunny\n\
+            B,0,0,0,0,0,0,-1,\n\
+            B,0.1,0,0,0,0,0,-1,cube\n\
+            A,0.1,0,0,0,0,0,-1,cube\n\
+            B,0.2,0,0,0,0,0,-1,cube\n";
+        let r = read(text).unwrap();
+        assert_eq!(r.stimuli, vec!["bunny", "cube"]);
+        assert_eq!(r.stimulus_counts(), (vec![1, 3], 1));
+        let cube = r.select_stimulus("cube");
+        // As if read from the cube rows alone: B first, renumbered from 0 per subject.
+        assert_eq!(cube.subjects, vec!["B", "A"]);
+        let at: Vec<(u32, u32)> = cube.samples.iter().map(|s| (s.subject, s.index)).collect();
+        assert_eq!(at, vec![(0, 0), (1, 0), (0, 1)]);
+        let alone: String = text
+            .lines()
+            .filter(|l| l.starts_with("subject") || l.ends_with(",cube"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_eq!(cube, read(&alone).unwrap());
+        assert!(r.select_stimulus("dragon").samples.is_empty());
+        let mut out = Vec::new();
+        r.write_csv(&mut out).unwrap();
+        let back = read(std::str::from_utf8(&out).unwrap()).unwrap();
+        assert_eq!(back.stimuli, r.stimuli);
+        let names = |r: &Recording| -> Vec<Option<String>> {
+            r.samples
+                .iter()
+                .map(|s| r.stimulus_of(s).map(str::to_string))
+                .collect()
+        };
+        assert_eq!(names(&back), names(&r));
+        for bad in ["../x", "a/b", "a\\b", ".."] {
+            let e = read(&format!(
+                "subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z,stimulus\nA,0,0,0,0,0,0,-1,{bad}\n"
+            ))
+            .unwrap_err()
+            .to_string();
+            assert!(e.contains("line 2") && e.contains("stimulus"), "{e}");
+        }
     }
 }

@@ -2,7 +2,7 @@
 //! handedness. Read from a TOML scene file (see docs/formats.md).
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
@@ -62,6 +62,33 @@ pub struct Scene {
     /// The mesh file's up axis (`y` or `z`); `z` is rotated to the world's y.
     pub up_axis: UpAxis,
     pub turntable: TurntableParams,
+    /// One section per stimulus of a multi-stimulus session (`[stimuli.NAME]`): its mesh and
+    /// what differs from the defaults above. Empty in a one-stimulus scene.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub stimuli: BTreeMap<String, StimulusScene>,
+}
+
+/// A `[stimuli.NAME]` section: the stimulus's mesh file (relative to the scene file) and the
+/// scene keys it overrides; keys left out keep the top-level values.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StimulusScene {
+    pub mesh: Option<PathBuf>,
+    pub mesh_position: Option<[f64; 3]>,
+    pub mesh_rotation: Option<[f64; 4]>,
+    pub mesh_scale: Option<f64>,
+    pub mesh_size: Option<f64>,
+    pub up_axis: Option<UpAxis>,
+    pub turntable: Option<TurntableOverride>,
+}
+
+/// A stimulus's `[stimuli.NAME.turntable]`: the turntable keys it overrides.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TurntableOverride {
+    pub speed_deg_s: Option<f64>,
+    pub start_yaw_deg: Option<f64>,
+    pub start_yaw_deg_by_subject: Option<BTreeMap<String, f64>>,
 }
 
 impl Default for Scene {
@@ -75,6 +102,7 @@ impl Default for Scene {
             mesh_size: None,
             up_axis: UpAxis::Y,
             turntable: TurntableParams::default(),
+            stimuli: BTreeMap::new(),
         }
     }
 }
@@ -114,11 +142,65 @@ impl Scene {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        scene.check().map_err(|message| GazeError::Scene {
+        let mut scene = scene;
+        let error = |message| GazeError::Scene {
             path: path.to_path_buf(),
             message,
-        })?;
+        };
+        scene.check().map_err(error)?;
+        let dir = path.parent().unwrap_or(Path::new(""));
+        for (name, section) in &mut scene.stimuli {
+            crate::recording::check_stimulus_name(name)
+                .map_err(|m| error(format!("[stimuli.{name}]: {m}")))?;
+            if let Some(mesh) = &mut section.mesh {
+                if mesh.is_relative() {
+                    *mesh = dir.join(&*mesh);
+                }
+            }
+        }
+        for name in scene.stimuli.keys() {
+            scene
+                .for_stimulus(name)
+                .and_then(|(s, _)| s.check())
+                .map_err(|m| error(format!("[stimuli.{name}]: {m}")))?;
+        }
         Ok(scene)
+    }
+
+    /// The scene of stimulus `name`: the top-level keys with its `[stimuli.NAME]` section laid
+    /// over them, and the section's mesh path (resolved against the scene file's folder by
+    /// [`Scene::load`]). An error names the stimulus when the scene has no section for it.
+    pub fn for_stimulus(&self, name: &str) -> Result<(Scene, Option<PathBuf>), String> {
+        let section = self.stimuli.get(name).ok_or_else(|| {
+            let known: Vec<&str> = self.stimuli.keys().map(String::as_str).collect();
+            format!(
+                "no [stimuli.{name}] section for stimulus {name:?} (the scene has: {})",
+                if known.is_empty() {
+                    "none".to_string()
+                } else {
+                    known.join(", ")
+                }
+            )
+        })?;
+        let mut scene = Scene {
+            stimuli: BTreeMap::new(),
+            ..self.clone()
+        };
+        let s = section.clone();
+        scene.mesh_position = s.mesh_position.unwrap_or(scene.mesh_position);
+        scene.mesh_rotation = s.mesh_rotation.unwrap_or(scene.mesh_rotation);
+        scene.mesh_scale = s.mesh_scale.unwrap_or(scene.mesh_scale);
+        scene.mesh_size = s.mesh_size.or(scene.mesh_size);
+        scene.up_axis = s.up_axis.unwrap_or(scene.up_axis);
+        if let Some(t) = s.turntable {
+            let d = &mut scene.turntable;
+            d.speed_deg_s = t.speed_deg_s.unwrap_or(d.speed_deg_s);
+            d.start_yaw_deg = t.start_yaw_deg.unwrap_or(d.start_yaw_deg);
+            if let Some(by) = t.start_yaw_deg_by_subject {
+                d.start_yaw_deg_by_subject = by;
+            }
+        }
+        Ok((scene, s.mesh))
     }
 
     /// Writes the scene as TOML.
@@ -258,5 +340,42 @@ mod tests {
         // Mesh +z (up in the file) goes to world +y, scaled by 0.25.
         let p = pose.mesh_to_world(DVec3::new(0.0, 0.0, 2.0));
         assert!((p - DVec3::new(0.0, 1.5, 0.0)).length() < 1e-12);
+    }
+
+    #[test]
+    fn stimulus_sections_override_the_defaults() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("session.toml");
+        std::fs::write(
+            &p,
+            "mesh_size = 0.5\nmesh_position = [0, 1, 2]\n[turntable]\nspeed_deg_s = 10\nstart_yaw_deg = 5\n\
+             [stimuli.bunny]\nmesh = \"bunny.ply\"\nmesh_position = [0, 1.2, 1.5]\n[stimuli.bunny.turntable]\nspeed_deg_s = 15\n\
+             [stimuli.cube]\nmesh = \"/abs/cube.obj\"\n",
+        )
+        .unwrap();
+        let s = Scene::load(&p).unwrap();
+        let (bunny, mesh) = s.for_stimulus("bunny").unwrap();
+        assert_eq!(mesh, Some(dir.path().join("bunny.ply")));
+        assert_eq!(bunny.mesh_position, [0.0, 1.2, 1.5]);
+        assert_eq!(bunny.mesh_size, Some(0.5));
+        assert_eq!(bunny.turntable.speed_deg_s, 15.0);
+        assert_eq!(bunny.turntable.start_yaw_deg, 5.0);
+        assert!(bunny.stimuli.is_empty());
+        let (cube, mesh) = s.for_stimulus("cube").unwrap();
+        assert_eq!(mesh, Some(PathBuf::from("/abs/cube.obj")));
+        assert_eq!(cube.turntable.speed_deg_s, 10.0);
+        let e = s.for_stimulus("dragon").unwrap_err();
+        assert!(e.contains("dragon") && e.contains("bunny, cube"), "{e}");
+        // A one-stimulus scene writes no `stimuli` key.
+        assert!(!Scene::default().to_toml().contains("stimuli"));
+        for (text, needle) in [
+            ("[stimuli.a]\nmesh_scale = -1\n", "[stimuli.a]: mesh_scale"),
+            ("[stimuli.a]\nmesh_sise = 1\n", "mesh_sise"),
+            ("[stimuli.\"a/b\"]\n", "plain folder name"),
+        ] {
+            std::fs::write(&p, text).unwrap();
+            let e = Scene::load(&p).unwrap_err().to_string();
+            assert!(e.contains(needle), "{e}");
+        }
     }
 }

@@ -236,6 +236,7 @@ pub fn simulate(
         .collect();
     let mut recording = Recording {
         subjects: names,
+        stimuli: Vec::new(),
         samples: Vec::with_capacity(params.observers * params.samples_per_observer()),
     };
     let mut fixations = Vec::new();

@@ -510,6 +510,7 @@ impl<'a> World<'a> {
                     gaze: if valid { measured } else { DVec3::NAN },
                 },
                 model_yaw_deg: None,
+                stimulus: None,
             });
             unreported += 1;
             if unreported == PROGRESS_EVERY {

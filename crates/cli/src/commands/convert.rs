@@ -60,7 +60,8 @@ pub struct ConvertArgs {
     #[arg(long, value_enum)]
     pub eye_frame: Option<EyeFrameArg>,
     /// Frame of pose-based logs: OpenXR (right-handed, -z forward) or Unity after OVR's
-    /// conversion (required for quest-pro's one-row-per-eye layout).
+    /// conversion (required for quest-pro's one-row-per-eye layout, and for xdf: right- or
+    /// left-handed streams).
     #[arg(long, value_enum)]
     pub source_frame: Option<SourceFrameArg>,
     /// Negate x of the logged gaze origins and directions.
@@ -75,12 +76,27 @@ pub struct ConvertArgs {
     /// Gaze samples further than this from a pose sample are marked invalid.
     #[arg(long, default_value_t = 20.0, value_name = "MS")]
     pub pose_tolerance_ms: f64,
-    /// Samples below this confidence are invalid [default: pupil 0.6, openxr/quest-pro 0.5].
+    /// Samples below this confidence are invalid [default: pupil 0.6, openxr/quest-pro 0.5;
+    /// xdf: confidence not used].
     #[arg(long)]
     pub min_confidence: Option<f64>,
     /// quest-pro one-row-per-eye layout: one cyclopean ray per frame.
     #[arg(long)]
     pub combine_eyes: bool,
+    /// xdf: name of the gaze stream [default: the only stream of type Gaze or with
+    /// DirectionX/Y/Z channels].
+    #[arg(long, value_name = "NAME")]
+    pub gaze_stream: Option<String>,
+    /// xdf: name of the head pose stream [default: the only other stream with HeadX/Y/Z and
+    /// HeadQX/QY/QZ/QW channels].
+    #[arg(long, value_name = "NAME")]
+    pub pose_stream: Option<String>,
+    /// xdf: the marker that opens a stimulus's trial, as in "start bunny".
+    #[arg(long, default_value = "start", value_name = "TOKEN")]
+    pub marker_start: String,
+    /// xdf: the marker that closes it, as in "end bunny".
+    #[arg(long, default_value = "end", value_name = "TOKEN")]
+    pub marker_end: String,
 }
 
 impl ConvertArgs {
@@ -119,6 +135,10 @@ impl ConvertArgs {
             pose_tolerance_ms: self.pose_tolerance_ms,
             min_confidence: self.min_confidence,
             combine_eyes: self.combine_eyes,
+            gaze_stream: self.gaze_stream.clone(),
+            pose_stream: self.pose_stream.clone(),
+            marker_start: self.marker_start.clone(),
+            marker_end: self.marker_end.clone(),
         })
     }
 }
@@ -131,9 +151,13 @@ fn parse_format(s: &str) -> Result<Format, String> {
 #[derive(clap::Args, Debug, Clone)]
 pub struct GazeFormatArgs {
     /// Format of the --gaze file: canonical, tobii-pro-unity, tobii-xr, sranipal, varjo, openxr,
-    /// quest-pro, pico or pupil (docs/formats.md).
+    /// quest-pro, pico, pupil or xdf (docs/formats.md).
     #[arg(long, value_name = "FORMAT", default_value = "canonical", value_parser = parse_format)]
     pub gaze_format: Format,
+    /// Cast only the samples of this stimulus (`stimulus` column or XDF trial markers), with
+    /// its `[stimuli.NAME]` scene section.
+    #[arg(long, value_name = "NAME")]
+    pub stimulus: Option<String>,
     #[command(flatten)]
     pub convert: ConvertArgs,
 }

@@ -11,6 +11,7 @@ mod sranipal;
 mod tobii_pro_unity;
 mod tobii_xr;
 mod varjo;
+pub mod xdf;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -41,11 +42,13 @@ pub enum Format {
     Pico,
     /// Pupil Core / hmd-eyes `gaze_positions.csv`, joined with a head pose log.
     Pupil,
+    /// An XDF file (Lab Streaming Layer): gaze, head pose and marker streams.
+    Xdf,
 }
 
 impl Format {
     /// Every format, canonical first.
-    pub const ALL: [Format; 9] = [
+    pub const ALL: [Format; 10] = [
         Format::Canonical,
         Format::TobiiProUnity,
         Format::TobiiXr,
@@ -55,6 +58,7 @@ impl Format {
         Format::QuestPro,
         Format::Pico,
         Format::Pupil,
+        Format::Xdf,
     ];
 
     /// The name used on the command line (`--from`, `--gaze-format`).
@@ -69,6 +73,7 @@ impl Format {
             Format::QuestPro => "quest-pro",
             Format::Pico => "pico",
             Format::Pupil => "pupil",
+            Format::Xdf => "xdf",
         }
     }
 
@@ -92,6 +97,8 @@ impl Format {
             Format::QuestPro => &["ViewIndex", "GazeQX", "timestep"],
             Format::Pico => &["Timeline", "Head Rotation. x"],
             Format::Pupil => &["gaze_timestamp", "confidence"],
+            // Binary: a CSV reader sees the magic at the start of its first header field.
+            Format::Xdf => &["XDF:"],
         }
     }
 
@@ -140,7 +147,7 @@ impl FromStr for Format {
 }
 
 /// Which eye's ray to read.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Eye {
     /// The combined (cyclopean) ray.
     Combined,
@@ -164,7 +171,7 @@ pub enum SourceFrame {
 }
 
 impl SourceFrame {
-    fn handedness(self) -> Handedness {
+    pub(crate) fn handedness(self) -> Handedness {
         match self {
             SourceFrame::OpenXr => Handedness::Right,
             SourceFrame::Unity => Handedness::Unity,
@@ -215,6 +222,14 @@ pub struct ConvertOptions {
     pub min_confidence: Option<f64>,
     /// quest-pro one-row-per-eye layout: one cyclopean ray per frame instead of two streams.
     pub combine_eyes: bool,
+    /// xdf: the name of the gaze stream (default: the only stream that looks like one).
+    pub gaze_stream: Option<String>,
+    /// xdf: the name of the head-pose stream (default: the only stream that looks like one).
+    pub pose_stream: Option<String>,
+    /// xdf: the marker token that opens a stimulus's trial (`start NAME`).
+    pub marker_start: String,
+    /// xdf: the marker token that closes it (`end NAME`).
+    pub marker_end: String,
 }
 
 impl Default for ConvertOptions {
@@ -231,6 +246,10 @@ impl Default for ConvertOptions {
             pose_tolerance_ms: 20.0,
             min_confidence: None,
             combine_eyes: false,
+            gaze_stream: None,
+            pose_stream: None,
+            marker_start: "start".into(),
+            marker_end: "end".into(),
         }
     }
 }
@@ -309,6 +328,13 @@ pub fn convert(
         Format::QuestPro => quest_pro::read,
         Format::Pico => |t, o| unity(pico::read(t, o)),
         Format::Pupil => |t, o| unity(pupil::read(t, o)),
+        Format::Xdf => {
+            let (recording, handedness) = xdf::read(path, options)?;
+            return Ok(Converted {
+                recording,
+                handedness: Some(handedness),
+            });
+        }
     };
     let (recording, handedness) = reader(&Table::load(path, format)?, options)?;
     Ok(Converted {
@@ -600,11 +626,13 @@ pub(crate) fn one_subject(name: String, times: &[f64], rows: Vec<(bool, SampleGa
             valid,
             gaze,
             model_yaw_deg: None,
+            stimulus: None,
         })
         .collect();
     Recording {
         subjects: vec![name],
         samples,
+        stimuli: Vec::new(),
     }
 }
 
@@ -618,8 +646,20 @@ pub(crate) fn join_with_pose(
     local: Vec<(bool, DVec3, DVec3)>,
 ) -> Result<Recording, GazeError> {
     pose.check_overlap(table, times)?;
+    let rows = joined_rows(options, pose, times, local);
+    Ok(one_subject(options.subject_name(&table.path), times, rows))
+}
+
+/// The head form of each local eye ray `(valid, eye offset, gaze)` at `times`, with the head
+/// pose from `pose`; invalid where the pose log has none within the tolerance.
+pub(crate) fn joined_rows(
+    options: &ConvertOptions,
+    pose: &PoseLog,
+    times: &[f64],
+    local: Vec<(bool, DVec3, DVec3)>,
+) -> Vec<(bool, SampleGaze)> {
     let tolerance_s = options.pose_tolerance_ms * 1e-3;
-    let rows = local
+    local
         .into_iter()
         .zip(times)
         .map(
@@ -644,8 +684,7 @@ pub(crate) fn join_with_pose(
                 ),
             },
         )
-        .collect();
-    Ok(one_subject(options.subject_name(&table.path), times, rows))
+        .collect()
 }
 
 /// A head pose log: `timestamp` (the gaze log's clock and unit), `position` (x, y, z) and

@@ -44,6 +44,7 @@ pub(super) fn read(
     let mut recording = Recording {
         subjects: vec![o.subject_name(&table.path)],
         samples: Vec::with_capacity(eyes.len()),
+        stimuli: Vec::new(),
     };
     let mut push = |t: f64, origin: DVec3, direction: DVec3| {
         let index = recording.samples.len() as u32;
@@ -54,6 +55,7 @@ pub(super) fn read(
             valid: true,
             gaze: SampleGaze::World(Ray { origin, direction }),
             model_yaw_deg: None,
+            stimulus: None,
         });
     };
     if o.combine_eyes {
