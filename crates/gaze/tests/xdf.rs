@@ -60,12 +60,10 @@ fn gaze_channels() -> Vec<Ch<'static>> {
 }
 
 fn pose_channels() -> Vec<Ch<'static>> {
-    [
-        "HeadX", "HeadY", "HeadZ", "HeadQX", "HeadQY", "HeadQZ", "HeadQW",
-    ]
-    .iter()
-    .map(|l| ch(l, "m", ""))
-    .collect()
+    xdf_writer::POSE_LABELS
+        .iter()
+        .map(|l| ch(l, "m", ""))
+        .collect()
 }
 
 /// Recorder times of the markers: bunny from 100.7 to 101.3 s, cube from 101.4 s to the end.
@@ -235,17 +233,7 @@ fn nearest_join_and_world_frame_and_per_eye_channels() {
     let mut w = XdfWriter::new();
     let chans: Vec<Ch> = ["left", "right"]
         .iter()
-        .flat_map(|&e| {
-            [
-                "PositionX",
-                "PositionY",
-                "PositionZ",
-                "DirectionX",
-                "DirectionY",
-                "DirectionZ",
-            ]
-            .map(|l| ch(l, "m", e))
-        })
+        .flat_map(|&e| xdf_writer::EYE_LABELS.map(|l| ch(l, "m", e)))
         .collect();
     w.stream_header(
         1,
@@ -475,20 +463,26 @@ fn bad_files_name_the_byte_offset_or_the_streams() {
     assert!(e.contains("--source-frame"), "{e}");
 }
 
+/// A file with one small gaze stream "g" (10 Hz) of `times`, its frame declared or not.
+fn gaze_only(frame: Option<&str>, times: &[f64]) -> XdfWriter {
+    let mut w = XdfWriter::new();
+    w.stream_header(
+        1,
+        &header_xml("g", "Gaze", "double64", 10.0, &gaze_channels(), frame),
+    );
+    let rows: Vec<(Option<f64>, Vec<f64>)> = times
+        .iter()
+        .map(|&t| (Some(t), vec![0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 1.0]))
+        .collect();
+    w.samples(1, "double64", &rows);
+    w
+}
+
 #[test]
 fn bad_streams_and_markers_are_errors() {
     let o = options();
     // Head-relative gaze and no pose stream.
-    let mut w = XdfWriter::new();
-    w.stream_header(
-        1,
-        &header_xml("g", "Gaze", "double64", 10.0, &gaze_channels(), None),
-    );
-    w.samples(
-        1,
-        "double64",
-        &[(Some(1.0), vec![0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 1.0])],
-    );
+    let mut w = gaze_only(None, &[1.0]);
     let e = error(
         &w.bytes,
         &ConvertOptions {
@@ -515,24 +509,7 @@ fn bad_streams_and_markers_are_errors() {
         "{e}"
     );
     // Timestamps that go back.
-    let mut w = XdfWriter::new();
-    w.stream_header(
-        1,
-        &header_xml(
-            "g",
-            "Gaze",
-            "double64",
-            10.0,
-            &gaze_channels(),
-            Some("world"),
-        ),
-    );
-    let row = vec![0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 1.0];
-    w.samples(
-        1,
-        "double64",
-        &[(Some(2.0), row.clone()), (Some(1.0), row.clone())],
-    );
+    let w = gaze_only(Some("world"), &[2.0, 1.0]);
     let e = error(&w.bytes, &o);
     assert!(e.contains("earlier") && e.contains("\"g\""), "{e}");
     // An end marker with no open trial, a start inside an open one, a name with a separator.
@@ -541,19 +518,7 @@ fn bad_streams_and_markers_are_errors() {
         (vec!["start a", "start b"], "still open"),
         (vec!["start ../x"], "plain folder name"),
     ] {
-        let mut w = XdfWriter::new();
-        w.stream_header(
-            1,
-            &header_xml(
-                "g",
-                "Gaze",
-                "double64",
-                10.0,
-                &gaze_channels(),
-                Some("world"),
-            ),
-        );
-        w.samples(1, "double64", &[(Some(1.0), row.clone())]);
+        let mut w = gaze_only(Some("world"), &[1.0]);
         w.stream_header(
             2,
             &header_xml("mk", "Markers", "string", 0.0, &[ch("m", "", "")], None),

@@ -88,7 +88,8 @@ pub fn run(args: Args) -> Result<()> {
     // === Parse
     let a = &args.sample;
     let params = a.sampling.params(a.strategy.into())?;
-    let mut inputs = load_inputs(&a.mesh, &a.gaze, &a.gaze_format, a.scene.as_deref())?;
+    let (mut inputs, mesh_path) =
+        load_inputs(&a.mesh, &a.gaze, &a.gaze_format, a.scene.as_deref())?;
     apply_fixations(&mut inputs, &a.fixations)?;
     let out = a.out.open()?;
     let mesh = &inputs.prepared.mesh;
@@ -185,7 +186,7 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     let record = AlignRecord {
         provenance: Provenance::now(),
-        mesh: MeshRecord::new(&a.mesh.mesh, &inputs.prepared),
+        mesh: MeshRecord::new(&mesh_path, &inputs.prepared),
         gaze: &a.gaze,
         scene: SceneRecord {
             path: a.scene.as_deref(),

@@ -3,9 +3,10 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{bail, Result};
 use clap::ValueEnum;
 use meshgaze_export::{write_json, Existing, ExportError, OutputDir};
+use meshgaze_gaze::{Recording, Scene};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_sampling::{SamplingParams, SamplingSummary, Spread, Strategy};
 
@@ -18,6 +19,13 @@ pub struct MeshArgs {
     /// Mesh file: .obj, .ply, .off, .stl, .gltf or .glb.
     #[arg(long)]
     pub mesh: PathBuf,
+    #[command(flatten)]
+    pub load: MeshLoadArgs,
+}
+
+/// How to read a mesh file once it is known.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct MeshLoadArgs {
     /// Merge vertices closer than this fraction of the AABB diagonal (e.g. 1e-6).
     #[arg(long, value_name = "FRACTION")]
     pub weld: Option<f32>,
@@ -27,12 +35,24 @@ pub struct MeshArgs {
     pub keep_orientation: bool,
 }
 
+/// The mesh of commands that read a recording: `--mesh`, or in a multi-stimulus session each
+/// stimulus's `mesh` from its `[stimuli.NAME]` scene section.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SessionMeshArgs {
+    /// Mesh file: .obj, .ply, .off, .stl, .gltf or .glb [default: the stimulus's `mesh` in the
+    /// scene's `[stimuli.NAME]` section].
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
+    #[command(flatten)]
+    pub load: MeshLoadArgs,
+}
+
 impl MeshArgs {
     /// Loads and prepares the mesh, naming the file in any error.
     pub fn open(&self) -> Result<PreparedMesh> {
         let options = LoadOptions {
-            weld_tolerance: self.weld,
-            keep_orientation: self.keep_orientation,
+            weld_tolerance: self.load.weld,
+            keep_orientation: self.load.keep_orientation,
         };
         let spinner = crate::progress::spinner(&format!("loading {}", self.mesh.display()));
         let prepared = PreparedMesh::open(&self.mesh, &options);
@@ -192,28 +212,156 @@ pub struct Inputs {
     pub weights: Option<Vec<f64>>,
 }
 
-/// Loads the inputs of `sample` and `run`.
+/// One sampling run's share of a recording: its stimulus (when the recording names one), its
+/// mesh, its scene (the stimulus's section over the defaults) and its samples.
+pub struct Part {
+    pub stimulus: Option<String>,
+    pub mesh: MeshArgs,
+    pub scene: Scene,
+    pub recording: Recording,
+    /// Samples of the whole recording that show no stimulus.
+    pub without_stimulus: usize,
+}
+
+impl Part {
+    /// Opens the part's mesh; `load_s` is the time already spent reading the recording.
+    pub fn open(self, load_s: f64) -> Result<Inputs> {
+        let start = Instant::now();
+        let prepared = self.mesh.open()?;
+        Ok(Inputs {
+            prepared,
+            recording: self.recording,
+            scene: self.scene,
+            load_s: load_s + secs(start),
+            fixations: None,
+            weights: None,
+        })
+    }
+}
+
+/// The names of a recording's stimuli, for messages.
+fn stimulus_list(names: &[String]) -> String {
+    if names.is_empty() {
+        "none".to_string()
+    } else {
+        names.join(", ")
+    }
+}
+
+/// Reads the recording and the scene and splits them into the runs to make: the whole recording
+/// with `--mesh` (as for a one-stimulus log), the `--stimulus` part, or with `session` and
+/// neither flag one part per stimulus. Every stimulus must have a scene section with a mesh
+/// (or `--mesh`); errors come before anything is cast. Returns the parts and the load time.
+pub fn load_parts(
+    mesh: &SessionMeshArgs,
+    gaze: &Path,
+    format: &super::convert::GazeFormatArgs,
+    scene_path: Option<&Path>,
+    session: bool,
+) -> Result<(Vec<Part>, f64)> {
+    let start = Instant::now();
+    let scene = match scene_path {
+        Some(p) => Scene::load(p)?,
+        None => Scene::default(),
+    };
+    let recording = format.load(gaze, &scene)?;
+    let without_stimulus = recording.stimulus_counts().1;
+    let listed = stimulus_list(&recording.stimuli);
+    let names: Vec<String> = match (&format.stimulus, &mesh.mesh) {
+        (Some(s), _) => {
+            if !recording.stimuli.contains(s) {
+                bail!(
+                    "--stimulus {s}: no sample of {} shows it; the recording shows: {listed}",
+                    gaze.display()
+                );
+            }
+            vec![s.clone()]
+        }
+        (None, Some(path)) => {
+            if recording.stimuli.len() > 1 {
+                bail!(
+                    "{} shows {} stimuli ({listed}), but --mesh is one mesh: pick one with --stimulus, or drop --mesh to take each one's mesh from its [stimuli.NAME] scene section",
+                    gaze.display(),
+                    recording.stimuli.len()
+                );
+            }
+            let part = Part {
+                stimulus: None,
+                mesh: MeshArgs {
+                    mesh: path.clone(),
+                    load: mesh.load.clone(),
+                },
+                scene,
+                recording,
+                without_stimulus,
+            };
+            return Ok((vec![part], secs(start)));
+        }
+        (None, None) if recording.stimuli.is_empty() => bail!(
+            "no --mesh, and {} names no stimulus (no `stimulus` column or trial markers): pass --mesh",
+            gaze.display()
+        ),
+        (None, None) if !session && recording.stimuli.len() > 1 => bail!(
+            "{} shows {} stimuli ({listed}): pick one with --stimulus (`meshgaze sample` without --stimulus writes one folder per stimulus)",
+            gaze.display(),
+            recording.stimuli.len()
+        ),
+        (None, None) => recording.stimuli.clone(),
+    };
+    let scene_name =
+        scene_path.map_or_else(|| "no --scene".to_string(), |p| p.display().to_string());
+    let mut parts = Vec::new();
+    for name in names {
+        let (scene, section_mesh) = if scene.stimuli.is_empty() && mesh.mesh.is_some() {
+            (scene.clone(), None)
+        } else {
+            scene.for_stimulus(&name).map_err(|m| {
+                anyhow::anyhow!("{scene_name}: stimulus {name:?} of {}: {m}", gaze.display())
+            })?
+        };
+        let Some(path) = mesh.mesh.clone().or(section_mesh) else {
+            bail!(
+                "{scene_name}: stimulus {name:?}: its [stimuli.{name}] section has no `mesh` (and no --mesh was given)"
+            );
+        };
+        parts.push(Part {
+            recording: recording.select_stimulus(&name),
+            stimulus: Some(name),
+            mesh: MeshArgs {
+                mesh: path,
+                load: mesh.load.clone(),
+            },
+            scene,
+            without_stimulus,
+        });
+    }
+    if session {
+        for name in scene
+            .stimuli
+            .keys()
+            .filter(|n| !recording.stimuli.contains(n))
+        {
+            eprintln!(
+                "warning: {scene_name}: [stimuli.{name}] has no samples in {}",
+                gaze.display()
+            );
+        }
+    }
+    Ok((parts, secs(start)))
+}
+
+/// Loads the inputs of one sampling run (`run`, `align`, `sample --stimulus`), and the path of
+/// its mesh.
 pub fn load_inputs(
-    mesh: &MeshArgs,
+    mesh: &SessionMeshArgs,
     gaze: &Path,
     format: &super::convert::GazeFormatArgs,
     scene: Option<&Path>,
-) -> Result<Inputs> {
-    let start = Instant::now();
-    let prepared = mesh.open()?;
-    let scene = match scene {
-        Some(p) => meshgaze_gaze::Scene::load(p)?,
-        None => meshgaze_gaze::Scene::default(),
-    };
-    let recording = format.load(gaze, &scene)?;
-    Ok(Inputs {
-        prepared,
-        recording,
-        scene,
-        load_s: secs(start),
-        fixations: None,
-        weights: None,
-    })
+) -> Result<(Inputs, PathBuf)> {
+    let (mut parts, load_s) = load_parts(mesh, gaze, format, scene, false)?;
+    let part = parts.remove(0);
+    let path = part.mesh.mesh.clone();
+    Ok((part.open(load_s)?, path))
 }
 
 /// Casts a recording with a progress bar; returns the hits (weighted when `inputs` has

@@ -184,11 +184,12 @@ pub fn run(args: Args) -> Result<()> {
         a.sampling.check_for(a.strategy.into())?;
         args.gt.check_for(args.method.into())?;
     }
-    let mut inputs = load_inputs(&a.mesh, &a.gaze, &a.gaze_format, a.scene.as_deref())?;
+    let (mut inputs, mesh_path) =
+        load_inputs(&a.mesh, &a.gaze, &a.gaze_format, a.scene.as_deref())?;
     apply_fixations(&mut inputs, &a.fixations)?;
     let out = a.out.open()?;
     let sources = SamplingSources {
-        mesh: &a.mesh.mesh,
+        mesh: &mesh_path,
         gaze: &a.gaze,
         scene: a.scene.as_deref(),
     };
@@ -238,7 +239,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     // === Write
     let record = GtRecord {
-        mesh: Some(MeshRecord::new(&a.mesh.mesh, &inputs.prepared)),
+        mesh: Some(MeshRecord::new(&mesh_path, &inputs.prepared)),
         sampling: Some(&s.summary),
         ..gt_record(&inputs.prepared, &diffusion, &map, &gt, timings)
     };

@@ -4,6 +4,21 @@
 
 #![allow(dead_code)] // each user takes its own subset
 
+/// The channels of one eye's ray (Gaze meta-data types).
+pub const EYE_LABELS: [&str; 6] = [
+    "PositionX",
+    "PositionY",
+    "PositionZ",
+    "DirectionX",
+    "DirectionY",
+    "DirectionZ",
+];
+
+/// The channels of a head pose: position and orientation quaternion.
+pub const POSE_LABELS: [&str; 7] = [
+    "HeadX", "HeadY", "HeadZ", "HeadQX", "HeadQY", "HeadQZ", "HeadQW",
+];
+
 /// One channel's meta-data: label, type, unit, eye.
 #[derive(Debug, Clone, Copy)]
 pub struct Ch<'a> {
@@ -121,25 +136,30 @@ impl XdfWriter {
 
     /// A Samples chunk of numeric rows; a `None` timestamp is omitted (deduced by readers).
     pub fn samples(&mut self, id: u32, format: &str, rows: &[(Option<f64>, Vec<f64>)]) {
-        let mut c = id.to_le_bytes().to_vec();
-        varlen(&mut c, rows.len() as u64, None);
-        for (t, values) in rows {
-            match t {
-                Some(t) => {
-                    c.push(8);
-                    c.extend(t.to_le_bytes());
-                }
-                None => c.push(0),
-            }
+        self.sample_chunk(id, rows, |c, values| {
             for &v in values {
-                put_value(&mut c, format, v);
+                put_value(c, format, v);
             }
-        }
-        self.chunk(3, &c);
+        });
     }
 
     /// A Samples chunk of string rows.
     pub fn string_samples(&mut self, id: u32, rows: &[(Option<f64>, Vec<&str>)]) {
+        self.sample_chunk(id, rows, |c, values| {
+            for v in values {
+                varlen(c, v.len() as u64, None);
+                c.extend(v.as_bytes());
+            }
+        });
+    }
+
+    /// `[StreamId][NumSamples]` then per sample `[TimeStampBytes 0|8][TimeStamp][values]`.
+    fn sample_chunk<V>(
+        &mut self,
+        id: u32,
+        rows: &[(Option<f64>, V)],
+        put: impl Fn(&mut Vec<u8>, &V),
+    ) {
         let mut c = id.to_le_bytes().to_vec();
         varlen(&mut c, rows.len() as u64, None);
         for (t, values) in rows {
@@ -150,10 +170,7 @@ impl XdfWriter {
                 }
                 None => c.push(0),
             }
-            for v in values {
-                varlen(&mut c, v.len() as u64, None);
-                c.extend(v.as_bytes());
-            }
+            put(&mut c, values);
         }
         self.chunk(3, &c);
     }
@@ -197,23 +214,11 @@ pub type HeadRow = (f64, [f64; 7], [f64; 3], [f64; 3]);
 /// (HeadX/Y/Z, HeadQX..QW), both `double64` with every timestamp written, in the head frame.
 pub fn head_form_xdf(rows: &[HeadRow], srate: f64) -> Vec<u8> {
     let mut w = XdfWriter::new();
-    let gaze_ch: Vec<Ch> = [
-        "PositionX",
-        "PositionY",
-        "PositionZ",
-        "DirectionX",
-        "DirectionY",
-        "DirectionZ",
-    ]
-    .iter()
-    .map(|l| ch(l, if l.starts_with("Pos") { "m" } else { "" }, "both"))
-    .collect();
-    let pose_ch: Vec<Ch> = [
-        "HeadX", "HeadY", "HeadZ", "HeadQX", "HeadQY", "HeadQZ", "HeadQW",
-    ]
-    .iter()
-    .map(|l| ch(l, "m", ""))
-    .collect();
+    let gaze_ch: Vec<Ch> = EYE_LABELS
+        .iter()
+        .map(|l| ch(l, if l.starts_with("Pos") { "m" } else { "" }, "both"))
+        .collect();
+    let pose_ch: Vec<Ch> = POSE_LABELS.iter().map(|l| ch(l, "m", "")).collect();
     w.stream_header(
         1,
         &header_xml("gaze", "Gaze", "double64", srate, &gaze_ch, Some("head")),
@@ -237,4 +242,28 @@ pub fn head_form_xdf(rows: &[HeadRow], srate: f64) -> Vec<u8> {
     w.stream_footer(1, rows.len());
     w.stream_footer(2, rows.len());
     w.bytes
+}
+
+/// The head-form rows of a canonical recording, one list per subject; `None` for a recording
+/// in world-ray form.
+pub fn head_rows(recording: &meshgaze_gaze::Recording) -> Option<Vec<Vec<HeadRow>>> {
+    let mut out = vec![Vec::new(); recording.subjects.len()];
+    for s in &recording.samples {
+        let row = match s.gaze {
+            meshgaze_gaze::SampleGaze::Head {
+                head_position: p,
+                head_rotation: q,
+                eye_offset,
+                gaze,
+            } => (
+                s.t,
+                [p.x, p.y, p.z, q.x, q.y, q.z, q.w],
+                eye_offset.to_array(),
+                gaze.to_array(),
+            ),
+            meshgaze_gaze::SampleGaze::World(_) => return None,
+        };
+        out[s.subject as usize].push(row);
+    }
+    Some(out)
 }
