@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Benchmarks of the acquisition and ground-truth stages on the real meshes in ../shared/meshes
-# (see docs/performance.md). Usage: [CASES="acquisition gt gaze"] scripts/bench.sh [OUT_DIR].
+# (see docs/performance.md). Usage: [CASES="acquisition gt gaze xdf"] scripts/bench.sh [OUT_DIR].
 # Needs a release build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,7 +10,7 @@ BIN=target/release/meshgaze
 [ -d "$MESHES" ] || { echo "no $MESHES: nothing to benchmark"; exit 0; }
 cargo build --release -q
 mkdir -p "$OUT"
-CASES=" ${CASES:-acquisition gt gaze} "
+CASES=" ${CASES:-acquisition gt gaze xdf} "
 
 if [[ $CASES == *" acquisition "* ]]; then
 echo "== acquisition: VCS replay of 22 subjects x 2250 samples"
@@ -41,31 +41,48 @@ for m in 200k_300k/igea.ply gt900k/igea_loop1.ply; do
 done
 fi
 
+# Times casting the simulated recording of $1 from canonical CSV against converting the per-subject
+# logs that example $2 writes (with extension $3) by `convert ${4...}` and casting the result.
+adapter_case() {
+  local m=$1 example=$2 ext=$3
+  shift 3
+  local name
+  name=$(basename "$m" .ply)
+  [ -f "$OUT/$name-sim/recording.csv" ] || $BIN simulate --mesh "$MESHES/$m" --seed 1 --force --out "$OUT/$name-sim" >/dev/null
+  cargo run --release -q -p meshgaze-gaze --example "$example" -- "$OUT/$name-sim/recording.csv" "$OUT/$name-$example"
+  cast_canonical() {
+    $BIN sample --mesh "$MESHES/$m" --gaze "$OUT/$name-sim/recording.csv" --scene "$OUT/$name-sim/scene.toml" \
+      --force --out "$OUT/$name-canonical" >/dev/null 2>>"$OUT/stderr.log"
+  }
+  convert_and_cast() {
+    : >"$OUT/$name-converted.csv"
+    for log in "$OUT/$name-$example"/*."$ext"; do
+      $BIN convert "$@" --subject "$(basename "$log" ."$ext")" --in "$log" --out "$OUT/$name-one.csv" >/dev/null 2>>"$OUT/stderr.log"
+      if [ -s "$OUT/$name-converted.csv" ]; then grep -v '^#' "$OUT/$name-one.csv" | tail -n +2; else grep -v '^#' "$OUT/$name-one.csv"; fi >>"$OUT/$name-converted.csv"
+    done
+    $BIN sample --mesh "$MESHES/$m" --gaze "$OUT/$name-converted.csv" --scene "$OUT/$name-sim/scene.toml" \
+      --force --out "$OUT/$name-converted" >/dev/null 2>>"$OUT/stderr.log"
+  }
+  local TIMEFORMAT='%R %U %S' a b
+  for round in 1 2 3; do
+    # Wall, user and system seconds of each step, children included.
+    a=$( { time cast_canonical; } 2>&1 )
+    b=$( { time convert_and_cast "$@"; } 2>&1 )
+    echo "$a $b" | awk -v r="$round" '{ printf "  round %s: canonical %.2f s (CPU %.2f s), convert + cast %.2f s (CPU %.2f s), ratio %.3f (CPU %.3f)\n", r, $1, $2 + $3, $4, $5 + $6, $4 / $1, ($5 + $6) / ($2 + $3) }'
+    if cmp -s "$OUT/$name-canonical/face_hits.npy" "$OUT/$name-converted/face_hits.npy"; then
+      echo "  face_hits.npy identical"
+    else
+      echo "  face_hits.npy differs (the converted CSV holds 7 decimals)"
+    fi
+  done
+}
+
 if [[ $CASES == *" gaze "* ]]; then
 echo "== gaze adapters: casting a 22-subject VCS recording from canonical CSV vs converted OpenXR logs"
-m=200k_300k/igea.ply
-name=$(basename "$m" .ply)
-[ -f "$OUT/$name-sim/recording.csv" ] || $BIN simulate --mesh "$MESHES/$m" --seed 1 --force --out "$OUT/$name-sim" >/dev/null
-cargo run --release -q -p meshgaze-gaze --example openxr_logs -- "$OUT/$name-sim/recording.csv" "$OUT/$name-openxr"
-for round in 1 2 3; do
-  start=$(date +%s.%N)
-  $BIN sample --mesh "$MESHES/$m" --gaze "$OUT/$name-sim/recording.csv" --scene "$OUT/$name-sim/scene.toml" \
-    --force --out "$OUT/$name-canonical" >/dev/null
-  mid=$(date +%s.%N)
-  : >"$OUT/$name-converted.csv"
-  for log in "$OUT/$name-openxr"/*.csv; do
-    $BIN convert --from openxr --eye-frame world --subject "$(basename "$log" .csv)" --in "$log" \
-      --out "$OUT/$name-one.csv" >/dev/null
-    if [ -s "$OUT/$name-converted.csv" ]; then grep -v '^#' "$OUT/$name-one.csv" | tail -n +2; else grep -v '^#' "$OUT/$name-one.csv"; fi >>"$OUT/$name-converted.csv"
-  done
-  $BIN sample --mesh "$MESHES/$m" --gaze "$OUT/$name-converted.csv" --scene "$OUT/$name-sim/scene.toml" \
-    --force --out "$OUT/$name-converted" >/dev/null
-  end=$(date +%s.%N)
-  echo "  round $round: canonical $(echo "$mid - $start" | bc) s, convert + cast $(echo "$end - $mid" | bc) s, ratio $(echo "scale=3; ($end - $mid) / ($mid - $start)" | bc)"
-  if cmp -s "$OUT/$name-canonical/face_hits.npy" "$OUT/$name-converted/face_hits.npy"; then
-    echo "  face_hits.npy identical"
-  else
-    echo "  face_hits.npy differs (the converted CSV holds 7 decimals)"
-  fi
-done
+adapter_case 200k_300k/igea.ply openxr_logs csv --from openxr --eye-frame world
+fi
+
+if [[ $CASES == *" xdf "* ]]; then
+echo "== xdf: casting a 22-subject VCS recording from canonical CSV vs converted XDF files (gaze + pose streams)"
+adapter_case 200k_300k/igea.ply xdf_session xdf --from xdf --source-frame openxr
 fi
