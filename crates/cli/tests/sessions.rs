@@ -28,6 +28,18 @@ fn sample(args: &[&str], out: &Path) -> (String, String) {
     (ok(&o), stderr(&o))
 }
 
+/// Asserts that a run failed, that its stderr says every one of `needles`, and that it left
+/// no `out`.
+fn refused(o: &std::process::Output, needles: &[&str], out: &Path) {
+    assert!(!o.status.success(), "it should fail");
+    let err = stderr(o);
+    assert!(
+        needles.iter().all(|n| err.contains(n)),
+        "{needles:?}: {err}"
+    );
+    assert!(!out.exists(), "nothing written to {}", out.display());
+}
+
 /// A scene's values as a `[stimuli.NAME]` section with `mesh`.
 fn section(scene: &Scene, mesh: &str) -> StimulusScene {
     StimulusScene {
@@ -189,13 +201,7 @@ fn a_session_gives_the_hits_of_one_sample_per_stimulus() {
     assert!(run_out.join("vertex_saliency.npy").exists());
     let r2 = ses.dir.join("r2");
     let o = meshgaze(&[&["run"], &ses.args(&ses.csv, &["--out", s(&r2)])[..]].concat());
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("pick one with --stimulus"),
-        "{}",
-        stderr(&o)
-    );
-    assert!(!r2.exists());
+    refused(&o, &["pick one with --stimulus"], &r2);
 }
 
 #[test]
@@ -207,10 +213,7 @@ fn bad_sessions_name_the_stimulus_and_write_nothing() {
         let mut a = vec!["sample"];
         a.extend(args);
         a.extend(["--out", s(&out)]);
-        let o = meshgaze(&a);
-        assert!(!o.status.success(), "{args:?} should fail");
-        assert!(stderr(&o).contains(needle), "{needle}: {}", stderr(&o));
-        assert!(!out.exists(), "nothing written for {args:?}");
+        refused(&meshgaze(&a), &[needle], &out);
     };
     // A stimulus in the log without a section.
     let text = std::fs::read_to_string(&ses.csv).unwrap();
@@ -248,13 +251,20 @@ fn bad_sessions_name_the_stimulus_and_write_nothing() {
     );
 }
 
+/// A sphere and a 3 s simulated recording of one subject: the mesh, the recording's path, its
+/// scene's path and the recording.
+fn one_subject(d: &Path) -> (PathBuf, PathBuf, PathBuf, Recording) {
+    let mesh = sphere_ply(d, 3);
+    let [rec_path, scene, _] = simulate(d, &mesh, "1", "3", &[]);
+    let rec = Recording::load(&rec_path).unwrap();
+    (mesh, rec_path, scene, rec)
+}
+
 #[test]
 fn an_xdf_file_gives_the_hits_of_its_canonical_csv() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
-    let mesh = sphere_ply(d, 3);
-    let [rec_path, scene, _] = simulate(d, &mesh, "1", "3", &[]);
-    let rec = Recording::load(&rec_path).unwrap();
+    let (mesh, rec_path, scene, rec) = one_subject(d);
     let rows = xdf_writer::head_rows(&rec).unwrap().remove(0);
     let xdf = d.join("P01.xdf");
     std::fs::write(&xdf, xdf_writer::head_form_xdf(&rows, 90.0)).unwrap();
@@ -300,11 +310,77 @@ fn an_xdf_file_gives_the_hits_of_its_canonical_csv() {
         "--out",
         s(&bad),
     ]);
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("not an XDF file") && stderr(&o).contains("recording.csv"),
-        "{}",
-        stderr(&o)
+    refused(&o, &["not an XDF file", "recording.csv"], &bad);
+}
+
+#[test]
+fn xdf_trial_markers_split_a_session_as_the_stimulus_column_does() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let (mesh, rec_path, scene, rec) = one_subject(d);
+    let rows = xdf_writer::head_rows(&rec).unwrap().remove(0);
+    // Trials "first" from 0 to 1.5 s and "second" from 1.5 s to the end of the file.
+    let mut w = xdf_writer::XdfWriter {
+        bytes: xdf_writer::head_form_xdf(&rows, 90.0),
+        length_width: None,
+    };
+    let marker = [xdf_writer::ch("Marker", "", "")];
+    w.stream_header(
+        3,
+        &xdf_writer::header_xml("trials", "Markers", "string", 0.0, &marker, None),
     );
-    assert!(!bad.exists());
+    w.string_samples(
+        3,
+        &[
+            (Some(0.0), vec!["start first"]),
+            (Some(1.5), vec!["end first"]),
+            (Some(1.5), vec!["start second"]),
+        ],
+    );
+    let xdf = d.join("P01.xdf");
+    std::fs::write(&xdf, &w.bytes).unwrap();
+    let one = Scene::load(&scene).unwrap();
+    let sections = ["first", "second"].map(|n| (n.to_string(), section(&one, "sphere.ply")));
+    let session_scene = d.join("session.toml");
+    let session = Scene {
+        stimuli: sections.into_iter().collect(),
+        ..one
+    };
+    std::fs::write(&session_scene, session.to_toml()).unwrap();
+    let out = d.join("session");
+    sample(
+        &[
+            "--gaze",
+            s(&xdf),
+            "--gaze-format",
+            "xdf",
+            "--source-frame",
+            "openxr",
+            "--scene",
+            s(&session_scene),
+        ],
+        &out,
+    );
+    // The canonical CSV's rows split by time at 1.5 s, each cast alone.
+    let text = std::fs::read_to_string(&rec_path).unwrap();
+    let (header, body) = text.split_once('\n').unwrap();
+    for (name, early) in [("first", true), ("second", false)] {
+        let part: String = body
+            .lines()
+            .filter(|l| {
+                let t: f64 = l.split(',').nth(1).unwrap().parse().unwrap();
+                (t < 1.5) == early
+            })
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let csv = d.join(format!("{name}.csv"));
+        std::fs::write(&csv, format!("{header}\n{part}")).unwrap();
+        let alone = d.join(format!("alone-{name}"));
+        sample(
+            &["--mesh", s(&mesh), "--gaze", s(&csv), "--scene", s(&scene)],
+            &alone,
+        );
+        let hits = bytes(&alone.join("face_hits.npy"));
+        assert_eq!(bytes(&out.join(name).join("face_hits.npy")), hits, "{name}");
+    }
 }
