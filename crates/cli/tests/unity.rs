@@ -252,21 +252,14 @@ fn the_unity_recorder_writes_rows_and_scenes_that_meshgaze_casts_as_scripted() {
     assert_eq!(rec.subjects, ["P07"]);
     assert_eq!(rec.samples.len(), expected.len());
     assert_eq!(rec.skip_counts().flagged_invalid, 1);
-    // The stimulus column, which today's reader ignores, row by row.
-    let text = std::fs::read_to_string(&csv).unwrap();
-    let stimuli: Vec<&str> = text
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| l.rsplit(',').next().unwrap())
-        .collect();
     let scenes = trials
         .each_ref()
         .map(|tr| Scene::load(&session.join(format!("scenes/{}.toml", tr.stimulus))).unwrap());
     for (i, (sample, e)) in rec.samples.iter().zip(&expected).enumerate() {
         let trial = &trials[e.trial];
         let start = f64::from(trial.start_frame) / FRAME_RATE;
-        assert_eq!(stimuli[i], trial.stimulus, "row {i}");
+        let stimulus = sample.stimulus.map(|k| rec.stimuli[k as usize].as_str());
+        assert_eq!(stimulus, Some(trial.stimulus), "row {i}");
         assert_eq!(sample.valid, e.valid, "row {i}");
         assert!((sample.t - (e.time - start)).abs() < 1e-12, "row {i}: t");
         let recorded = sample.model_yaw_deg.unwrap();
@@ -287,6 +280,7 @@ fn the_unity_recorder_writes_rows_and_scenes_that_meshgaze_casts_as_scripted() {
         // Through meshgaze's scene (handedness, yaw, scale) into the mesh file's frame.
         let one = Recording {
             subjects: rec.subjects.clone(),
+            stimuli: rec.stimuli.clone(),
             samples: vec![sample.clone()],
         };
         let got = one.mesh_rays(&scenes[e.trial], 1.0)[0].ray;
@@ -352,16 +346,10 @@ fn the_unity_recorder_writes_rows_and_scenes_that_meshgaze_casts_as_scripted() {
         );
     }
 
-    // `meshgaze sample` of each trial's rows on its mesh and scene: every valid ray hits, on the
+    // `meshgaze sample --stimulus` of each trial on its mesh and scene: every valid ray hits, on the
     // faces a brute-force cast of the scripted rays finds.
     let meshes = [sphere_ply(d, 3), session.join("scenes/box_b.obj")];
     for (k, trial) in trials.iter().enumerate() {
-        let rows: Vec<&str> = text
-            .lines()
-            .filter(|l| l.starts_with("subject,") || l.ends_with(&format!(",{}", trial.stimulus)))
-            .collect();
-        let gaze = d.join(format!("{}.csv", trial.stimulus));
-        std::fs::write(&gaze, rows.join("\n") + "\n").unwrap();
         let out = d.join(format!("out_{}", trial.stimulus));
         let scene = session.join(format!("scenes/{}.toml", trial.stimulus));
         ok(&meshgaze(&[
@@ -369,7 +357,9 @@ fn the_unity_recorder_writes_rows_and_scenes_that_meshgaze_casts_as_scripted() {
             "--mesh",
             s(&meshes[k]),
             "--gaze",
-            s(&gaze),
+            s(&csv),
+            "--stimulus",
+            trial.stimulus,
             "--scene",
             s(&scene),
             "--strategy",
