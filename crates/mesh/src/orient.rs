@@ -69,23 +69,15 @@ fn across(mesh: &Mesh, topology: &Topology) -> Vec<Across> {
     out
 }
 
-/// Orients every component of `mesh` consistently, then outward for closed components.
-/// Topology stays valid: only the winding of faces changes.
-///
-/// The breadth-first walk keeps the winding of each part's first face and flips a face when
-/// it is reached across a manifold edge wound the same way as the face it is reached from.
-/// Flipping a face with three distinct corners reverses all its edges, so whether two faces
-/// agree is their agreement in the file toggled by each one's flip (faces with a repeated
-/// corner have no manifold edge).
-pub(crate) fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport {
-    let nf = mesh.faces.len();
-    let original = mesh.faces.clone();
-    let across = across(mesh, topology);
+/// The breadth-first walk over manifold edges: which faces it flips, and how many manifold
+/// edges stay inconsistent (each counted once).
+fn breadth_first_flips(topology: &Topology, across: &[Across]) -> (Vec<bool>, usize) {
     let offsets = &topology.face_neighbors.offsets;
     let items = &topology.face_neighbors.items;
+    let nf = topology.face_neighbors.rows();
     let mut visited = vec![false; nf];
     let mut flipped = vec![false; nf];
-    let mut report = OrientReport::default();
+    let mut conflicts = 0;
     let mut queue = VecDeque::new();
     for seed in 0..nf {
         if visited[seed] {
@@ -107,16 +99,42 @@ pub(crate) fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> Orien
                     flipped[g] = !consistent;
                     queue.push_back(g);
                 } else if !consistent && f < g {
-                    report.orientation_conflicts += 1;
+                    conflicts += 1;
                 }
             }
         }
     }
-    mesh.faces
-        .par_iter_mut()
-        .zip(flipped.par_iter())
-        .filter(|(_, &flip)| flip)
-        .for_each(|(face, _)| face.swap(1, 2));
+    (flipped, conflicts)
+}
+
+/// Orients every component of `mesh` consistently, then outward for closed components.
+/// Topology stays valid: only the winding of faces changes.
+///
+/// The breadth-first walk keeps the winding of each part's first face and flips a face when
+/// it is reached across a manifold edge wound the same way as the face it is reached from.
+/// Flipping a face with three distinct corners reverses all its edges, so whether two faces
+/// agree is their agreement in the file toggled by each one's flip (faces with a repeated
+/// corner have no manifold edge).
+pub(crate) fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport {
+    let nf = mesh.faces.len();
+    let across = across(mesh, topology);
+    let mut report = OrientReport::default();
+    // A file whose faces all agree across their manifold edges is left as it is by the walk:
+    // no face is reached across an edge wound the same way as the face it is reached from.
+    let flipped = if across.par_iter().any(|&a| a == Across::Inconsistent) {
+        let (flipped, conflicts) = breadth_first_flips(topology, &across);
+        report.orientation_conflicts = conflicts;
+        flipped
+    } else {
+        vec![false; nf]
+    };
+    if report.orientation_conflicts > 0 || flipped.contains(&true) {
+        mesh.faces
+            .par_iter_mut()
+            .zip(flipped.par_iter())
+            .filter(|(_, &flip)| flip)
+            .for_each(|(face, _)| face.swap(1, 2));
+    }
 
     // Closed components: negative signed volume means inward normals. A component is open if
     // one of its faces has an edge (of distinct corners) without a neighbour across it.
@@ -153,17 +171,21 @@ pub(crate) fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> Orien
         .map(|c| !boundary[c] && volume[c] < 0.0)
         .collect();
     report.components_turned_outward = inward.iter().filter(|&&i| i).count();
-    mesh.faces
-        .par_iter_mut()
-        .zip(topology.face_component.par_iter())
-        .filter(|(_, &c)| inward[c as usize])
-        .for_each(|(face, _)| face.swap(1, 2));
+    // A face ends up reversed if one of the two flips turned it but not both; reversing
+    // `[a, b, b]` leaves it as it was.
     report.faces_flipped = mesh
         .faces
-        .par_iter()
-        .zip(original.par_iter())
-        .filter(|(a, b)| a != b)
-        .count();
+        .par_iter_mut()
+        .zip(flipped.par_iter())
+        .zip(topology.face_component.par_iter())
+        .map(|((face, &flip), &c)| {
+            let turn = inward[c as usize];
+            if turn {
+                face.swap(1, 2);
+            }
+            (flip != turn && face[1] != face[2]) as usize
+        })
+        .sum();
     report
 }
 
