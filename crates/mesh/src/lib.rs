@@ -48,11 +48,18 @@ pub struct MeshReport {
 impl PreparedMesh {
     /// Builds topology, orients components (unless `keep_orientation`) and normalization.
     pub fn new(mut mesh: Mesh, load: LoadReport, keep_orientation: bool) -> PreparedMesh {
-        let topology = Topology::build(&mesh);
+        // The hash of the mesh as the file winds it is computed while the topology is built:
+        // orientation often changes no face.
+        let (topology, file_hash) = rayon::join(|| Topology::build(&mesh), || mesh.content_hash());
         let orientation = if keep_orientation {
             orient::OrientReport::default()
         } else {
             orient::orient_consistently(&mut mesh, &topology)
+        };
+        let hash = if orientation.faces_flipped == 0 {
+            file_hash
+        } else {
+            mesh.content_hash()
         };
         let normalization = Normalization::of(&mesh);
         let report = MeshReport {
@@ -60,7 +67,7 @@ impl PreparedMesh {
             topology: topology.stats.clone(),
             orientation,
             aabb_diagonal: mesh.aabb_diagonal(),
-            hash: format!("{:016x}", mesh.content_hash()),
+            hash: format!("{hash:016x}"),
         };
         PreparedMesh {
             mesh,

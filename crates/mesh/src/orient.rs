@@ -223,4 +223,54 @@ mod tests {
         assert!(m.face_normals().iter().all(|n| n.dot(n0) > 0.999));
         assert_eq!(r.faces_flipped, 2);
     }
+
+    proptest::proptest! {
+        /// Any faces over a few vertices: where no manifold edge is wound the same way by its
+        /// two faces, the walk flips nothing and finds no conflict (what lets orientation skip
+        /// it); the reported flips are the faces that changed.
+        #[test]
+        fn the_walk_flips_nothing_in_an_agreeing_file(
+            faces in proptest::collection::vec(proptest::array::uniform3(0u32..9), 1..30),
+            corners in proptest::collection::vec(proptest::array::uniform3(-4i8..5), 9),
+        ) {
+            let mut m = Mesh {
+                positions: corners.iter().map(|c| glam::Vec3::from(c.map(f32::from))).collect(),
+                faces,
+                ..Default::default()
+            };
+            let t = Topology::build(&m);
+            let across = across(&m, &t);
+            if !across.contains(&Across::Inconsistent) {
+                let (flipped, conflicts) = breadth_first_flips(&t, &across);
+                proptest::prop_assert!(!flipped.contains(&true));
+                proptest::prop_assert_eq!(conflicts, 0);
+            }
+            let original = m.faces.clone();
+            let r = orient_consistently(&mut m, &t);
+            let changed = m.faces.iter().zip(&original).filter(|(a, b)| a != b).count();
+            proptest::prop_assert_eq!(r.faces_flipped, changed);
+        }
+
+        /// Any set of faces of a closed sphere flipped, and the sphere perhaps turned inside
+        /// out: orientation restores every face.
+        #[test]
+        fn any_flipped_faces_of_a_sphere_are_restored(
+            flips in proptest::collection::vec(proptest::bool::ANY, 320),
+            inside_out in proptest::bool::ANY,
+        ) {
+            let reference = procedural::icosphere(1.0, 2);
+            let mut m = reference.clone();
+            for (f, &flip) in flips.iter().enumerate() {
+                if flip != inside_out {
+                    m.flip_face(f);
+                }
+            }
+            let t = Topology::build(&m);
+            let r = orient_consistently(&mut m, &t);
+            proptest::prop_assert_eq!(&m.faces, &reference.faces);
+            proptest::prop_assert_eq!(r.orientation_conflicts, 0);
+            let changed = flips.iter().filter(|&&f| f != inside_out).count();
+            proptest::prop_assert_eq!(r.faces_flipped, changed);
+        }
+    }
 }
