@@ -1,6 +1,7 @@
 //! Times the stages of loading and preparing meshes: parse (read and validate), weld,
 //! topology and orientation, and the whole of `PreparedMesh::open` (load, topology,
-//! orientation, normalization, hash), each the median of `--repeat` runs.
+//! orientation, normalization, hash), each the median of `--repeat` runs; then the vertex rows
+//! of the topology that are built on first use (vertex faces and 1-ring, not part of `open`).
 //!
 //! `cargo run --release -p meshgaze-mesh --example load_stages -- [--repeat N] MESH...`
 //!
@@ -58,9 +59,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         weld_tolerance: Some(WELD_TOLERANCE),
         ..LoadOptions::default()
     };
-    println!("mesh\tparse_s\tweld_s\ttopology_s\torient_s\topen_s");
+    println!("mesh\tparse_s\tweld_s\ttopology_s\torient_s\topen_s\tvertex_rows_s");
     for path in &paths {
-        let mut stages: [Vec<f64>; 5] = Default::default();
+        let mut stages: [Vec<f64>; 6] = Default::default();
         for _ in 0..repeat.max(1) {
             let t0 = Instant::now();
             let (mesh, report) = io::load(path, &LoadOptions::default())?;
@@ -77,8 +78,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             // winding): orientation is the difference between the two.
             PreparedMesh::new(copy.0, copy.1, true);
             let t4 = Instant::now();
-            PreparedMesh::new(mesh, report, false);
+            let prepared = PreparedMesh::new(mesh, report, false);
             let t5 = Instant::now();
+            let rows =
+                prepared.topology.vertex_faces.rows() + prepared.topology.vertex_neighbors.rows();
+            let t6 = Instant::now();
+            std::hint::black_box(rows);
             stages[0].push((t1 - t0).as_secs_f64());
             // Welding is the difference between loading with and without it.
             stages[1].push(((t2 - t1).as_secs_f64() - (t1 - t0).as_secs_f64()).max(0.0));
@@ -86,10 +91,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             stages[3].push(((t5 - t4).as_secs_f64() - (t4 - copied).as_secs_f64()).max(0.0));
             // What `PreparedMesh::open` costs: loading, then preparing with orientation.
             stages[4].push((t1 - t0).as_secs_f64() + (t5 - t4).as_secs_f64());
+            stages[5].push((t6 - t5).as_secs_f64());
         }
-        let [parse, weld, topology, orient, open] = stages.map(median);
+        let [parse, weld, topology, orient, open, rows] = stages.map(median);
         println!(
-            "{}\t{parse:.3}\t{weld:.3}\t{topology:.3}\t{orient:.3}\t{open:.3}",
+            "{}\t{parse:.3}\t{weld:.3}\t{topology:.3}\t{orient:.3}\t{open:.3}\t{rows:.3}",
             path.display()
         );
     }

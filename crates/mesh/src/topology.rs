@@ -128,14 +128,14 @@ pub struct Topology {
 
 /// Union-find with path halving whose roots are the smallest element of their set, over the
 /// elements `start..start + parent.len()` of a larger set.
-pub(crate) struct DisjointSets<'a> {
+struct DisjointSets<'a> {
     parent: &'a mut [u32],
     start: u32,
 }
 
 impl<'a> DisjointSets<'a> {
     /// Singletons `start..start + parent.len()` (`parent` is overwritten).
-    pub(crate) fn singletons(parent: &'a mut [u32], start: u32) -> Self {
+    fn singletons(parent: &'a mut [u32], start: u32) -> Self {
         for (i, p) in parent.iter_mut().enumerate() {
             *p = start + i as u32;
         }
@@ -151,7 +151,7 @@ impl<'a> DisjointSets<'a> {
         &mut self.parent[(x - self.start) as usize]
     }
 
-    pub(crate) fn find(&mut self, mut x: u32) -> u32 {
+    fn find(&mut self, mut x: u32) -> u32 {
         loop {
             let p = *self.parent(x);
             if p == x {
@@ -163,7 +163,7 @@ impl<'a> DisjointSets<'a> {
         }
     }
 
-    pub(crate) fn union(&mut self, a: u32, b: u32) {
+    fn union(&mut self, a: u32, b: u32) {
         let (ra, rb) = (self.find(a), self.find(b));
         if ra != rb {
             *self.parent(ra.max(rb)) = ra.min(rb);
