@@ -69,23 +69,15 @@ fn across(mesh: &Mesh, topology: &Topology) -> Vec<Across> {
     out
 }
 
-/// Orients every component of `mesh` consistently, then outward for closed components.
-/// Topology stays valid: only the winding of faces changes.
-///
-/// The breadth-first walk keeps the winding of each part's first face and flips a face when
-/// it is reached across a manifold edge wound the same way as the face it is reached from.
-/// Flipping a face with three distinct corners reverses all its edges, so whether two faces
-/// agree is their agreement in the file toggled by each one's flip (faces with a repeated
-/// corner have no manifold edge).
-pub(crate) fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport {
-    let nf = mesh.faces.len();
-    let original = mesh.faces.clone();
-    let across = across(mesh, topology);
+/// The breadth-first walk over manifold edges: which faces it flips, and how many manifold
+/// edges stay inconsistent (each counted once).
+fn breadth_first_flips(topology: &Topology, across: &[Across]) -> (Vec<bool>, usize) {
     let offsets = &topology.face_neighbors.offsets;
     let items = &topology.face_neighbors.items;
+    let nf = topology.face_neighbors.rows();
     let mut visited = vec![false; nf];
     let mut flipped = vec![false; nf];
-    let mut report = OrientReport::default();
+    let mut conflicts = 0;
     let mut queue = VecDeque::new();
     for seed in 0..nf {
         if visited[seed] {
@@ -107,16 +99,42 @@ pub(crate) fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> Orien
                     flipped[g] = !consistent;
                     queue.push_back(g);
                 } else if !consistent && f < g {
-                    report.orientation_conflicts += 1;
+                    conflicts += 1;
                 }
             }
         }
     }
-    mesh.faces
-        .par_iter_mut()
-        .zip(flipped.par_iter())
-        .filter(|(_, &flip)| flip)
-        .for_each(|(face, _)| face.swap(1, 2));
+    (flipped, conflicts)
+}
+
+/// Orients every component of `mesh` consistently, then outward for closed components.
+/// Topology stays valid: only the winding of faces changes.
+///
+/// The breadth-first walk keeps the winding of each part's first face and flips a face when
+/// it is reached across a manifold edge wound the same way as the face it is reached from.
+/// Flipping a face with three distinct corners reverses all its edges, so whether two faces
+/// agree is their agreement in the file toggled by each one's flip (faces with a repeated
+/// corner have no manifold edge).
+pub(crate) fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> OrientReport {
+    let nf = mesh.faces.len();
+    let across = across(mesh, topology);
+    let mut report = OrientReport::default();
+    // A file whose faces all agree across their manifold edges is left as it is by the walk:
+    // no face is reached across an edge wound the same way as the face it is reached from.
+    let flipped = if across.par_iter().any(|&a| a == Across::Inconsistent) {
+        let (flipped, conflicts) = breadth_first_flips(topology, &across);
+        report.orientation_conflicts = conflicts;
+        flipped
+    } else {
+        vec![false; nf]
+    };
+    if report.orientation_conflicts > 0 || flipped.contains(&true) {
+        mesh.faces
+            .par_iter_mut()
+            .zip(flipped.par_iter())
+            .filter(|(_, &flip)| flip)
+            .for_each(|(face, _)| face.swap(1, 2));
+    }
 
     // Closed components: negative signed volume means inward normals. A component is open if
     // one of its faces has an edge (of distinct corners) without a neighbour across it.
@@ -153,17 +171,21 @@ pub(crate) fn orient_consistently(mesh: &mut Mesh, topology: &Topology) -> Orien
         .map(|c| !boundary[c] && volume[c] < 0.0)
         .collect();
     report.components_turned_outward = inward.iter().filter(|&&i| i).count();
-    mesh.faces
-        .par_iter_mut()
-        .zip(topology.face_component.par_iter())
-        .filter(|(_, &c)| inward[c as usize])
-        .for_each(|(face, _)| face.swap(1, 2));
+    // A face ends up reversed if one of the two flips turned it but not both; reversing
+    // `[a, b, b]` leaves it as it was.
     report.faces_flipped = mesh
         .faces
-        .par_iter()
-        .zip(original.par_iter())
-        .filter(|(a, b)| a != b)
-        .count();
+        .par_iter_mut()
+        .zip(flipped.par_iter())
+        .zip(topology.face_component.par_iter())
+        .map(|((face, &flip), &c)| {
+            let turn = inward[c as usize];
+            if turn {
+                face.swap(1, 2);
+            }
+            (flip != turn && face[1] != face[2]) as usize
+        })
+        .sum();
     report
 }
 
@@ -200,5 +222,55 @@ mod tests {
         let n0 = m.face_normals()[0];
         assert!(m.face_normals().iter().all(|n| n.dot(n0) > 0.999));
         assert_eq!(r.faces_flipped, 2);
+    }
+
+    proptest::proptest! {
+        /// Any faces over a few vertices: where no manifold edge is wound the same way by its
+        /// two faces, the walk flips nothing and finds no conflict (what lets orientation skip
+        /// it); the reported flips are the faces that changed.
+        #[test]
+        fn the_walk_flips_nothing_in_an_agreeing_file(
+            faces in proptest::collection::vec(proptest::array::uniform3(0u32..9), 1..30),
+            corners in proptest::collection::vec(proptest::array::uniform3(-4i8..5), 9),
+        ) {
+            let mut m = Mesh {
+                positions: corners.iter().map(|c| glam::Vec3::from(c.map(f32::from))).collect(),
+                faces,
+                ..Default::default()
+            };
+            let t = Topology::build(&m);
+            let across = across(&m, &t);
+            if !across.contains(&Across::Inconsistent) {
+                let (flipped, conflicts) = breadth_first_flips(&t, &across);
+                proptest::prop_assert!(!flipped.contains(&true));
+                proptest::prop_assert_eq!(conflicts, 0);
+            }
+            let original = m.faces.clone();
+            let r = orient_consistently(&mut m, &t);
+            let changed = m.faces.iter().zip(&original).filter(|(a, b)| a != b).count();
+            proptest::prop_assert_eq!(r.faces_flipped, changed);
+        }
+
+        /// Any set of faces of a closed sphere flipped, and the sphere perhaps turned inside
+        /// out: orientation restores every face.
+        #[test]
+        fn any_flipped_faces_of_a_sphere_are_restored(
+            flips in proptest::collection::vec(proptest::bool::ANY, 320),
+            inside_out in proptest::bool::ANY,
+        ) {
+            let reference = procedural::icosphere(1.0, 2);
+            let mut m = reference.clone();
+            for (f, &flip) in flips.iter().enumerate() {
+                if flip != inside_out {
+                    m.flip_face(f);
+                }
+            }
+            let t = Topology::build(&m);
+            let r = orient_consistently(&mut m, &t);
+            proptest::prop_assert_eq!(&m.faces, &reference.faces);
+            proptest::prop_assert_eq!(r.orientation_conflicts, 0);
+            let changed = flips.iter().filter(|&&f| f != inside_out).count();
+            proptest::prop_assert_eq!(r.faces_flipped, changed);
+        }
     }
 }
