@@ -55,11 +55,7 @@ adapter_case() {
       --force --out "$OUT/$name-canonical" >/dev/null 2>>"$OUT/stderr.log"
   }
   convert_and_cast() {
-    : >"$OUT/$name-converted.csv"
-    for log in "$OUT/$name-$example"/*."$ext"; do
-      $BIN convert "$@" --subject "$(basename "$log" ."$ext")" --in "$log" --out "$OUT/$name-one.csv" >/dev/null 2>>"$OUT/stderr.log"
-      if [ -s "$OUT/$name-converted.csv" ]; then grep -v '^#' "$OUT/$name-one.csv" | tail -n +2; else grep -v '^#' "$OUT/$name-one.csv"; fi >>"$OUT/$name-converted.csv"
-    done
+    $BIN convert "$@" --in "$OUT/$name-$example"/*."$ext" --out "$OUT/$name-converted.csv" >/dev/null 2>>"$OUT/stderr.log"
     $BIN sample --mesh "$MESHES/$m" --gaze "$OUT/$name-converted.csv" --scene "$OUT/$name-sim/scene.toml" \
       --force --out "$OUT/$name-converted" >/dev/null 2>>"$OUT/stderr.log"
   }

@@ -211,3 +211,75 @@ fn bad_logs_are_errors_naming_file_line_and_column_and_write_nothing() {
         "P07,0.500000,0.0000000,1.5000000,0.0000000,0.0000000,0.0000000,1.0000000,0"
     );
 }
+
+#[test]
+fn several_logs_convert_into_one_recording_named_by_their_stems() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let header = "Timestamp,GazeRay.Origin,GazeRay.Direction,GazeRay.IsValid\n";
+    let logs = [
+        (
+            "P01",
+            "1,\"(0, 1.5, 0)\",\"(0, 0, 1)\",True\n2,\"(0, 1.5, 0)\",\"(0, 0.1, 1)\",True\n",
+        ),
+        (
+            "P02",
+            "1,\"(0.1, 1.5, 0)\",\"(0, 0, 1)\",False\n3,\"(0, 1.6, 0)\",\"(0.2, 0, 1)\",True\n",
+        ),
+    ];
+    let flags = ["--from", "tobii-xr", "--eye-frame", "world"];
+    let mut paths = Vec::new();
+    let mut expected = String::new();
+    for (stem, rows) in logs {
+        let log = d.join(format!("{stem}.csv"));
+        std::fs::write(&log, format!("{header}{rows}")).unwrap();
+        // One log at a time, then the rows concatenated under one header.
+        let one = d.join(format!("{stem}-canonical.csv"));
+        let mut args = vec!["convert", "--in", s(&log), "--out", s(&one)];
+        args.extend(flags);
+        ok(&meshgaze(&args));
+        let text = std::fs::read_to_string(&one).unwrap();
+        let lines = text.lines().filter(|l| !l.starts_with('#'));
+        let skip = usize::from(!expected.is_empty());
+        for line in lines.skip(skip) {
+            expected.push_str(line);
+            expected.push('\n');
+        }
+        paths.push(log);
+    }
+    let out = d.join("all.csv");
+    let mut args = vec![
+        "convert",
+        "--in",
+        s(&paths[0]),
+        s(&paths[1]),
+        "--out",
+        s(&out),
+    ];
+    args.extend(flags);
+    ok(&meshgaze(&args));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let got: String = text
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_eq!(got, expected);
+    assert!(got.contains("\nP01,") && got.contains("\nP02,"), "{got}");
+    // --subject names one log; with two it is an error, and nothing is written.
+    let refused = d.join("refused.csv");
+    let mut args = vec![
+        "convert",
+        "--subject",
+        "X",
+        "--in",
+        s(&paths[0]),
+        s(&paths[1]),
+    ];
+    args.extend(["--out", s(&refused)]);
+    args.extend(flags);
+    let o = meshgaze(&args);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--subject"), "{}", stderr(&o));
+    assert!(!refused.exists());
+}

@@ -387,6 +387,40 @@ impl Recording {
         out
     }
 
+    /// Appends `other`'s samples as if its rows followed this recording's in one file:
+    /// subjects and stimuli are matched by name (new ones appended in order of appearance) and
+    /// each sample's index continues its subject's count.
+    pub fn append(&mut self, other: Recording) {
+        fn index_of(names: &mut Vec<String>, name: &str) -> u32 {
+            let at = names.iter().position(|n| n == name).unwrap_or_else(|| {
+                names.push(name.to_string());
+                names.len() - 1
+            });
+            at as u32
+        }
+        let mut counts = vec![0u32; self.subjects.len()];
+        for s in &self.samples {
+            counts[s.subject as usize] += 1;
+        }
+        let subjects: Vec<u32> = other
+            .subjects
+            .iter()
+            .map(|n| index_of(&mut self.subjects, n))
+            .collect();
+        let stimuli: Vec<u32> = other
+            .stimuli
+            .iter()
+            .map(|n| index_of(&mut self.stimuli, n))
+            .collect();
+        counts.resize(self.subjects.len(), 0);
+        for mut s in other.samples {
+            s.subject = subjects[s.subject as usize];
+            s.index = counts[s.subject as usize];
+            counts[s.subject as usize] += 1;
+            s.stimulus = s.stimulus.map(|k| stimuli[k as usize]);
+            self.samples.push(s);
+        }
+    }
     /// Counts the samples that will be skipped, by reason.
     pub fn skip_counts(&self) -> SkipCounts {
         let mut c = SkipCounts::default();
@@ -523,6 +557,23 @@ mod tests {
 
     fn read(text: &str) -> Result<Recording, GazeError> {
         Recording::read(text.as_bytes(), Path::new("rec.csv"))
+    }
+
+    #[test]
+    fn appending_equals_reading_the_concatenated_rows() {
+        let header = "subject,t,origin_x,origin_y,origin_z,dir_x,dir_y,dir_z,stimulus\n";
+        let a = "A,0,0,0,0,0,0,-1,cow\nB,0,0,0,0,0,0,-1,cow\nA,0.1,0,0,0,0,0,-1,cow\n";
+        let b = "C,0,0,0,0,0,1,-1,bunny\nA,0.2,0,0,0,1,0,-1,cow\nC,0.1,0,0,0,0,0,-1,cow\n";
+        let mut joined = read(&format!("{header}{a}")).unwrap();
+        joined.append(read(&format!("{header}{b}")).unwrap());
+        let whole = read(&format!("{header}{a}{b}")).unwrap();
+        assert_eq!(joined, whole);
+        assert_eq!(joined.subjects, vec!["A", "B", "C"]);
+        assert_eq!(joined.stimuli, vec!["cow", "bunny"]);
+        assert_eq!(
+            joined.samples.iter().map(|s| s.index).collect::<Vec<_>>(),
+            vec![0, 0, 1, 0, 2, 1]
+        );
     }
 
     #[test]

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
 use meshgaze_gaze::formats::{
     convert, ConvertOptions, Converted, Eye, EyeFrame, Format, PoseJoin, SourceFrame,
@@ -205,9 +205,10 @@ pub struct Args {
     /// Format of the log.
     #[arg(long, value_name = "FORMAT", value_parser = parse_format)]
     pub from: Format,
-    /// The log to convert.
-    #[arg(long = "in", value_name = "LOG")]
-    pub input: PathBuf,
+    /// The log(s) to convert; several logs (one per participant, each named by its file stem
+    /// unless --subject is given for a single log) become one canonical CSV.
+    #[arg(long = "in", value_name = "LOG", num_args = 1.., required = true)]
+    pub input: Vec<PathBuf>,
     #[command(flatten)]
     pub convert: ConvertArgs,
     /// Canonical CSV to write (atomically: a temporary file renamed into place).
@@ -216,7 +217,24 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let converted = convert(args.from, &args.input, &args.convert.options()?)?;
+    if args.input.len() > 1 && args.convert.subject.is_some() {
+        bail!("--subject names the subject of one log; with several --in logs each is named by its file stem");
+    }
+    let options = args.convert.options()?;
+    let mut logs = args.input.iter();
+    let first = logs.next().context("--in needs a log")?;
+    let mut converted = convert(args.from, first, &options)?;
+    for log in logs {
+        let next = convert(args.from, log, &options)?;
+        if next.handedness != converted.handedness {
+            bail!(
+                "{}: its rays are in another frame than {}'s; convert them separately",
+                log.display(),
+                first.display()
+            );
+        }
+        converted.recording.append(next.recording);
+    }
     let mut text = Vec::new();
     if let Some(h) = converted.handedness {
         use std::io::Write;
@@ -231,9 +249,12 @@ pub fn run(args: Args) -> Result<()> {
     converted.recording.write_csv(&mut text)?;
     meshgaze_export::write_atomic(&args.out, &text)?;
     let skipped = converted.recording.skip_counts();
+    let from = match args.input.len() {
+        1 => first.display().to_string(),
+        n => format!("{n} logs"),
+    };
     println!(
-        "{}: {} samples of {} subject(s) ({} to be skipped: {} invalid, {} NaN, {} zero-direction); wrote {}",
-        args.input.display(),
+        "{from}: {} samples of {} subject(s) ({} to be skipped: {} invalid, {} NaN, {} zero-direction); wrote {}",
         converted.recording.samples.len(),
         converted.recording.subjects.len(),
         skipped.total(),
