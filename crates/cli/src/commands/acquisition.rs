@@ -10,10 +10,12 @@ use clap::ValueEnum;
 use meshgaze_export::{read_array, read_npz_arrays, write_npy, write_npz, Array, Values};
 use meshgaze_gaze::{detect_fixations, Detector, FixationCounts, FixationParams};
 use meshgaze_mesh::Mesh;
-use meshgaze_sampling::{FaceHits, Visibility, VisibilityCounts};
+use meshgaze_sampling::{
+    Caster, FaceHits, SamplingParams, SamplingSummary, Visibility, VisibilityCounts,
+};
 use serde::Serialize;
 
-use super::common::{secs, Inputs};
+use super::common::{cast, secs, Inputs};
 
 #[derive(ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SamplesArg {
@@ -384,4 +386,58 @@ pub fn read_hits(path: &Path, subject: Option<&str>) -> Result<Vec<f64>> {
 fn subject_list(arrays: &[(String, Array)]) -> String {
     let names: Vec<&str> = arrays.iter().map(|(n, _)| n.as_str()).collect();
     names.join(", ")
+}
+
+/// One strategy's acquisition: its parameters, hits, summary, casting time and visibility masks.
+pub struct Acquired {
+    pub params: SamplingParams,
+    pub hits: Hits,
+    pub summary: SamplingSummary,
+    pub cast_s: f64,
+    pub visibility: Visibility,
+    pub visibility_record: VisibilityRecord,
+}
+
+/// Casts `inputs` once per entry of `strategies` against one BVH, printing and checking each
+/// cast's alignment report (an error under `strict`), then computes the visibility masks of
+/// all of them with `visibility`'s parameters. Returns the BVH build time and the casts.
+pub fn acquire_strategies(
+    inputs: &Inputs,
+    strategies: Vec<SamplingParams>,
+    visibility: &SamplingParams,
+    strict: bool,
+) -> Result<(f64, Vec<Acquired>)> {
+    // === Build the BVH
+    let t = Instant::now();
+    let spinner = crate::progress::spinner("building the BVH");
+    let caster = Caster::new(&inputs.prepared.mesh);
+    spinner.finish_and_clear();
+    let bvh_s = secs(t);
+    // === Cast
+    let mut casts = Vec::new();
+    for params in strategies {
+        let (hits, summary, cast_s) = cast(inputs, &caster, &params);
+        println!("{}", super::sample::describe(&summary));
+        super::alignment::report(&summary, strict)?;
+        casts.push((params, hits, summary, cast_s));
+    }
+    // === Visibility
+    let hits: Vec<&Hits> = casts.iter().map(|c| &c.1).collect();
+    let mesh = &inputs.prepared.mesh;
+    let (masks, records) = visibility_of(mesh, &caster, inputs, visibility, &hits);
+    let acquired = casts
+        .into_iter()
+        .zip(masks.into_iter().zip(records))
+        .map(
+            |((params, hits, summary, cast_s), (visibility, visibility_record))| Acquired {
+                params,
+                hits,
+                summary,
+                cast_s,
+                visibility,
+                visibility_record,
+            },
+        )
+        .collect();
+    Ok((bvh_s, acquired))
 }

@@ -8,11 +8,11 @@ use anyhow::Result;
 use meshgaze_diffusion::Method;
 use meshgaze_export::write_json;
 use meshgaze_mesh::PreparedMesh;
-use meshgaze_sampling::{Caster, SamplingSummary, Strategy};
+use meshgaze_sampling::{SamplingSummary, Strategy};
 use serde::Serialize;
 
-use super::acquisition::{apply_fixations, visibility_of, write_visibility, Hits};
-use super::common::{cast, load_inputs, secs, write_hits, Inputs, SamplingArgs, SamplingSources};
+use super::acquisition::{acquire_strategies, apply_fixations, write_visibility, Hits};
+use super::common::{load_inputs, secs, write_hits, Inputs, SamplingArgs, SamplingSources};
 use super::gt::{
     consistency, ground_truth, gt_record, pipeline_name, write_ground_truth, Consistency, GtArgs,
     MethodArg,
@@ -138,39 +138,26 @@ pub fn sample_strategies(
     sources: &SamplingSources,
     strict: bool,
 ) -> Result<Vec<Sampled>> {
-    let t = Instant::now();
-    let spinner = crate::progress::spinner("building the BVH");
-    let caster = Caster::new(&inputs.prepared.mesh);
-    spinner.finish_and_clear();
-    let bvh_s = secs(t);
-    let mut cast_all = Vec::new();
-    for &strategy in strategies {
-        let params = sampling.params(strategy)?;
-        let (hits, summary, cast_s) = cast(inputs, &caster, &params);
-        println!("{}", sample::describe(&summary));
-        super::alignment::report(&summary, strict)?;
-        cast_all.push((params.clone(), (hits, summary, cast_s)));
-    }
-    let hits: Vec<&Hits> = cast_all.iter().map(|(_, (h, _, _))| h).collect();
-    let params = sampling.params(Strategy::default())?;
-    let mesh = &inputs.prepared.mesh;
-    let (masks, vis_records) = visibility_of(mesh, &caster, inputs, &params, &hits);
+    let params = strategies
+        .iter()
+        .map(|&s| sampling.params(s))
+        .collect::<Result<Vec<_>>>()?;
+    let visibility = sampling.params(Strategy::default())?;
+    let (bvh_s, acquired) = acquire_strategies(inputs, params, &visibility, strict)?;
     let mut out = Vec::new();
-    for (((params, (hits, summary, cast_s)), vis), vis_record) in
-        cast_all.into_iter().zip(&masks).zip(vis_records)
-    {
-        let strategy = params.strategy;
+    for a in acquired {
+        let strategy = a.params.strategy;
         let sub = dir.join(format!("hits_{strategy:?}").to_lowercase());
         std::fs::create_dir_all(&sub)?;
-        let record = sources.record(inputs, &summary, bvh_s, cast_s, vis_record);
-        write_hits(&sub, &hits, &record)?;
-        write_visibility(&sub, vis)?;
+        let record = sources.record(inputs, &a.summary, bvh_s, a.cast_s, a.visibility_record);
+        write_hits(&sub, &a.hits, &record)?;
+        write_visibility(&sub, &a.visibility)?;
         out.push(Sampled {
             strategy,
-            hits,
-            summary,
+            hits: a.hits,
+            summary: a.summary,
             bvh_s,
-            cast_s,
+            cast_s: a.cast_s,
         });
     }
     Ok(out)

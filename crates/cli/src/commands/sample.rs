@@ -5,15 +5,15 @@ use std::time::Instant;
 
 use anyhow::Result;
 use meshgaze_export::write_json;
-use meshgaze_sampling::{Caster, SamplingParams, SamplingSummary};
+use meshgaze_sampling::{SamplingParams, SamplingSummary};
 use serde::Serialize;
 
-use super::acquisition::{apply_fixations, visibility_of, write_visibility, FixationArgs};
+use super::acquisition::{acquire_strategies, apply_fixations, write_visibility, FixationArgs};
 use crate::progress::Stages;
 
 use super::common::{
-    cast, load_parts, secs, write_hits, OutArgs, Part, SamplingArgs, SamplingSources,
-    SessionMeshArgs, StrategyArg,
+    load_parts, secs, write_hits, OutArgs, Part, SamplingArgs, SamplingSources, SessionMeshArgs,
+    StrategyArg,
 };
 use super::records::Provenance;
 
@@ -181,34 +181,29 @@ fn sample_part(
     let mut inputs = part.open(load_s)?;
     apply_fixations(&mut inputs, &args.fixations)?;
     // === Cast
-    let t = Instant::now();
-    let caster = Caster::new(&inputs.prepared.mesh);
-    let bvh_s = secs(t);
-    let (hits, summary, cast_s) = cast(&inputs, &caster, params);
-    println!("{}", describe(&summary));
-    super::alignment::report(&summary, args.strict)?;
-    let mesh = &inputs.prepared.mesh;
-    let (vis, vis_record) = visibility_of(mesh, &caster, &inputs, params, &[&hits]);
+    let (bvh_s, acquired) = acquire_strategies(&inputs, vec![params.clone()], params, args.strict)?;
+    let Some(a) = acquired.into_iter().next() else {
+        anyhow::bail!("nothing was cast");
+    };
     // === Write
     let sources = SamplingSources {
         mesh: &mesh_path,
         gaze: &args.gaze,
         scene: args.scene.as_deref(),
     };
-    let vis_s = vis_record[0].time_s;
-    let record = sources.record(&inputs, &summary, bvh_s, cast_s, vis_record[0]);
+    let record = sources.record(&inputs, &a.summary, bvh_s, a.cast_s, a.visibility_record);
     let t = Instant::now();
-    write_hits(dir, &hits, &record)?;
-    write_visibility(dir, &vis[0])?;
+    write_hits(dir, &a.hits, &record)?;
+    write_visibility(dir, &a.visibility)?;
     for (name, s) in [
         ("load", inputs.load_s),
         ("BVH", bvh_s),
-        ("casting", cast_s),
-        ("visibility", vis_s),
+        ("casting", a.cast_s),
+        ("visibility", a.visibility_record.time_s),
         ("writing", secs(t)),
     ] {
         stages.add(name, s);
     }
     let rays_per_s = record.timings_s.rays_per_s;
-    Ok((summary.clone(), rays_per_s))
+    Ok((a.summary, rays_per_s))
 }
