@@ -11,7 +11,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use meshgaze_web::study::config::StudyConfig;
-use meshgaze_web::study::db::read_answers;
+use meshgaze_web::study::db::{read_answers, Side};
 
 mod common;
 use common::{meshgaze, ok, s, stderr};
@@ -282,7 +282,7 @@ fn every_acknowledged_answer_survives_kill_9_and_the_server_restarts_on_the_data
     assert!(rows.len() <= acked.len() + raters, "{} rows", rows.len());
     assert!(rows.len() < raters * 20, "the kill came mid-burst");
     for a in &rows {
-        let sign = if a.left_method == "A" { -1.0 } else { 1.0 };
+        let sign = if a.left == Side::A { -1.0 } else { 1.0 };
         assert_eq!(a.corrected, sign * a.raw, "whole rows only");
     }
     // The server restarts on the same database; a rater's cookie resumes at the next trial.

@@ -565,7 +565,14 @@ fn the_study_keeps_three_cameras_in_step_stores_one_answer_and_resumes() {
     let a = &rows[0];
     assert_eq!((a.rater.as_str(), a.raw), ("P01", value));
     assert_eq!(a.trial, format!("ball{}", first.trial));
-    assert_eq!(a.left_method, if first.a_left { "A" } else { "B" });
+    assert_eq!(
+        a.left,
+        if first.a_left {
+            meshgaze_web::study::db::Side::A
+        } else {
+            meshgaze_web::study::db::Side::B
+        }
+    );
     // Right preferred: positive (A better) exactly where A was on the right.
     assert_eq!(a.corrected, if first.a_left { -value } else { value });
     assert!(a.response_ms > 0, "{}", a.response_ms);

@@ -6,7 +6,7 @@ mod support;
 
 use std::collections::HashSet;
 
-use meshgaze_web::study::db::read_answers;
+use meshgaze_web::study::db::{read_answers, Side};
 use meshgaze_web::study::server::{start, MAX_BODY};
 use meshgaze_web::study::trials::{presentations, rater_seed};
 use meshgaze_web::Server;
@@ -109,7 +109,7 @@ fn answers_are_validated_and_stored_once_with_the_right_polarity() {
     let a = &rows[0];
     let trial_ids = ["ball0", "ball1", "ball2"];
     assert_eq!(a.trial, trial_ids[first.trial]);
-    assert_eq!(a.left_method, if first.a_left { "A" } else { "B" });
+    assert_eq!(a.left, if first.a_left { Side::A } else { Side::B });
     assert_eq!(a.raw, -0.4);
     assert_eq!(a.corrected, if first.a_left { 0.4 } else { -0.4 });
     assert_eq!((a.rater.as_str(), a.response_ms), ("ann", 10));
@@ -264,7 +264,7 @@ fn several_raters_answer_at_once_and_a_race_on_one_trial_stores_one_answer() {
             .collect();
         assert_eq!(raws, want, "r{k}: the values sent");
         for a in mine {
-            let sign = if a.left_method == "A" { -1.0 } else { 1.0 };
+            let sign = if a.left == Side::A { -1.0 } else { 1.0 };
             assert_eq!(a.corrected, sign * a.raw);
         }
     }

@@ -8,6 +8,8 @@ use std::sync::Mutex;
 use rusqlite::{params, Connection, OptionalExtension};
 
 use super::config::StudyConfig;
+/// An answer as stored, as the report reads it.
+pub use super::report::load::{Answer as StoredAnswer, Side};
 use crate::WebError;
 
 /// The tables `study serve` creates and `study report` reads (docs/formats.md, "Study
@@ -255,18 +257,6 @@ impl StudyDb {
     }
 }
 
-/// An answer as stored (the columns of `answers` the checks and the CLI read back).
-#[derive(Debug, Clone, PartialEq)]
-pub struct StoredAnswer {
-    pub rater: String,
-    pub trial: String,
-    pub mesh: String,
-    pub left_method: String,
-    pub raw: f64,
-    pub corrected: f64,
-    pub response_ms: i64,
-}
-
 /// Every answer in the database at `path`, by id, read on a connection of its own, with the
 /// result of SQLite's `PRAGMA integrity_check` (`ok` for an intact file).
 pub fn read_answers(path: &Path) -> Result<(Vec<StoredAnswer>, String), WebError> {
@@ -276,27 +266,7 @@ pub fn read_answers(path: &Path) -> Result<(Vec<StoredAnswer>, String), WebError
     let check: String = c
         .query_row("PRAGMA integrity_check", [], |r| r.get(0))
         .map_err(&err)?;
-    let mut q = c
-        .prepare(
-            "SELECT rater, trial, mesh, left_method, raw, corrected, response_ms FROM answers \
-             ORDER BY id",
-        )
-        .map_err(&err)?;
-    let rows = q
-        .query_map([], |r| {
-            Ok(StoredAnswer {
-                rater: r.get(0)?,
-                trial: r.get(1)?,
-                mesh: r.get(2)?,
-                left_method: r.get(3)?,
-                raw: r.get(4)?,
-                corrected: r.get(5)?,
-                response_ms: r.get(6)?,
-            })
-        })
-        .map_err(&err)?
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(&err)?;
+    let rows = super::report::load::read_answers(&c).map_err(&err)?;
     Ok((rows, check))
 }
 
@@ -370,11 +340,14 @@ mod tests {
         assert_eq!(db.answered("ann").unwrap().len(), 2);
         let (stored, check) = read_answers(&path).unwrap();
         assert_eq!(check, "ok");
-        let rows: Vec<(&str, &str, f64, f64)> = stored
+        let rows: Vec<(&str, Side, f64, f64)> = stored
             .iter()
-            .map(|a| (a.trial.as_str(), a.left_method.as_str(), a.raw, a.corrected))
+            .map(|a| (a.trial.as_str(), a.left, a.raw, a.corrected))
             .collect();
-        assert_eq!(rows, [("ball", "A", -0.5, 0.5), ("ball#2", "B", 1.0, 1.0)]);
+        assert_eq!(
+            rows,
+            [("ball", Side::A, -0.5, 0.5), ("ball#2", Side::B, 1.0, 1.0)]
+        );
         let mode: String = Connection::open(&path)
             .unwrap()
             .query_row("PRAGMA journal_mode", [], |r| r.get(0))

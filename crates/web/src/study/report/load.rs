@@ -164,7 +164,8 @@ fn read_trials(conn: &Connection) -> rusqlite::Result<BTreeMap<String, String>> 
     rows.collect()
 }
 
-fn read_answers(conn: &Connection) -> rusqlite::Result<Vec<Answer>> {
+/// Every row of `answers`, in id order (the one reader of that table).
+pub(crate) fn read_answers(conn: &Connection) -> rusqlite::Result<Vec<Answer>> {
     let mut stmt = conn.prepare(
         "SELECT id, rater, trial, mesh, left_method, right_method, raw, corrected, response_ms \
          FROM answers ORDER BY id",
