@@ -4,7 +4,6 @@
 //! percentile intervals over answers and over raters (on meshgaze-study's seeded streams).
 
 use meshgaze_study::{bootstrap, percentile_interval, quantile_sorted, stream};
-use rand_pcg::Pcg64;
 use serde::Serialize;
 
 /// Location, spread and shares of a set of scores.
@@ -396,11 +395,6 @@ pub struct Bootstrap {
     pub seed: u64,
 }
 
-/// `k` indices of `0..n` drawn with replacement (empty for `n` = 0).
-fn draw(n: usize, k: usize, rng: &mut Pcg64) -> Vec<usize> {
-    bootstrap(&(0..n).collect::<Vec<_>>(), k, rng)
-}
-
 /// Random-stream ids of the resampling schemes, so that each has its own numbers.
 const STREAM_ANSWERS: u64 = 1;
 const STREAM_RATERS: u64 = 2;
@@ -419,8 +413,9 @@ impl Bootstrap {
         let mut rng = stream(self.seed, stream_id, 0);
         let mut reps: [Vec<f64>; 4] = Default::default();
         if clusters.len() >= 2 {
+            let all: Vec<usize> = (0..clusters.len()).collect();
             for _ in 0..self.replicates {
-                let sample: Vec<f64> = draw(clusters.len(), clusters.len(), &mut rng)
+                let sample: Vec<f64> = bootstrap(&all, all.len(), &mut rng)
                     .into_iter()
                     .flat_map(|c| clusters[c].iter().copied())
                     .collect();
@@ -464,10 +459,11 @@ impl Bootstrap {
             return None;
         }
         let mut rng = stream(self.seed, STREAM_GROUP, index);
+        let all: Vec<usize> = (0..x.len()).collect();
         let reps: Vec<f64> = (0..self.replicates)
             .map(|_| {
                 mean(
-                    &draw(x.len(), x.len(), &mut rng)
+                    &bootstrap(&all, all.len(), &mut rng)
                         .into_iter()
                         .map(|i| x[i])
                         .collect::<Vec<_>>(),
