@@ -609,11 +609,148 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluste
     out
 }
 
-/// Eq. 9 along the surface: `S_diff(f) = sum_c S_raw(c) exp(-d_G(c, f)^2 / (2 sigma^2))` for
-/// `d_G <= cutoff`, with `sigma` and `cutoff` in mesh units and clusters of radius `merge_radius`.
-/// Clusters that use the expansion cut the kernel where the seed's distance passes `cutoff`,
-/// smaller ones where each member's does. The result does not depend on the number of threads.
-/// `progress(searched, clusters)` is called after each batch of searches.
+/// What geodesic HCD needs that does not depend on the hits, built once per mesh and kernel:
+/// the face graph with its unfolding steps and the expansion degrees. `Sync`, so maps of one
+/// mesh may be built in parallel.
+pub(crate) struct GeodesicKernel<'a> {
+    graph: FaceGraph<'a>,
+    orders: ExpansionOrders,
+    sigma: f64,
+    cutoff: f64,
+    merge_radius: f64,
+}
+
+impl<'a> GeodesicKernel<'a> {
+    /// The kernel of Eq. 9 with `sigma`, `cutoff` and the cluster scale `merge_radius`, all in
+    /// mesh units.
+    pub(crate) fn new(
+        mesh: &'a Mesh,
+        topology: &'a Topology,
+        sigma: f64,
+        cutoff: f64,
+        merge_radius: f64,
+    ) -> Self {
+        GeodesicKernel {
+            graph: FaceGraph::new(mesh, topology),
+            orders: ExpansionOrders::new(),
+            sigma,
+            cutoff,
+            merge_radius,
+        }
+    }
+
+    /// Eq. 9 along the surface: `S_diff(f) = sum_c S_raw(c) exp(-d_G(c, f)^2 / (2 sigma^2))`
+    /// for `d_G <= cutoff`, with clusters of radius `merge_radius`. Clusters that use the
+    /// expansion cut the kernel where the seed's distance passes `cutoff`, smaller ones where
+    /// each member's does. The result does not depend on the number of threads.
+    /// `progress(searched, clusters)` is called after each batch of searches.
+    pub(crate) fn diffuse(&self, values: &[f64], progress: &dyn Fn(u64, u64)) -> Vec<f64> {
+        let (sigma, cutoff, merge_radius) = (self.sigma, self.cutoff, self.merge_radius);
+        let graph = &self.graph;
+        let orders = &self.orders;
+        let nf = values.len();
+        let clusters = clusters(graph, values, merge_radius, sigma);
+        let (centroids, normals) = (&graph.centroids, &graph.normals);
+        let inv2s2 = 1.0 / (2.0 * sigma * sigma);
+        let cut2 = cutoff * cutoff;
+        let mut out = vec![0.0f64; nf];
+        // One search buffer per worker thread, reused by all its clusters.
+        let searchers: Vec<Mutex<Option<FaceDijkstra>>> = (0..rayon::current_num_threads().max(1))
+            .map(|_| Mutex::new(None))
+            .collect();
+        let evaluate = |cl: &Cluster, search: &mut FaceDijkstra| -> Vec<(u32, f64)> {
+            // The degrees of [`expansion_order`] hold for targets within 3 sigma of the seed (the
+            // paper's cut-off); with a longer cut-off every cluster is summed member by member.
+            let expand = cl.members.len() > EXPANSION_MIN_MEMBERS
+                && cutoff <= REACH_SIGMAS * sigma * (1.0 + 1e-9);
+            // The expansion is cut where the seed's distance passes the cut-off; member by member,
+            // members up to `2 merge_radius` from the seed reach that much farther.
+            search.run(
+                cl.seed,
+                if expand {
+                    cutoff
+                } else {
+                    cutoff + 2.0 * merge_radius
+                },
+            );
+            let cs = centroids[cl.seed as usize];
+            let n = normals[cl.seed as usize];
+            let mut part = Vec::with_capacity(search.reached.len());
+            if expand {
+                // One Taylor expansion instead of a sum over members, evaluated where the seed's
+                // distance is within the cut-off.
+                let e1 = n.any_orthonormal_vector();
+                let e2 = n.cross(e1);
+                let order = orders.order(cl.members.radius() / sigma);
+                let expansion =
+                    cl.members
+                        .tangent_expansion(e1.to_array(), e2.to_array(), sigma, order);
+                let mut faces = Vec::with_capacity(search.reached.len());
+                let mut offsets = Vec::with_capacity(search.reached.len());
+                for &f in &search.reached {
+                    let d = search.distance(f);
+                    let v = centroids[f as usize] - cs;
+                    let t = DVec2::new(v.dot(e1), v.dot(e2));
+                    let len = t.length();
+                    let u = if len > 0.0 {
+                        t * (d / len)
+                    } else {
+                        DVec2::ZERO
+                    };
+                    faces.push(f);
+                    offsets.push(u);
+                }
+                let mut values = vec![0.0; faces.len()];
+                expansion.eval_many(&offsets, &mut values);
+                for (f, acc) in faces.into_iter().zip(values) {
+                    if acc > 0.0 {
+                        part.push((f, acc));
+                    }
+                }
+            } else {
+                for &f in &search.reached {
+                    let d = search.distance(f);
+                    let v = centroids[f as usize] - cs;
+                    let t = v - n * v.dot(n);
+                    let len = t.length();
+                    let u = if len > 0.0 {
+                        t * (d / len)
+                    } else {
+                        DVec3::ZERO
+                    };
+                    let acc = cl.members.kernel_sum(u.to_array(), inv2s2, cut2);
+                    if acc > 0.0 {
+                        part.push((f, acc));
+                    }
+                }
+            }
+            part
+        };
+        // Chunks of clusters are searched in parallel; their sparse results are added in cluster
+        // order, so the sum is the same for any number of threads.
+        let mut searched = 0u64;
+        for chunk in clusters.chunks(256) {
+            let parts: Vec<Vec<(u32, f64)>> = chunk
+                .par_iter()
+                .map(|cl| {
+                    let slot = rayon::current_thread_index().unwrap_or(0) % searchers.len();
+                    let mut guard = searchers[slot]
+                        .lock()
+                        .unwrap_or_else(|poisoned| poisoned.into_inner());
+                    let search = guard.get_or_insert_with(|| FaceDijkstra::new(graph));
+                    evaluate(cl, search)
+                })
+                .collect();
+            add_parts(&mut out, parts);
+            searched += chunk.len() as u64;
+            progress(searched, clusters.len() as u64);
+        }
+        out
+    }
+}
+
+/// [`GeodesicKernel::diffuse`] with a kernel built for this one call.
+#[cfg(test)]
 pub(crate) fn geodesic_diffuse(
     mesh: &Mesh,
     topology: &Topology,
@@ -623,106 +760,7 @@ pub(crate) fn geodesic_diffuse(
     merge_radius: f64,
     progress: &dyn Fn(u64, u64),
 ) -> Vec<f64> {
-    let nf = values.len();
-    let graph = FaceGraph::new(mesh, topology);
-    let clusters = clusters(&graph, values, merge_radius, sigma);
-    let (centroids, normals) = (&graph.centroids, &graph.normals);
-    let inv2s2 = 1.0 / (2.0 * sigma * sigma);
-    let cut2 = cutoff * cutoff;
-    let orders = ExpansionOrders::new();
-    let mut out = vec![0.0f64; nf];
-    // One search buffer per worker thread, reused by all its clusters.
-    let searchers: Vec<Mutex<Option<FaceDijkstra>>> = (0..rayon::current_num_threads().max(1))
-        .map(|_| Mutex::new(None))
-        .collect();
-    let evaluate = |cl: &Cluster, search: &mut FaceDijkstra| -> Vec<(u32, f64)> {
-        // The degrees of [`expansion_order`] hold for targets within 3 sigma of the seed (the
-        // paper's cut-off); with a longer cut-off every cluster is summed member by member.
-        let expand = cl.members.len() > EXPANSION_MIN_MEMBERS
-            && cutoff <= REACH_SIGMAS * sigma * (1.0 + 1e-9);
-        // The expansion is cut where the seed's distance passes the cut-off; member by member,
-        // members up to `2 merge_radius` from the seed reach that much farther.
-        search.run(
-            cl.seed,
-            if expand {
-                cutoff
-            } else {
-                cutoff + 2.0 * merge_radius
-            },
-        );
-        let cs = centroids[cl.seed as usize];
-        let n = normals[cl.seed as usize];
-        let mut part = Vec::with_capacity(search.reached.len());
-        if expand {
-            // One Taylor expansion instead of a sum over members, evaluated where the seed's
-            // distance is within the cut-off.
-            let e1 = n.any_orthonormal_vector();
-            let e2 = n.cross(e1);
-            let order = orders.order(cl.members.radius() / sigma);
-            let expansion =
-                cl.members
-                    .tangent_expansion(e1.to_array(), e2.to_array(), sigma, order);
-            let mut faces = Vec::with_capacity(search.reached.len());
-            let mut offsets = Vec::with_capacity(search.reached.len());
-            for &f in &search.reached {
-                let d = search.distance(f);
-                let v = centroids[f as usize] - cs;
-                let t = DVec2::new(v.dot(e1), v.dot(e2));
-                let len = t.length();
-                let u = if len > 0.0 {
-                    t * (d / len)
-                } else {
-                    DVec2::ZERO
-                };
-                faces.push(f);
-                offsets.push(u);
-            }
-            let mut values = vec![0.0; faces.len()];
-            expansion.eval_many(&offsets, &mut values);
-            for (f, acc) in faces.into_iter().zip(values) {
-                if acc > 0.0 {
-                    part.push((f, acc));
-                }
-            }
-        } else {
-            for &f in &search.reached {
-                let d = search.distance(f);
-                let v = centroids[f as usize] - cs;
-                let t = v - n * v.dot(n);
-                let len = t.length();
-                let u = if len > 0.0 {
-                    t * (d / len)
-                } else {
-                    DVec3::ZERO
-                };
-                let acc = cl.members.kernel_sum(u.to_array(), inv2s2, cut2);
-                if acc > 0.0 {
-                    part.push((f, acc));
-                }
-            }
-        }
-        part
-    };
-    // Chunks of clusters are searched in parallel; their sparse results are added in cluster
-    // order, so the sum is the same for any number of threads.
-    let mut searched = 0u64;
-    for chunk in clusters.chunks(256) {
-        let parts: Vec<Vec<(u32, f64)>> = chunk
-            .par_iter()
-            .map(|cl| {
-                let slot = rayon::current_thread_index().unwrap_or(0) % searchers.len();
-                let mut guard = searchers[slot]
-                    .lock()
-                    .unwrap_or_else(|poisoned| poisoned.into_inner());
-                let search = guard.get_or_insert_with(|| FaceDijkstra::new(&graph));
-                evaluate(cl, search)
-            })
-            .collect();
-        add_parts(&mut out, parts);
-        searched += chunk.len() as u64;
-        progress(searched, clusters.len() as u64);
-    }
-    out
+    GeodesicKernel::new(mesh, topology, sigma, cutoff, merge_radius).diffuse(values, progress)
 }
 
 #[cfg(test)]

@@ -42,37 +42,98 @@ pub fn diffuse_with_progress(
     params: &DiffusionParams,
     progress: &dyn Fn(u64, u64),
 ) -> Vec<f64> {
-    let diag = mesh.aabb_diagonal() as f64;
-    let sigma = params.sigma * diag;
-    let cutoff = params.cutoff_sigmas * sigma;
-    let once = || progress(1, 1);
-    match params.method {
-        Method::Direct => {
-            once();
-            face_hits.to_vec()
-        }
-        Method::Euclidean => {
-            let out = euclidean::euclidean_diffuse(mesh, face_hits, sigma, cutoff);
-            once();
-            out
-        }
-        Method::Hcd => match params.hcd_mode {
-            HcdMode::Geodesic => geodesic::geodesic_diffuse(
+    PreparedDiffusion::new(mesh, topology, params).diffuse_with_progress(face_hits, progress)
+}
+
+/// Eq. 9's kernel on one mesh with one set of parameters, with everything that does not depend
+/// on the hits built once: for HCD geodesic the face graph with its unfolding steps, for HCD
+/// heat the whole mesh's cotangent Laplacian and Cholesky factorisation (made by the first map
+/// that needs it). Each map equals [`diffuse`]'s bit for bit ([`diffuse`] is this, built for
+/// one map). `Sync`: maps of one mesh may be built in parallel from one `PreparedDiffusion`.
+pub struct PreparedDiffusion<'a> {
+    params: DiffusionParams,
+    kernel: Kernel<'a>,
+}
+
+enum Kernel<'a> {
+    Direct,
+    Euclidean {
+        mesh: &'a Mesh,
+        sigma: f64,
+        cutoff: f64,
+    },
+    Geodesic(geodesic::GeodesicKernel<'a>),
+    Heat(heat::HeatKernel<'a>),
+}
+
+impl<'a> PreparedDiffusion<'a> {
+    /// Builds the hit-independent parts for `params` on `mesh` (in its own units; `sigma` and
+    /// the cut-off are fractions of its AABB diagonal, as in [`diffuse`]).
+    pub fn new(mesh: &'a Mesh, topology: &'a Topology, params: &DiffusionParams) -> Self {
+        let diag = mesh.aabb_diagonal() as f64;
+        let sigma = params.sigma * diag;
+        let cutoff = params.cutoff_sigmas * sigma;
+        let kernel = match (params.method, params.hcd_mode) {
+            (Method::Direct, _) => Kernel::Direct,
+            (Method::Euclidean, _) => Kernel::Euclidean {
+                mesh,
+                sigma,
+                cutoff,
+            },
+            (Method::Hcd, HcdMode::Geodesic) => Kernel::Geodesic(geodesic::GeodesicKernel::new(
                 mesh,
                 topology,
-                face_hits,
                 sigma,
                 cutoff,
                 params.merge_radius_sigmas * sigma,
-                progress,
-            ),
-            HcdMode::Heat => {
-                let options = heat::HeatOptions::fitted(params.heat_steps);
-                heat::diffuse_with_options(
-                    mesh, topology, face_hits, sigma, options, None, progress,
-                )
+            )),
+            (Method::Hcd, HcdMode::Heat) => Kernel::Heat(heat::HeatKernel::new(
+                mesh,
+                topology,
+                sigma,
+                heat::HeatOptions::fitted(params.heat_steps),
+            )),
+        };
+        PreparedDiffusion {
+            params: params.clone(),
+            kernel,
+        }
+    }
+
+    /// The parameters it was built for.
+    pub fn params(&self) -> &DiffusionParams {
+        &self.params
+    }
+
+    /// S_diff per face from S_raw per face (hit counts), as [`diffuse`].
+    pub fn diffuse(&self, face_hits: &[f64]) -> Vec<f64> {
+        self.diffuse_with_progress(face_hits, &|_, _| {})
+    }
+
+    /// [`Self::diffuse`], calling `progress(done, total)` as [`diffuse_with_progress`] says.
+    pub fn diffuse_with_progress(
+        &self,
+        face_hits: &[f64],
+        progress: &dyn Fn(u64, u64),
+    ) -> Vec<f64> {
+        let once = || progress(1, 1);
+        match &self.kernel {
+            Kernel::Direct => {
+                once();
+                face_hits.to_vec()
             }
-        },
+            Kernel::Euclidean {
+                mesh,
+                sigma,
+                cutoff,
+            } => {
+                let out = euclidean::euclidean_diffuse(mesh, face_hits, *sigma, *cutoff);
+                once();
+                out
+            }
+            Kernel::Geodesic(kernel) => kernel.diffuse(face_hits, progress),
+            Kernel::Heat(kernel) => kernel.diffuse(face_hits, None, progress),
+        }
     }
 }
 
@@ -83,6 +144,12 @@ mod tests {
     use meshgaze_mesh::{procedural, Topology};
 
     use super::*;
+
+    #[test]
+    fn a_prepared_kernel_is_shared_between_threads() {
+        fn shared<T: Send + Sync>() {}
+        shared::<PreparedDiffusion<'static>>();
+    }
 
     #[test]
     fn progress_ends_at_its_total_and_leaves_the_result_unchanged() {

@@ -28,6 +28,8 @@ mod support;
 #[cfg(test)]
 mod tests;
 
+use std::sync::OnceLock;
+
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
@@ -116,52 +118,105 @@ pub(crate) fn diffuse_with_options(
     phases: Option<&mut Vec<Phase>>,
     progress: &dyn Fn(u64, u64),
 ) -> Vec<f64> {
-    let HeatOptions {
-        restrict,
-        integrator,
-        mass,
-    } = options;
-    let mut clock = Stopwatch::new(phases);
-    let nf = mesh.faces.len();
-    let value = |f: usize| {
-        let v = face_values.get(f).copied().unwrap_or(0.0);
-        if v.is_finite() {
-            v
+    HeatKernel::new(mesh, topology, sigma_abs, options).diffuse(face_values, phases, progress)
+}
+
+/// What the heat mode needs that does not depend on the hits, built once per mesh and kernel:
+/// the cotangent Laplacian of the whole mesh and the Cholesky factorisation of `M + tau L`,
+/// both made on first use by a map whose support is the whole mesh (a restricted support has
+/// an operator of its own). `Sync`, so maps of one mesh may be built in parallel.
+pub(crate) struct HeatKernel<'a> {
+    mesh: &'a Mesh,
+    topology: &'a Topology,
+    sigma_abs: f64,
+    options: HeatOptions,
+    /// The resolvent's shift and the polynomial's coefficients.
+    tau: f64,
+    coeffs: Vec<f64>,
+    whole: OnceLock<Operator>,
+}
+
+/// The Laplacian of a region and the factorised resolvent matrix.
+struct Operator {
+    laplacian: CotanLaplacian,
+    solver: Solver,
+}
+
+impl<'a> HeatKernel<'a> {
+    /// The heat kernel with t = `sigma_abs`^2 / 2 (mesh units) on `mesh`, run as `options` say.
+    pub(crate) fn new(
+        mesh: &'a Mesh,
+        topology: &'a Topology,
+        sigma_abs: f64,
+        options: HeatOptions,
+    ) -> Self {
+        let t = 0.5 * sigma_abs * sigma_abs;
+        // Backward Euler: n steps of t / n.
+        let (tau, coeffs) = match options.integrator {
+            Integrator::Fitted(m) => {
+                let (a, coeffs) = resolvent_polynomial(m);
+                (t / a, coeffs)
+            }
+            Integrator::BackwardEuler(n) => (t / n.max(1) as f64, Vec::new()),
+        };
+        HeatKernel {
+            mesh,
+            topology,
+            sigma_abs,
+            options,
+            tau,
+            coeffs,
+            whole: OnceLock::new(),
+        }
+    }
+
+    /// S_diff per face from S_raw per face, as [`diffuse_with_options`] says.
+    pub(crate) fn diffuse(
+        &self,
+        face_values: &[f64],
+        phases: Option<&mut Vec<Phase>>,
+        progress: &dyn Fn(u64, u64),
+    ) -> Vec<f64> {
+        let (mesh, topology, sigma_abs) = (self.mesh, self.topology, self.sigma_abs);
+        let HeatOptions {
+            restrict,
+            integrator,
+            mass,
+        } = self.options;
+        let mut clock = Stopwatch::new(phases);
+        let nf = mesh.faces.len();
+        let value = |f: usize| {
+            let v = face_values.get(f).copied().unwrap_or(0.0);
+            if v.is_finite() {
+                v
+            } else {
+                0.0
+            }
+        };
+        if !(sigma_abs.is_finite() && sigma_abs > 0.0) {
+            // sigma -> 0: the kernel is a delta, S_diff = S_raw.
+            return (0..nf).map(value).collect();
+        }
+        let values: Vec<f64> = (0..nf).map(value).collect();
+        if values.iter().all(|&v| v == 0.0) {
+            return vec![0.0; nf];
+        }
+        // === Support and operators
+        let region = if restrict {
+            support(mesh, &values, SUPPORT_SIGMAS * sigma_abs)
         } else {
-            0.0
-        }
-    };
-    if !(sigma_abs.is_finite() && sigma_abs > 0.0) {
-        // sigma -> 0: the kernel is a delta, S_diff = S_raw.
-        return (0..nf).map(value).collect();
-    }
-    let values: Vec<f64> = (0..nf).map(value).collect();
-    if values.iter().all(|&v| v == 0.0) {
-        return vec![0.0; nf];
-    }
-    // === Support and operators
-    let region = if restrict {
-        support(mesh, &values, SUPPORT_SIGMAS * sigma_abs)
-    } else {
-        None
-    };
-    clock.lap("support");
-    progress(1, PHASES);
-    let laplacian = CotanLaplacian::assemble(mesh, &topology.face_component, region.as_deref());
-    clock.lap("cotan Laplacian, lumped mass");
-    progress(2, PHASES);
-    let t = 0.5 * sigma_abs * sigma_abs;
-    // The resolvent's shift and the polynomial's coefficients (backward Euler: n steps of t / n).
-    let (tau, coeffs) = match integrator {
-        Integrator::Fitted(m) => {
-            let (a, coeffs) = resolvent_polynomial(m);
-            (t / a, coeffs)
-        }
-        Integrator::BackwardEuler(n) => (t / n.max(1) as f64, Vec::new()),
-    };
-    // === Kernel masses, beside the ordering and the symbolic analysis (partly sequential)
-    let (z, analysed) = rayon::join(
-        || {
+            None
+        };
+        clock.lap("support");
+        progress(1, PHASES);
+        let (tau, coeffs) = (self.tau, &self.coeffs[..]);
+        let cached = if region.is_none() {
+            self.whole.get()
+        } else {
+            None
+        };
+        // === Kernel masses, beside the ordering and the symbolic analysis (partly sequential)
+        let kernel_mass = || {
             let flat = std::f64::consts::TAU * sigma_abs * sigma_abs;
             flat_kernel_mass(mesh, topology, &values, flat).unwrap_or_else(|| {
                 mass(&Hits {
@@ -172,26 +227,58 @@ pub(crate) fn diffuse_with_options(
                     region: region.as_deref(),
                 })
             })
-        },
-        || analyse(mesh, &laplacian, tau),
-    );
-    clock.lap("kernel masses | ordering, symbolic analysis");
-    progress(3, PHASES);
-    // === Numeric factorisation
-    let solver = analysed.factorize();
-    clock.lap("numeric factorisation");
-    progress(4, PHASES);
-    // === Solves
-    let rhs = heat_sources(&laplacian, &values, &z);
-    let density = propagate(&solver, &laplacian.lumped_mass, rhs, integrator, &coeffs);
-    drop(solver);
-    clock.lap("solves");
-    progress(5, PHASES);
-    // === Faces read their corners
-    let out = corner_means(&laplacian, &density);
-    clock.lap("face values");
-    progress(6, PHASES);
-    out
+        };
+        let fresh;
+        let (operator, z) = match cached {
+            Some(operator) => {
+                clock.lap("cotan Laplacian, lumped mass");
+                progress(2, PHASES);
+                let z = kernel_mass();
+                clock.lap("kernel masses | ordering, symbolic analysis");
+                progress(3, PHASES);
+                (operator, z)
+            }
+            None => {
+                let laplacian =
+                    CotanLaplacian::assemble(mesh, &topology.face_component, region.as_deref());
+                clock.lap("cotan Laplacian, lumped mass");
+                progress(2, PHASES);
+                let (z, analysed) = rayon::join(kernel_mass, || analyse(mesh, &laplacian, tau));
+                clock.lap("kernel masses | ordering, symbolic analysis");
+                progress(3, PHASES);
+                // === Numeric factorisation: the whole mesh's is kept for the next maps.
+                let made = Operator {
+                    laplacian,
+                    solver: analysed.factorize(),
+                };
+                let operator = if region.is_none() {
+                    self.whole.get_or_init(|| made)
+                } else {
+                    fresh = made;
+                    &fresh
+                };
+                (operator, z)
+            }
+        };
+        clock.lap("numeric factorisation");
+        progress(4, PHASES);
+        // === Solves
+        let rhs = heat_sources(&operator.laplacian, &values, &z);
+        let density = propagate(
+            &operator.solver,
+            &operator.laplacian.lumped_mass,
+            rhs,
+            integrator,
+            coeffs,
+        );
+        clock.lap("solves");
+        progress(5, PHASES);
+        // === Faces read their corners
+        let out = corner_means(&operator.laplacian, &density);
+        clock.lap("face values");
+        progress(6, PHASES);
+        out
+    }
 }
 
 /// The ordering of the vertices (nested dissection at their positions) and the symbolic
