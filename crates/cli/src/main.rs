@@ -30,6 +30,9 @@ enum Command {
     Eval(commands::eval::Args),
     /// Recording to finished ground truth in one go; `--compare` builds all six pipelines.
     Run(commands::run::Args),
+    /// A dataset manifest to one folder and one training export per item and a dataset
+    /// index; resumable, and shards may run at once into one folder.
+    Batch(commands::batch::Args),
     /// Convert an eye-tracker log (Tobii, SRanipal, Varjo, OpenXR, Quest Pro, Pico, Pupil) to
     /// canonical CSV.
     Convert(commands::convert::Args),
@@ -87,6 +90,7 @@ fn main() -> ExitCode {
         Command::Diffuse(a) => commands::diffuse::run(a),
         Command::Eval(a) => commands::eval::run(a),
         Command::Run(a) => commands::run::run(a),
+        Command::Batch(a) => commands::batch::run(a),
         Command::Demo(a) => commands::demo::run(a),
         Command::Info(a) => commands::info::run(a),
         Command::Render(a) => commands::render::run(a),

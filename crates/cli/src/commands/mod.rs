@@ -3,6 +3,7 @@
 pub mod acquisition;
 pub mod align;
 pub mod alignment;
+pub mod batch;
 pub mod common;
 pub mod convert;
 pub mod demo;
