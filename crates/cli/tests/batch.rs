@@ -38,11 +38,11 @@ fn dataset(subdivisions: u32, items: usize, extra_items: &str) -> Dataset {
         "--out",
         s(&dir.join("hits")),
     ]));
-    let mut text = format!(
+    let mut text = String::from(
         "[defaults]\nscene = \"sim/scene.toml\"\nper_subject_maps = true\n\n\
          [[pipeline]]\n\n\
-         [[pipeline]]\nname = \"vcs_heat\"\ndiffusion = {{ hcd_mode = \"heat\" }}\n\n\
-         [[pipeline]]\nsampling = {{ strategy = \"srs\" }}\ndiffusion = {{ method = \"euclidean\" }}\n\n"
+         [[pipeline]]\nname = \"vcs_heat\"\ndiffusion = { hcd_mode = \"heat\" }\n\n\
+         [[pipeline]]\nsampling = { strategy = \"srs\" }\ndiffusion = { method = \"euclidean\" }\n\n",
     );
     let mut names = Vec::new();
     for k in 0..items {
