@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
 # Benchmarks of the acquisition and ground-truth stages on the real meshes in ../shared/meshes
-# (see docs/performance.md). Usage: [CASES="acquisition gt gaze xdf"] scripts/bench.sh [OUT_DIR].
+# (see docs/performance.md). Usage: [CASES="acquisition gt gaze xdf batch"] scripts/bench.sh [OUT_DIR].
+# The batch case uses the 8 fields of ../shared/realdata/vr-fixations (REALDATA) and compares
+# with one map per process of OLD_BIN (default: this build).
 # Needs a release build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MESHES=${MESHES:-../shared/meshes}
 OUT=${1:-/tmp/meshgaze-bench}
 BIN=target/release/meshgaze
-[ -d "$MESHES" ] || { echo "no $MESHES: nothing to benchmark"; exit 0; }
+REALDATA=${REALDATA:-../shared/realdata/vr-fixations}
+[ -d "$MESHES" ] || [ -d "$REALDATA" ] || { echo "no $MESHES: nothing to benchmark"; exit 0; }
 cargo build --release -q
 mkdir -p "$OUT"
 CASES=" ${CASES:-acquisition gt gaze xdf} "
@@ -81,4 +84,64 @@ fi
 if [[ $CASES == *" xdf "* ]]; then
 echo "== xdf: casting a 22-subject VCS recording from canonical CSV vs converted XDF files (gaze + pose streams)"
 adapter_case 200k_300k/igea.ply xdf_session xdf --from xdf --source-frame openxr
+fi
+
+if [[ $CASES == *" batch "* ]] && [ -d "$REALDATA" ]; then
+echo "== batch: one map per participant of 22 simulated observers (VCS) on the 8 real fields"
+OLD_BIN=${OLD_BIN:-$BIN}
+B="$OUT/batch"
+mkdir -p "$B"
+fields=(bunny camel cow dragon fandisk horse igea vase)
+for m in "${fields[@]}"; do
+  if [ ! -f "$B/$m-hits/face_hits_by_subject.npz" ]; then
+    $BIN simulate --mesh "$REALDATA/$m/mesh.ply" --truth "$REALDATA/$m/fixation_time.npy" \
+      --observers 22 --seed 1 --force --out "$B/$m-sim" >/dev/null
+    $BIN sample --mesh "$REALDATA/$m/mesh.ply" --gaze "$B/$m-sim/recording.csv" \
+      --scene "$B/$m-sim/scene.toml" --force --out "$B/$m-hits" >/dev/null
+  fi
+done
+for mode in heat geodesic; do
+  {
+    printf '[defaults]\nper_subject_maps = true\n\n[[pipeline]]\nname = "map"\ndiffusion = { hcd_mode = "%s" }\n\n' "$mode"
+    for m in "${fields[@]}"; do
+      printf '[[item]]\nname = "%s"\nmesh = "%s"\nhits = "%s"\n\n' "$m" "$(realpath "$REALDATA/$m/mesh.ply")" \
+        "$(realpath "$B/$m-hits/face_hits_by_subject.npz")"
+    done
+  } > "$B/$mode.toml"
+  # One map per process (the old way), on the first 3 participants of 3 fields, then the batch.
+  echo "  $mode: $(uptime)"
+  start=$(date +%s.%N)
+  n=0
+  for m in bunny dragon igea; do
+    for subject in P01 P02 P03; do
+      $OLD_BIN diffuse --mesh "$REALDATA/$m/mesh.ply" --hits "$B/$m-hits/face_hits_by_subject.npz" \
+        --subject $subject --hcd-mode "$mode" --force --out "$B/$m-$subject-$mode" >/dev/null
+      n=$((n + 1))
+    done
+  done
+  old=$(echo "$n / ($(date +%s.%N) - $start)" | bc -l)
+  rm -rf "$B/out-$mode"
+  $BIN batch --manifest "$B/$mode.toml" --out "$B/out-$mode" --jobs 2 | sed "s/^/  $mode batch: /"
+  printf '  %s one map per process: %.2f maps/s\n' "$mode" "$old"
+  # Stage seconds summed over the items, and each map against `meshgaze diffuse`'s.
+  python3 - "$B" "$mode" <<'PY'
+import csv, sys, numpy as np
+b, mode = sys.argv[1], sys.argv[2]
+rows = list(csv.DictReader(open(f"{b}/out-{mode}/index.csv")))
+stages = ["load_s", "topology_s", "prepare_s", "maps_s", "write_s", "total_s"]
+maps = sum(int(r["map_maps"]) for r in rows)
+print("  %s stages (s, summed over items; maps run in parallel): " % mode
+      + ", ".join("%s %.2f" % (s[:-2], sum(float(r[s]) for r in rows)) for s in stages)
+      + ", per map %.3f" % (sum(float(r["maps_s"]) for r in rows) / maps))
+worst = 0.0
+for m in ["bunny", "dragon", "igea"]:
+    z = np.load(f"{b}/out-{mode}/items/{m}.npz")
+    for s in ["P01", "P02", "P03"]:
+        ref = np.load(f"{b}/{m}-{s}-{mode}/vertex_saliency.npy").astype(np.float64)
+        got = z[f"map/subjects/{s}"].astype(np.float64)
+        worst = max(worst, np.abs(ref - got).max() / ref.max())
+print("  %s: largest difference to meshgaze diffuse: %.3g of the peak (9 maps)" % (mode, worst))
+assert worst <= 1e-5, worst
+PY
+done
 fi

@@ -222,3 +222,48 @@ pub fn csv(manifest: &Manifest, index: &Index) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_fields_are_quoted_when_they_must_be() {
+        assert_eq!(field("plain"), "plain");
+        assert_eq!(field("a,b"), "\"a,b\"");
+        assert_eq!(field("say \"x\"\nthen"), "\"say \"\"x\"\"\nthen\"");
+    }
+
+    #[test]
+    fn the_index_holds_every_item_once_finished_or_not() {
+        let dir = tempfile::tempdir().expect("a folder");
+        let text = "[[pipeline]]\n[[item]]\nname = \"a\"\nmesh = \"m\"\nhits = \"h\"\n\
+                    [[item]]\nname = \"b\"\nmesh = \"m\"\nhits = \"h\"\n";
+        let m = Manifest::parse(text, Path::new("d.toml"), dir.path()).expect("parses");
+        let mut row = IndexRow::pending("b");
+        row.status = Status::Failed;
+        row.error = Some("no, \"really\"".into());
+        let b = item_dir(dir.path(), "b");
+        std::fs::create_dir_all(&b).expect("b/");
+        write_json(&b.join(ITEM_RECORD), &row).expect("item.json");
+        // A record of another item in a's folder is not a's.
+        let a = item_dir(dir.path(), "a");
+        std::fs::create_dir_all(&a).expect("a/");
+        write_json(&a.join(ITEM_RECORD), &row).expect("item.json");
+        let index = rebuild(&m, dir.path()).expect("rebuilt");
+        assert_eq!((index.items, index.failed, index.pending), (2, 1, 1));
+        assert_eq!(index.rows[0].item, "a");
+        assert_eq!(index.rows[1], row);
+        let csv = std::fs::read_to_string(dir.path().join("index.csv")).expect("index.csv");
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 3);
+        assert!(lines[0].starts_with("item,status,error,") && lines[0].ends_with("vcs_hcd_maps_s"));
+        assert!(lines[1].starts_with("a,pending,,"));
+        assert!(lines[2].starts_with("b,failed,\"no, \"\"really\"\"\","));
+        let json: Index = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("index.json")).expect("index.json"),
+        )
+        .expect("parses");
+        assert_eq!(json, index);
+    }
+}

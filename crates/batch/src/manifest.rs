@@ -275,3 +275,96 @@ fn check_name(name: &str) -> Result<(), String> {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Manifest, BatchError> {
+        Manifest::parse(text, Path::new("d.toml"), Path::new("/data"))
+    }
+
+    const ITEM: &str = "[[item]]\nname = \"a\"\nmesh = \"m.ply\"\nhits = \"h.npy\"\n";
+
+    #[test]
+    fn defaults_apply_and_relative_paths_start_at_the_manifest() {
+        let m = parse(&format!(
+            "[defaults]\nscene = \"s.toml\"\nper_subject_maps = true\n[[pipeline]]\n{ITEM}\
+             [[item]]\nname = \"b\"\nmesh = \"/abs/m.ply\"\ngaze = \"g.csv\"\nper_subject_maps = false\n"
+        ))
+        .expect("parses");
+        assert_eq!(m.pipelines[0].name(), "vcs_hcd");
+        assert_eq!(m.pipelines[0].diffusion, DiffusionParams::default());
+        let a = m.resolve(0).expect("item a");
+        assert_eq!(a.mesh, PathBuf::from("/data/m.ply"));
+        assert_eq!(a.source, Source::Hits(PathBuf::from("/data/h.npy")));
+        assert!(a.per_subject_maps);
+        let b = m.resolve(1).expect("item b");
+        assert_eq!(b.mesh, PathBuf::from("/abs/m.ply"));
+        assert!(!b.per_subject_maps);
+        assert_eq!(
+            b.source,
+            Source::Recording {
+                gaze: PathBuf::from("/data/g.csv"),
+                scene: Some(PathBuf::from("/data/s.toml")),
+                format: None,
+                stimulus: None,
+            }
+        );
+        assert!(m.resolve(2).is_none());
+    }
+
+    #[test]
+    fn errors_name_the_file_the_line_and_the_key() {
+        let e = parse(&format!("[[pipeline]]\n{ITEM}sigma = 1\n"))
+            .expect_err("unknown key")
+            .to_string();
+        assert!(e.starts_with("d.toml, line 6: "), "{e}");
+        assert!(e.contains("sigma"), "{e}");
+        let e = parse(&format!(
+            "[[pipeline]]\n[pipeline.diffusion]\nsigmaa = 1\n{ITEM}"
+        ))
+        .expect_err("unknown diffusion key")
+        .to_string();
+        assert!(e.contains("line 3") && e.contains("sigmaa"), "{e}");
+        for (text, expected) in [
+            (ITEM.to_string(), "missing field `pipeline`"),
+            (
+                format!("[[pipeline]]\ndiffusion = {{ heat_steps = 0 }}\n{ITEM}"),
+                "pipeline vcs_hcd: diffusion: heat_steps",
+            ),
+            (
+                format!("[[pipeline]]\n[[pipeline]]\n{ITEM}"),
+                "two pipelines have this name",
+            ),
+            (
+                format!("[[pipeline]]\n{ITEM}{ITEM}"),
+                "item a: two items have this name",
+            ),
+            (
+                "[[pipeline]]\n[[item]]\nname = \"../x\"\nmesh = \"m\"\nhits = \"h\"\n".into(),
+                "must be 1-128 letters",
+            ),
+            (
+                "[[pipeline]]\n[[item]]\nname = \"x\"\nmesh = \"m\"\n".into(),
+                "item x: give gaze or hits",
+            ),
+            (
+                format!("[[pipeline]]\n{ITEM}gaze = \"g.csv\"\n"),
+                "give gaze or hits, not both",
+            ),
+            (
+                format!("[[pipeline]]\n{ITEM}stimulus = \"s\"\n"),
+                "stimulus and format apply to gaze",
+            ),
+            (
+                "[[pipeline]]\n[[item]]\nname = \"x\"\nmesh = \"m\"\ngaze = \"g\"\nformat = \"nope\"\n"
+                    .into(),
+                "unknown gaze format",
+            ),
+        ] {
+            let e = parse(&text).expect_err(expected).to_string();
+            assert!(e.contains(expected), "{e}");
+        }
+    }
+}
