@@ -345,6 +345,24 @@ fn read_recording(
     Ok((recording, scene))
 }
 
+/// Writes `vertex_saliency.npy`, `face_saliency.npy` and `saliency.ply` of one map into `dir`,
+/// as `meshgaze run` and `meshgaze diffuse` do.
+pub fn write_ground_truth(
+    dir: &Path,
+    mesh: &meshgaze_mesh::Mesh,
+    gt: &SaliencyMap,
+) -> Result<(), meshgaze_export::ExportError> {
+    write_npy(&dir.join("vertex_saliency.npy"), &gt.vertex_saliency)?;
+    write_npy(&dir.join("face_saliency.npy"), &gt.face_saliency)?;
+    write_mesh_ply(
+        &dir.join("saliency.ply"),
+        mesh,
+        Some(&gt.colors),
+        Some(&gt.vertex_saliency),
+        &["meshgaze saliency: quality = vertex saliency in [0, 1], colour = colormap(quality ^ gamma)".to_string()],
+    )
+}
+
 /// `summary.json` of a pipeline's folder in an item.
 #[derive(Serialize)]
 struct PipelineRecord<'a> {
@@ -737,16 +755,7 @@ fn build_item(
         let gt = &maps[0];
         let dir = stage.path.join(pname);
         std::fs::create_dir_all(&dir).map_err(|err| format!("{}: {err}", dir.display()))?;
-        write_npy(&dir.join("vertex_saliency.npy"), &gt.vertex_saliency).map_err(e)?;
-        write_npy(&dir.join("face_saliency.npy"), &gt.face_saliency).map_err(e)?;
-        write_mesh_ply(
-            &dir.join("saliency.ply"),
-            &prepared.mesh,
-            Some(&gt.colors),
-            Some(&gt.vertex_saliency),
-            &["meshgaze saliency: quality = vertex saliency in [0, 1], colour = colormap(quality ^ gamma)".to_string()],
-        )
-        .map_err(e)?;
+        write_ground_truth(&dir, &prepared.mesh, gt).map_err(e)?;
         let pipeline = &manifest.pipelines[k];
         let record = PipelineRecord {
             item: &item.name,

@@ -609,6 +609,19 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluste
     out
 }
 
+/// Face centroid `c` seen from a seed at `cs` with normal `n`: its offset projected into the
+/// seed's tangent plane and scaled to the geodesic distance `d` (0 at the seed itself).
+pub(crate) fn tangent_offset(c: DVec3, cs: DVec3, n: DVec3, d: f64) -> DVec3 {
+    let v = c - cs;
+    let t = v - n * v.dot(n);
+    let len = t.length();
+    if len > 0.0 {
+        t * (d / len)
+    } else {
+        DVec3::ZERO
+    }
+}
+
 /// What geodesic HCD needs that does not depend on the hits, built once per mesh and kernel:
 /// the face graph with its unfolding steps and the expansion degrees. `Sync`, so maps of one
 /// mesh may be built in parallel.
@@ -709,15 +722,7 @@ impl<'a> GeodesicKernel<'a> {
                 }
             } else {
                 for &f in &search.reached {
-                    let d = search.distance(f);
-                    let v = centroids[f as usize] - cs;
-                    let t = v - n * v.dot(n);
-                    let len = t.length();
-                    let u = if len > 0.0 {
-                        t * (d / len)
-                    } else {
-                        DVec3::ZERO
-                    };
+                    let u = tangent_offset(centroids[f as usize], cs, n, search.distance(f));
                     let acc = cl.members.kernel_sum(u.to_array(), inv2s2, cut2);
                     if acc > 0.0 {
                         part.push((f, acc));
@@ -747,20 +752,6 @@ impl<'a> GeodesicKernel<'a> {
         }
         out
     }
-}
-
-/// [`GeodesicKernel::diffuse`] with a kernel built for this one call.
-#[cfg(test)]
-pub(crate) fn geodesic_diffuse(
-    mesh: &Mesh,
-    topology: &Topology,
-    values: &[f64],
-    sigma: f64,
-    cutoff: f64,
-    merge_radius: f64,
-    progress: &dyn Fn(u64, u64),
-) -> Vec<f64> {
-    GeodesicKernel::new(mesh, topology, sigma, cutoff, merge_radius).diffuse(values, progress)
 }
 
 #[cfg(test)]
@@ -854,15 +845,8 @@ mod tests {
                 panic!("no thread pool");
             };
             pool.install(|| {
-                geodesic_diffuse(
-                    &mesh,
-                    &topo,
-                    &values,
-                    sigma,
-                    3.0 * sigma,
-                    0.5 * sigma,
-                    &|_, _| {},
-                )
+                GeodesicKernel::new(&mesh, &topo, sigma, 3.0 * sigma, 0.5 * sigma)
+                    .diffuse(&values, &|_, _| {})
             })
         };
         let one = run(1);
@@ -917,8 +901,11 @@ mod tests {
             .map(|(f, p)| if p.z > 0.8 { 1.0 + (f % 3) as f64 } else { 0.0 })
             .collect();
         let sigma = 0.02 * m.aabb_diagonal() as f64;
-        let exact = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.0, &|_, _| {});
-        let fast = geodesic_diffuse(&m, &t, &hits, sigma, 3.0 * sigma, 0.5 * sigma, &|_, _| {});
+        let diffuse = |merge: f64| {
+            GeodesicKernel::new(&m, &t, sigma, 3.0 * sigma, merge * sigma)
+                .diffuse(&hits, &|_, _| {})
+        };
+        let (exact, fast) = (diffuse(0.0), diffuse(0.5));
         let peak = exact.iter().cloned().fold(0.0, f64::max);
         let worst = exact
             .iter()

@@ -246,15 +246,12 @@ pub fn geodesic_diffuse_reference(
                     });
                     let mut part = Vec::with_capacity(search.reached.len());
                     for &f in &search.reached {
-                        let d = search.distance(f);
-                        let v = centroids[f as usize] - cs;
-                        let t = v - n * v.dot(n);
-                        let len = t.length();
-                        let u = if len > 0.0 {
-                            t * (d / len)
-                        } else {
-                            DVec3::ZERO
-                        };
+                        let u = crate::geodesic::tangent_offset(
+                            centroids[f as usize],
+                            cs,
+                            n,
+                            search.distance(f),
+                        );
                         let acc = match &expansion {
                             Some(e) if u.length_squared() <= cut2 => e.eval(u.to_array()),
                             Some(_) => 0.0,

@@ -64,7 +64,7 @@ pub fn run(args: Args) -> Result<()> {
         count(RunStatus::Failed),
     );
     println!(
-        "shard {}/{}: {built} built, {skipped} skipped, {failed} failed; {} maps in {:.2} s ({:.1} maps/s); index: {} done, {} failed, {} pending of {}",
+        "shard {}/{}: {built} built, {skipped} skipped, {failed} failed; {} maps in {:.2} s ({:.2} maps/s); index: {} done, {} failed, {} pending of {}",
         shard.index,
         shard.count,
         report.maps,
