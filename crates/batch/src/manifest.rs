@@ -259,11 +259,14 @@ impl Manifest {
     }
 }
 
-/// A folder name: 1-128 letters, digits, `-`, `_`, `.`, not starting with `.`.
+/// A folder name: 1-128 letters, digits, `-`, `_`, `.`, not starting with `.` and without
+/// `.staging-` (staging folders are `.<item>.staging-...`: one item's must never look like
+/// another's).
 fn check_name(name: &str) -> Result<(), String> {
     let ok = !name.is_empty()
         && name.len() <= 128
         && !name.starts_with('.')
+        && !name.contains(".staging-")
         && name
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
@@ -271,7 +274,7 @@ fn check_name(name: &str) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!(
-            "{name:?} must be 1-128 letters, digits, '-', '_' or '.', not starting with '.'"
+            "{name:?} must be 1-128 letters, digits, '-', '_' or '.', not starting with '.' and without \".staging-\""
         ))
     }
 }
@@ -344,6 +347,10 @@ mod tests {
             (
                 "[[pipeline]]\n[[item]]\nname = \"../x\"\nmesh = \"m\"\nhits = \"h\"\n".into(),
                 "must be 1-128 letters",
+            ),
+            (
+                "[[pipeline]]\n[[item]]\nname = \"a.staging-1\"\nmesh = \"m\"\nhits = \"h\"\n".into(),
+                "without \".staging-\"",
             ),
             (
                 "[[pipeline]]\n[[item]]\nname = \"x\"\nmesh = \"m\"\n".into(),
