@@ -136,7 +136,7 @@ impl Mesh {
 
     /// Checks what every stage relies on: at least one face, finite coordinates, indices in
     /// range. `path` only names the source in the error.
-    pub(crate) fn validate(&self, path: &Path) -> Result<(), MeshError> {
+    pub fn validate(&self, path: &Path) -> Result<(), MeshError> {
         if self.positions.is_empty() || self.faces.is_empty() {
             return Err(MeshError::Empty {
                 path: path.to_path_buf(),
