@@ -150,7 +150,7 @@ impl PyScene {
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<PyScene> {
         Ok(PyScene {
-            scene: Scene::load(&path).map_err(errors::gaze)?,
+            scene: Scene::load(&path).map_err(|e| errors::SceneError::new_err(e.to_string()))?,
         })
     }
 

@@ -10,10 +10,15 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Tuple, Type, TypeVar
 
 T = TypeVar("T", bound="_Params")
+
+
+def _is_finite(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
 class _Params:
@@ -23,7 +28,44 @@ class _Params:
         return dataclasses.asdict(self)  # type: ignore[call-overload]
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict())
+        """The JSON the native module reads, after :meth:`check_types`."""
+        self.check_types()
+        return json.dumps(self.to_dict(), allow_nan=False)
+
+    def check_types(self) -> None:
+        """Raises :class:`meshgaze.ParameterError` naming a field whose value has the wrong
+        type: integers are non-negative (the library's fields are unsigned), floats finite,
+        lists of floats as long as the default. Ranges are the library's ``check``."""
+        from meshgaze import ParameterError
+
+        defaults = type(self)()
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            value, default = getattr(self, f.name), getattr(defaults, f.name)
+            kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+            if kind == "bool":
+                ok = isinstance(value, bool)
+                want = "True or False"
+            elif kind == "int":
+                ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+                want = "a non-negative integer"
+            elif kind == "str":
+                ok = isinstance(value, str)
+                want = "a string"
+            elif kind.startswith("List"):
+                ok = (
+                    isinstance(value, (list, tuple))
+                    and len(value) == len(default)
+                    and all(_is_finite(x) for x in value)
+                )
+                want = f"a list of {len(default)} finite numbers"
+            elif kind.startswith("Optional"):
+                ok = value is None or _is_finite(value)
+                want = "None or a finite number"
+            else:
+                ok = _is_finite(value)
+                want = "a finite number"
+            if not ok:
+                raise ParameterError(f"{f.name} must be {want}, got {value!r}")
 
     @classmethod
     def build(cls: Type[T], base: Optional[T] = None, **overrides: Any) -> T:
