@@ -8,6 +8,7 @@ mod arrays;
 mod errors;
 mod mesh;
 mod pipeline;
+mod prepared;
 mod recording;
 
 use pyo3::prelude::*;

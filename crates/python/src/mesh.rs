@@ -12,6 +12,7 @@ use pyo3::prelude::*;
 
 use crate::arrays;
 use crate::errors;
+use crate::prepared::Kernels;
 
 /// A triangle mesh ready for the pipeline: faces in file order with their winding made
 /// consistent per component (unless `keep_orientation`), topology built.
@@ -19,6 +20,7 @@ use crate::errors;
 pub struct PyMesh {
     pub prepared: Arc<PreparedMesh>,
     caster: OnceLock<Arc<Caster>>,
+    pub kernels: Kernels,
     vertices: Py<PyArray2<f32>>,
     faces: Py<PyArray2<u32>>,
     report: String,
@@ -43,6 +45,7 @@ impl PyMesh {
         Ok(PyMesh {
             prepared: Arc::new(prepared),
             caster: OnceLock::new(),
+            kernels: Kernels::default(),
             vertices,
             faces,
             report,
@@ -144,6 +147,13 @@ impl PyMesh {
     #[getter]
     fn report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         crate::json_to_py(py, &self.report)
+    }
+
+    /// How many prepared diffusion kernels (one per parameter set, at most four) the mesh
+    /// keeps for later `diffuse` calls.
+    #[getter]
+    fn prepared_kernels(&self) -> usize {
+        self.kernels.len()
     }
 
     fn __len__(&self) -> usize {

@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use meshgaze_diffusion::{diffuse_with_progress, DiffusionParams};
+use meshgaze_diffusion::DiffusionParams;
 use meshgaze_map::{build_map, face_to_vertex, MapParams, SaliencyMap};
 use meshgaze_metrics::{derive_fixations, MetricsParams};
 use meshgaze_sampling::{acquire, FaceHits, SamplingParams, SamplingSummary};
@@ -255,7 +255,8 @@ impl PyGroundTruth {
 }
 
 /// Builds the ground truth of `hits` (one value per face, any integer or float dtype, finite
-/// and >= 0) on `mesh`: diffusion by `diffusion_json`'s method (Eq. 9), then the map.
+/// and >= 0) on `mesh`: diffusion by `diffusion_json`'s method (Eq. 9) through the mesh's
+/// prepared kernel for these parameters (built by the first call), then the map.
 #[pyfunction]
 pub fn diffuse(
     py: Python<'_>,
@@ -277,15 +278,9 @@ pub fn diffuse(
         )));
     }
     let prepared = mesh.prepared.clone();
-    let (gt, diffusion_s, map_s) = py.detach(move || {
+    let (gt, diffusion_s, map_s) = py.detach(|| {
         let t = Instant::now();
-        let s = diffuse_with_progress(
-            &prepared.mesh,
-            &prepared.topology,
-            &face_hits,
-            &diffusion,
-            &|_, _| {},
-        );
+        let s = mesh.kernels.get(&prepared, &diffusion).diffuse(&face_hits);
         let diffusion_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let gt = build_map(&prepared.topology, &s, &map);

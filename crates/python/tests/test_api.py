@@ -157,3 +157,25 @@ def test_release_the_bvh_is_reused(mesh, sim):
     a = mg.sample(mesh, sim.recording, sim.scene, seed=7)
     b = mg.sample(mesh, sim.recording, sim.scene, seed=7)
     assert np.array_equal(a.face_hits, b.face_hits)
+
+
+def test_prepared_kernels_are_reused(sim):
+    v, f = bumpy_sphere(rings=24, segments=48)
+    mesh = mg.Mesh.from_arrays(v, f)
+    hits = mg.sample(mesh, sim.recording, sim.scene)
+    assert mesh.prepared_kernels == 0
+    first = mg.diffuse(mesh, hits, subject="P01")
+    assert mesh.prepared_kernels == 1
+    # Other hits, same parameters: the same kernel; the first map again is unchanged.
+    mg.diffuse(mesh, hits, subject="P02")
+    assert mesh.prepared_kernels == 1
+    assert np.array_equal(mg.diffuse(mesh, hits, subject="P01").vertex_saliency, first.vertex_saliency)
+    # The map parameters are not the kernel's.
+    mg.diffuse(mesh, hits, gamma=0.7)
+    assert mesh.prepared_kernels == 1
+    for sigma in (0.01, 0.015, 0.025, 0.03):
+        mg.diffuse(mesh, hits, sigma=sigma)
+    assert mesh.prepared_kernels == 4
+    fresh = mg.Mesh.from_arrays(v, f)
+    assert np.array_equal(mg.diffuse(fresh, hits, sigma=0.01).vertex_saliency,
+                          mg.diffuse(mesh, hits, sigma=0.01).vertex_saliency)
