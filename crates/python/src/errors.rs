@@ -49,6 +49,12 @@ create_exception!(
 );
 create_exception!(
     _meshgaze,
+    BatchError,
+    MeshgazeError,
+    "A dataset manifest could not be read or checked, or a batch output folder could not be written."
+);
+create_exception!(
+    _meshgaze,
     MetricsError,
     MeshgazeError,
     "A saliency metric is undefined for these maps (constant, empty, no fixations, ...)."
@@ -65,6 +71,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InputError", py.get_type::<InputError>())?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add("MetricsError", py.get_type::<MetricsError>())?;
+    m.add("BatchError", py.get_type::<BatchError>())?;
     Ok(())
 }
 

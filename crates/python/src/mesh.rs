@@ -21,7 +21,11 @@ pub struct PyMesh {
     pub prepared: Arc<PreparedMesh>,
     caster: OnceLock<Arc<Caster>>,
     pub kernels: Kernels,
+    /// `(V, 3)` float32 positions in the file's units (read-only).
+    #[pyo3(get)]
     vertices: Py<PyArray2<f32>>,
+    /// `(F, 3)` uint32 vertex indices, winding made consistent (read-only).
+    #[pyo3(get)]
     faces: Py<PyArray2<u32>>,
     report: String,
 }
@@ -92,18 +96,6 @@ impl PyMesh {
         };
         let prepared = py.detach(|| PreparedMesh::new(mesh, report, keep_orientation));
         PyMesh::new(py, prepared)
-    }
-
-    /// `(V, 3)` float32 positions in the file's units (read-only).
-    #[getter]
-    fn vertices(&self, py: Python<'_>) -> Py<PyArray2<f32>> {
-        self.vertices.clone_ref(py)
-    }
-
-    /// `(F, 3)` uint32 vertex indices, winding made consistent (read-only).
-    #[getter]
-    fn faces(&self, py: Python<'_>) -> Py<PyArray2<u32>> {
-        self.faces.clone_ref(py)
     }
 
     /// `(F, 3)` float32 unit face normals of that winding: the n_f of the grazing filter

@@ -47,8 +47,14 @@ pub fn defaults() -> PyResult<String> {
 /// per subject; counts as uint32, the arrays `meshgaze sample` writes.
 #[pyclass(module = "meshgaze._meshgaze", name = "Hits", frozen)]
 pub struct PyHits {
+    /// `(F,)` uint32 kept hits per face over every sample (`face_hits.npy`).
+    #[pyo3(get)]
     face_hits: Py<PyArray1<u32>>,
+    /// The same from odd-numbered samples of each subject (`face_hits_odd.npy`).
+    #[pyo3(get)]
     odd: Py<PyArray1<u32>>,
+    /// The same from even-numbered samples (`face_hits_even.npy`).
+    #[pyo3(get)]
     even: Py<PyArray1<u32>>,
     by_subject: Vec<Py<PyArray1<u32>>>,
     subjects: Vec<String>,
@@ -86,24 +92,6 @@ impl PyHits {
 
 #[pymethods]
 impl PyHits {
-    /// `(F,)` uint32 kept hits per face over every sample (`face_hits.npy`).
-    #[getter]
-    fn face_hits(&self, py: Python<'_>) -> Py<PyArray1<u32>> {
-        self.face_hits.clone_ref(py)
-    }
-
-    /// The same from odd-numbered samples of each subject (`face_hits_odd.npy`).
-    #[getter]
-    fn odd(&self, py: Python<'_>) -> Py<PyArray1<u32>> {
-        self.odd.clone_ref(py)
-    }
-
-    /// The same from even-numbered samples (`face_hits_even.npy`).
-    #[getter]
-    fn even(&self, py: Python<'_>) -> Py<PyArray1<u32>> {
-        self.even.clone_ref(py)
-    }
-
     /// Subject name to its `(F,)` hits, in subject order (`face_hits_by_subject.npz`).
     #[getter]
     fn by_subject<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -187,9 +175,17 @@ pub fn sample(
 /// [0, 1] and display colours, as `meshgaze diffuse` writes them.
 #[pyclass(module = "meshgaze._meshgaze", name = "GroundTruth", frozen)]
 pub struct PyGroundTruth {
+    /// `(V,)` float32 per-vertex saliency in [0, 1] before gamma (`vertex_saliency.npy`).
+    #[pyo3(get)]
     vertex_saliency: Py<PyArray1<f32>>,
+    /// `(F,)` float32 normalized diffused density per face (`face_saliency.npy`).
+    #[pyo3(get)]
     face_saliency: Py<PyArray1<f32>>,
+    /// `(V, 3)` uint8 colours: colormap(saliency ^ gamma), as in `saliency.ply`.
+    #[pyo3(get)]
     colors: Py<PyArray2<u8>>,
+    /// Whether the hits were all zero (the map is then all zeros).
+    #[pyo3(get)]
     empty: bool,
     diffusion_s: f64,
     map_s: f64,
@@ -197,30 +193,6 @@ pub struct PyGroundTruth {
 
 #[pymethods]
 impl PyGroundTruth {
-    /// `(V,)` float32 per-vertex saliency in [0, 1] before gamma (`vertex_saliency.npy`).
-    #[getter]
-    fn vertex_saliency(&self, py: Python<'_>) -> Py<PyArray1<f32>> {
-        self.vertex_saliency.clone_ref(py)
-    }
-
-    /// `(F,)` float32 normalized diffused density per face (`face_saliency.npy`).
-    #[getter]
-    fn face_saliency(&self, py: Python<'_>) -> Py<PyArray1<f32>> {
-        self.face_saliency.clone_ref(py)
-    }
-
-    /// `(V, 3)` uint8 colours: colormap(saliency ^ gamma), as in `saliency.ply`.
-    #[getter]
-    fn colors(&self, py: Python<'_>) -> Py<PyArray2<u8>> {
-        self.colors.clone_ref(py)
-    }
-
-    /// Whether the hits were all zero (the map is then all zeros).
-    #[getter]
-    fn empty(&self) -> bool {
-        self.empty
-    }
-
     /// Seconds spent in diffusion (Eq. 9) and in the map (Eqs. 10-11).
     #[getter]
     fn timings(&self) -> (f64, f64) {
@@ -344,6 +316,8 @@ pub struct PySimulation {
     recording: Py<PyRecording>,
     #[pyo3(get)]
     scene: Py<PyScene>,
+    /// `(V,)` float32 per-vertex truth that drove target selection (`truth.npy`).
+    #[pyo3(get)]
     truth: Py<PyArray1<f32>>,
     fixation_subject: Py<PyArray1<u32>>,
     fixation_face: Py<PyArray1<u32>>,
@@ -354,12 +328,6 @@ pub struct PySimulation {
 
 #[pymethods]
 impl PySimulation {
-    /// `(V,)` float32 per-vertex truth that drove target selection (`truth.npy`).
-    #[getter]
-    fn truth(&self, py: Python<'_>) -> Py<PyArray1<f32>> {
-        self.truth.clone_ref(py)
-    }
-
     /// Every fixation as arrays: subject index, face, start time, duration (s) and target
     /// point in the mesh frame, `(K,)` each and `(K, 3)` for the target (`fixations.csv`).
     #[getter]

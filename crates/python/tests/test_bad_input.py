@@ -44,7 +44,7 @@ def test_bad_mesh_arrays(vertices, faces, error, match):
 
 def test_errors_are_meshgaze_errors():
     for cls in (mg.MeshError, mg.RecordingError, mg.SceneError, mg.ParameterError,
-                mg.InputError, mg.SimulationError, mg.MetricsError):
+                mg.InputError, mg.SimulationError, mg.MetricsError, mg.BatchError):
         assert issubclass(cls, mg.MeshgazeError) and issubclass(cls, Exception)
 
 

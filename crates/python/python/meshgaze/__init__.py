@@ -24,6 +24,7 @@ from typing import Any, Dict, Optional, Union
 
 from meshgaze import _meshgaze
 from meshgaze._meshgaze import (
+    BatchError,
     GroundTruth,
     Hits,
     InputError,
@@ -191,6 +192,7 @@ def defaults() -> Dict[str, Dict[str, Any]]:
 
 
 __all__ = [
+    "BatchError",
     "DiffusionParams",
     "GroundTruth",
     "Hits",
