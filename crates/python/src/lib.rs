@@ -1,10 +1,11 @@
 //! `meshgaze._meshgaze`: the Python bindings of meshgaze. They only convert between NumPy /
 //! Python values and the library crates (`meshgaze-mesh`, `-gaze`, `-sampling`, `-diffusion`,
-//! `-map`, `-metrics`, `-simulate`); every computation is theirs, so the arrays equal the
+//! `-map`, `-metrics`, `-simulate`, `-batch`); every computation is theirs, so the arrays equal the
 //! CLI's bit for bit. Heavy calls release the GIL. The Python package `meshgaze`
 //! (`python/meshgaze/`) wraps this module with parameter dataclasses and docstrings.
 
 mod arrays;
+mod batch;
 mod errors;
 mod mesh;
 mod pipeline;
@@ -34,6 +35,9 @@ fn _meshgaze(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pipeline::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::batch_items, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::batch_run_item, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::batch_rebuild_index, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -26,7 +26,7 @@ fn params<T: DeserializeOwned>(json: &str, what: &str) -> PyResult<T> {
     serde_json::from_str(json).map_err(|e| errors::param(format!("{what} parameters: {e}")))
 }
 
-fn to_json<T: Serialize>(value: &T) -> PyResult<String> {
+pub fn to_json<T: Serialize>(value: &T) -> PyResult<String> {
     serde_json::to_string(value).map_err(|e| errors::MeshgazeError::new_err(e.to_string()))
 }
 
