@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{bail, Result};
 use clap::ValueEnum;
 use meshgaze_diffusion::{diffuse_with_progress, DiffusionParams, HcdMode, Method};
-use meshgaze_export::{write_json, write_mesh_ply, write_npy};
+use meshgaze_export::write_json;
 use meshgaze_map::{build_map, Colormap, MapParams, SaliencyMap};
 use meshgaze_mesh::PreparedMesh;
 pub use meshgaze_study::ablation::pipeline_name;
@@ -227,15 +227,7 @@ pub fn write_ground_truth(
     gt: &SaliencyMap,
     record: &GtRecord,
 ) -> Result<()> {
-    write_npy(&dir.join("vertex_saliency.npy"), &gt.vertex_saliency)?;
-    write_npy(&dir.join("face_saliency.npy"), &gt.face_saliency)?;
-    write_mesh_ply(
-        &dir.join("saliency.ply"),
-        &prepared.mesh,
-        Some(&gt.colors),
-        Some(&gt.vertex_saliency),
-        &["meshgaze saliency: quality = vertex saliency in [0, 1], colour = colormap(quality ^ gamma)".to_string()],
-    )?;
+    meshgaze_batch::write_ground_truth(dir, &prepared.mesh, gt)?;
     write_json(&dir.join("summary.json"), record)?;
     Ok(())
 }
