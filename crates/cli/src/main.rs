@@ -49,6 +49,8 @@ enum Command {
     Study(commands::study::Args),
     /// Show saliency maps on their meshes in the browser: a viewer served on 127.0.0.1.
     View(commands::view::Args),
+    /// Cast gaze samples as they are recorded (UDP, WebSocket, LSL), with atomic snapshots.
+    Live(commands::live::Args),
 }
 
 /// `cmd` with every option that takes a value accepting negative numbers (`--sigma -0.1` reaches
@@ -92,6 +94,7 @@ fn main() -> ExitCode {
         Command::Render(a) => commands::render::run(a),
         Command::Study(a) => commands::study::run(a),
         Command::View(a) => commands::view::run(a),
+        Command::Live(a) => commands::live::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

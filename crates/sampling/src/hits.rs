@@ -1,12 +1,14 @@
 //! Eq. 8: per-face gaze density, accumulated from the kept hits of every ray of every sample.
 
-use glam::DVec3;
+use glam::{DVec3, Vec3};
 use meshgaze_gaze::{MeshRay, Recording, Scene};
 use meshgaze_mesh::Mesh;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::{grazing::keep_hit, view_cone::sample_bundle, AlignmentReport, Caster, SamplingParams};
+use crate::{
+    grazing::keep_hit, view_cone::sample_bundle, AlignmentReport, Caster, Hit, SamplingParams,
+};
 
 /// Kept hits of one chunk of samples, bucketed by face range: (face, subject << 1 | parity).
 type FaceBuckets = Vec<Vec<(u32, u32)>>;
@@ -152,33 +154,145 @@ fn cast_buckets(
             let mut kept: Vec<Vec<(u32, u32)>> =
                 (0..parts).map(|_| Vec::with_capacity(expected)).collect();
             let mut counts = RayCounts::default();
-            let mut dirs = Vec::with_capacity(params.rays() as usize);
-            let mut cast = Vec::with_capacity(params.rays() as usize);
+            let mut scratch = BundleScratch::new(params);
             for &pos in chunk {
                 let s = &rays[pos as usize];
                 let tag = key(pos as usize, s);
-                sample_bundle(s, params, &mut dirs);
-                cast.clear();
-                cast.resize(dirs.len(), None);
-                caster.cast_bundle(s.ray.origin, &dirs, &mut cast);
-                counts.samples_cast += 1;
-                counts.rays_cast += dirs.len() as u64;
-                for (&d, &hit) in dirs.iter().zip(&cast) {
-                    if let Some(hit) = hit {
-                        counts.rays_hit += 1;
-                        let n = normals[hit.face as usize].as_dvec3();
-                        if keep_hit(n, d, params.grazing_threshold, params.two_sided) {
-                            counts.rays_kept += 1;
-                            kept[hit.face as usize / part_len].push((hit.face, tag));
-                        }
-                    }
-                }
+                cast_sample(
+                    caster,
+                    &normals,
+                    s,
+                    params,
+                    &mut scratch,
+                    &mut counts,
+                    |face| kept[face as usize / part_len].push((face, tag)),
+                );
             }
             progress(chunk.len() as u64);
             (kept, counts)
         })
         .collect();
     (chunks, part_len)
+}
+
+/// The reusable buffers of [`cast_sample`]: one bundle's directions and hits.
+#[derive(Debug, Clone, Default)]
+pub struct BundleScratch {
+    dirs: Vec<DVec3>,
+    cast: Vec<Option<Hit>>,
+}
+
+impl BundleScratch {
+    /// Buffers sized for one bundle of `params`.
+    pub fn new(params: &SamplingParams) -> BundleScratch {
+        BundleScratch {
+            dirs: Vec::with_capacity(params.rays() as usize),
+            cast: Vec::with_capacity(params.rays() as usize),
+        }
+    }
+}
+
+/// One sample's step of [`sample_recording`]: its bundle (Eqs. 1-4, from the sample's own
+/// seeded stream) cast against the mesh, with `keep(face)` called for every hit that passes
+/// the grazing filter (Eq. 5), in ray order, and the sample's rays added to `counts`.
+/// `normals` are the mesh's unit face normals ([`Mesh::face_normals`]).
+pub fn cast_sample(
+    caster: &Caster,
+    normals: &[Vec3],
+    s: &SampleRay,
+    params: &SamplingParams,
+    scratch: &mut BundleScratch,
+    counts: &mut RayCounts,
+    mut keep: impl FnMut(u32),
+) {
+    let BundleScratch { dirs, cast } = scratch;
+    sample_bundle(s, params, dirs);
+    cast.clear();
+    cast.resize(dirs.len(), None);
+    caster.cast_bundle(s.ray.origin, dirs, cast);
+    counts.samples_cast += 1;
+    counts.rays_cast += dirs.len() as u64;
+    for (&d, &hit) in dirs.iter().zip(cast.iter()) {
+        if let Some(hit) = hit {
+            counts.rays_hit += 1;
+            let n = normals[hit.face as usize].as_dvec3();
+            if keep_hit(n, d, params.grazing_threshold, params.two_sided) {
+                counts.rays_kept += 1;
+                keep(hit.face);
+            }
+        }
+    }
+}
+
+/// Per-face hits grown one sample at a time, as samples arrive: the same counts as
+/// [`sample_recording`] over the same samples in any order (integer sums commute).
+#[derive(Debug, Clone)]
+pub struct RunningHits {
+    pub hits: FaceHits,
+    pub counts: RayCounts,
+    normals: Vec<Vec3>,
+    scratch: BundleScratch,
+}
+
+impl RunningHits {
+    /// No hits yet on `mesh`; per-subject arrays are added as subjects appear.
+    pub fn new(mesh: &Mesh, params: &SamplingParams) -> RunningHits {
+        let nf = mesh.faces.len();
+        RunningHits {
+            hits: FaceHits {
+                face_hits: vec![0; nf],
+                face_hits_odd: vec![0; nf],
+                face_hits_even: vec![0; nf],
+                face_hits_by_subject: Vec::new(),
+            },
+            counts: RayCounts::default(),
+            normals: mesh.face_normals(),
+            scratch: BundleScratch::new(params),
+        }
+    }
+
+    /// Casts one sample ([`cast_sample`]) and adds its kept hits to the totals, its parity's
+    /// split and its subject's array; returns the sample's own counts.
+    pub fn add(&mut self, caster: &Caster, s: &SampleRay, params: &SamplingParams) -> RayCounts {
+        let nf = self.hits.face_hits.len();
+        let by_subject = &mut self.hits.face_hits_by_subject;
+        while by_subject.len() <= s.subject as usize {
+            by_subject.push(vec![0; nf]);
+        }
+        let FaceHits {
+            face_hits,
+            face_hits_odd,
+            face_hits_even,
+            face_hits_by_subject,
+        } = &mut self.hits;
+        let parity = if s.index & 1 == 1 {
+            face_hits_odd
+        } else {
+            face_hits_even
+        };
+        let subject = &mut face_hits_by_subject[s.subject as usize];
+        let mut mine = RayCounts::default();
+        let normals = &self.normals;
+        cast_sample(
+            caster,
+            normals,
+            s,
+            params,
+            &mut self.scratch,
+            &mut mine,
+            |f| {
+                let f = f as usize;
+                face_hits[f] += 1;
+                parity[f] += 1;
+                subject[f] += 1;
+            },
+        );
+        self.counts.samples_cast += mine.samples_cast;
+        self.counts.rays_cast += mine.rays_cast;
+        self.counts.rays_hit += mine.rays_hit;
+        self.counts.rays_kept += mine.rays_kept;
+        mine
+    }
 }
 
 /// Phase two of [`sample_recording`]: the per-face sums of the chunks' bucketed kept hits (one
@@ -303,9 +417,24 @@ pub fn acquire(
     let rays = recording.mesh_rays(scene, diagonal);
     let subjects = recording.subjects.len();
     let (hits, counts) = sample_recording(mesh, caster, subjects, &rays, params, progress);
-    let alignment = alignment_report(mesh, scene, &rays, &counts, &hits.face_hits);
-    let summary = summarize(mesh, recording, params, counts, hits.coverage(), alignment);
+    let summary = acquisition_summary(mesh, recording, scene, params, &rays, counts, &hits);
     (hits, summary)
+}
+
+/// The [`SamplingSummary`] of `hits` cast from `rays` (the mesh rays of `recording`), with
+/// its [`AlignmentReport`]: what [`acquire`] reports, for hits grown elsewhere
+/// ([`RunningHits`]).
+pub fn acquisition_summary(
+    mesh: &Mesh,
+    recording: &Recording,
+    scene: &Scene,
+    params: &SamplingParams,
+    rays: &[SampleRay],
+    counts: RayCounts,
+    hits: &FaceHits,
+) -> SamplingSummary {
+    let alignment = alignment_report(mesh, scene, rays, &counts, &hits.face_hits);
+    summarize(mesh, recording, params, counts, hits.coverage(), alignment)
 }
 
 /// [`acquire`] with the kept hits of `recording.samples[i]` weighted by `weights[i]`

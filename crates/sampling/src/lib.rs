@@ -20,8 +20,9 @@ mod visibility;
 pub use alignment::AlignmentReport;
 pub use caster::{Caster, Hit};
 pub use hits::{
-    acquire, acquire_weighted, sample_recording, sample_recording_weighted, FaceHits, RayCounts,
-    SampleRay, SamplingSummary,
+    acquire, acquire_weighted, acquisition_summary, cast_sample, sample_recording,
+    sample_recording_weighted, BundleScratch, FaceHits, RayCounts, RunningHits, SampleRay,
+    SamplingSummary,
 };
 pub use params::{SamplingParams, Spread, Strategy};
 pub use visibility::{

@@ -242,6 +242,10 @@ class Renderer {
     }
     return mesh.gpuFlat;
   }
+  // Frees the GPU buffers of a map that was replaced (a live map's previous values).
+  release(map) {
+    for (const key of ["gpu", "gpuFlat"]) if (map[key]) { this.gl.deleteBuffer(map[key]); map[key] = null; }
+  }
   mapBuffer(map, mesh, perFace) {
     const key = perFace ? "gpuFlat" : "gpu";
     if (!map[key]) map[key] = this.buffer(perFace ? valuesPerCorner(map, mesh) : valuesPerVertex(map, mesh));

@@ -52,14 +52,14 @@ function mesh(id) {
   return state.meshes[id];
 }
 
+async function fetchMap(id) {
+  const r = await fetchOk(`/api/maps/${id}`);
+  const values = new Float32Array(await r.arrayBuffer());
+  return { id, values, max: finiteMax(values), domain: r.headers.get("x-meshgaze-domain") };
+}
+
 function map(id) {
-  if (!state.maps[id]) {
-    state.maps[id] = (async () => {
-      const r = await fetchOk(`/api/maps/${id}`);
-      const values = new Float32Array(await r.arrayBuffer());
-      return { id, values, max: finiteMax(values), domain: r.headers.get("x-meshgaze-domain") };
-    })();
-  }
+  if (!state.maps[id]) state.maps[id] = fetchMap(id);
   return state.maps[id];
 }
 
@@ -273,11 +273,49 @@ async function main() {
   $("snapshot").addEventListener("click", snapshot);
   drawColorBar();
   await show(selected);
+  const live = await fetch("/api/live");
+  if (live.ok) followLive(await live.json());
+}
+
+// A live session (`meshgaze live`): the shown maps are fetched again at most LIVE_HZ times a
+// second and recoloured, divided by their max, with each stimulus's coverage and warnings.
+const LIVE_HZ = 4;
+function followLive(first) {
+  $("normalize").checked = true;
+  drawColorBar();
+  let busy = false;
+  const tick = async (status) => {
+    const parts = status.parts || [];
+    $("status").textContent = parts.length
+      ? parts.map((p) => `${p.stimulus || "live"}: ${p.samples} samples, coverage ${(100 * p.coverage).toFixed(2)}%, misses ${(100 * p.miss_rate_window).toFixed(0)}% (last 5 s)`).join("; ")
+      : "live: waiting for samples";
+    $("warnings").textContent = parts.flatMap((p) => p.warnings).join("\n");
+    if (busy) return;
+    busy = true;
+    try {
+      for (const v of state.views) {
+        const fresh = await fetchMap(v.map.id);
+        renderer.release(v.map);
+        v.map = fresh;
+        state.maps[fresh.id] = Promise.resolve(fresh);
+      }
+      window.meshgaze.liveUpdates++;
+      requestDraw();
+    } finally {
+      busy = false;
+    }
+  };
+  tick(first);
+  setInterval(async () => {
+    const r = await fetch("/api/live");
+    if (r.ok) tick(await r.json());
+  }, 1000 / LIVE_HZ);
 }
 
 // What tests and scripts can reach: the cameras, pixels as drawn, and a frame-time benchmark.
 window.meshgaze = {
   loadMs: null,
+  liveUpdates: 0,
   cameras: () => state.views.map((v) => v.camera.state()),
   // Puts view `i`'s camera at `s` ({yaw, pitch, distance, target}: any of them) and redraws.
   setCamera(i, s) {

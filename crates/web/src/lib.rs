@@ -14,7 +14,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 
 pub use catalog::Catalog;
-pub use viewer::Viewer;
+pub use viewer::{LiveMaps, Viewer};
 
 /// Errors of the web side, for the CLI to print.
 #[derive(Debug, thiserror::Error)]

@@ -37,11 +37,21 @@ struct MeshBlobs {
 
 type Cached<T> = OnceLock<Result<Arc<T>, String>>;
 
+/// Maps that grow while a live session runs (`meshgaze live`): read afresh on every request,
+/// never cached, with the session's status for the page.
+pub trait LiveMaps: Send + Sync {
+    /// The current per-face values of catalog map `map`, or none for a map it does not hold.
+    fn face_values(&self, map: usize) -> Option<Vec<f32>>;
+    /// What the page shows beside the maps: per stimulus `coverage`, `samples`, `warnings`.
+    fn status(&self) -> serde_json::Value;
+}
+
 /// The viewer's state: the catalog, and meshes and maps loaded on first request.
 pub struct Viewer {
     catalog: Catalog,
     meshes: Vec<Cached<MeshBlobs>>,
     maps: Vec<Cached<MapBlob>>,
+    live: Option<Arc<dyn LiveMaps>>,
 }
 
 /// A map's values and which elements of its mesh they belong to.
@@ -56,6 +66,15 @@ impl Viewer {
             meshes: catalog.meshes.iter().map(|_| OnceLock::new()).collect(),
             maps: catalog.maps.iter().map(|_| OnceLock::new()).collect(),
             catalog,
+            live: None,
+        }
+    }
+
+    /// A viewer of a live session: its maps come from `live` on every request.
+    pub fn live(catalog: Catalog, live: Arc<dyn LiveMaps>) -> Viewer {
+        Viewer {
+            live: Some(live),
+            ..Viewer::new(catalog)
         }
     }
 
@@ -71,6 +90,12 @@ impl Viewer {
     }
 
     fn map(&self, id: usize) -> Result<Arc<MapBlob>, String> {
+        if let Some(values) = self.live.as_ref().and_then(|l| l.face_values(id)) {
+            return Ok(Arc::new(MapBlob {
+                domain: "face",
+                values: le_f32(values.into_iter()),
+            }));
+        }
         self.maps[id]
             .get_or_init(|| {
                 let entry = &self.catalog.maps[id];
@@ -151,8 +176,17 @@ pub fn routes(viewer: Arc<Viewer>) -> Router {
         .route("/api/meshes/{id}", get(mesh_info))
         .route("/api/meshes/{id}/{part}", get(mesh_part))
         .route("/api/maps/{id}", get(map_values))
+        .route("/api/live", get(live_status))
         .route("/files/{run}/{*path}", get(run_file))
         .with_state(viewer)
+}
+
+/// The live session's status, or 404 for a viewer of finished runs.
+async fn live_status(State(v): State<Arc<Viewer>>) -> Response {
+    match &v.live {
+        Some(l) => Json(l.status()).into_response(),
+        None => not_found("live session"),
+    }
 }
 
 async fn catalog(State(v): State<Arc<Viewer>>) -> Response {

@@ -10,6 +10,7 @@ pub mod diffuse;
 pub mod eval;
 pub mod gt;
 pub mod info;
+pub mod live;
 pub mod reach;
 pub mod records;
 pub mod render;

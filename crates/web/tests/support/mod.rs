@@ -10,6 +10,7 @@ use std::time::Duration;
 
 use meshgaze_mesh::Mesh;
 
+pub mod browser;
 pub mod study;
 
 pub struct Reply {

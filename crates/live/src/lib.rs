@@ -1,0 +1,19 @@
+//! Live acquisition: gaze samples received as they are recorded (UDP, WebSocket, LSL), each
+//! cast on arrival by the per-sample step of `meshgaze sample`
+//! ([`meshgaze_sampling::RunningHits`]), with the same seeded streams, so a streamed recording
+//! gives the hits `sample` gives on the file; atomic snapshots hold the recording and the
+//! files of `sample`.
+
+pub mod heat;
+pub mod http;
+pub mod lsl;
+pub mod protocol;
+pub mod server;
+pub mod session;
+pub mod snapshot;
+pub mod udp;
+
+pub use protocol::{encode_binary, wire_samples, Malformed, Peer, WireSample};
+pub use server::{start, Config, Running};
+pub use session::{Part, Routes, Session, Status, StimulusMesh};
+pub use snapshot::{SnapshotWriter, Snapshots};

@@ -1,0 +1,171 @@
+//! The live server: sources (UDP, WebSocket, LSL) decode messages on their own threads and
+//! queue them to one casting thread, which owns the [`Session`]: samples are cast in arrival
+//! order, one at a time, and commands (status, snapshot, stop) run between two samples, so a
+//! snapshot holds every sample accepted before it.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use meshgaze_sampling::SamplingParams;
+
+use crate::heat::HeatMaps;
+use crate::protocol::{Malformed, WireSample};
+use crate::session::{Routes, Session, Status};
+use crate::snapshot::{SnapshotWriter, Snapshots};
+
+/// What the casting thread is sent.
+pub enum Event {
+    /// Samples decoded from one message, with the time it was received.
+    Samples(Vec<WireSample>, Instant),
+    /// A dropped message and its source.
+    Malformed(Malformed, &'static str),
+    Status(tokio::sync::oneshot::Sender<Status>),
+    Snapshot(tokio::sync::oneshot::Sender<Result<PathBuf, String>>),
+    Stop,
+}
+
+/// The queue into the casting thread.
+pub type Events = mpsc::Sender<Event>;
+
+/// How to run a live session.
+pub struct Config {
+    pub params: SamplingParams,
+    pub routes: Routes,
+    /// The UDP socket to bind (none: no UDP source).
+    pub udp: Option<SocketAddr>,
+    /// The HTTP server (status, commands, WebSocket source, live viewer).
+    pub http: Option<SocketAddr>,
+    /// The name of an LSL stream to pull from.
+    pub lsl: Option<String>,
+    pub out: PathBuf,
+    pub snapshot_every: Option<Duration>,
+    pub writer: Box<dyn SnapshotWriter>,
+}
+
+/// A started session.
+pub struct Running {
+    pub udp: Option<SocketAddr>,
+    pub http: Option<SocketAddr>,
+    pub events: Events,
+    caster: JoinHandle<Result<Status>>,
+    stop: Arc<AtomicBool>,
+    sources: Vec<JoinHandle<()>>,
+}
+
+/// The heat maps are refreshed at most this often (the viewer's update rate).
+pub const PUBLISH_EVERY: Duration = Duration::from_millis(250);
+
+/// Binds every source, opens the output folder and starts casting.
+pub fn start(config: Config) -> Result<Running> {
+    let Config {
+        params,
+        routes,
+        udp,
+        http,
+        lsl,
+        out,
+        snapshot_every,
+        writer,
+    } = config;
+    let mut snapshots = Snapshots::open(&out, writer)?;
+    let (events, rx) = mpsc::channel::<Event>();
+    let stop = Arc::new(AtomicBool::new(false));
+    let heat = Arc::new(Mutex::new(HeatMaps::default()));
+    let mut sources = Vec::new();
+    let udp = match udp {
+        Some(addr) => {
+            let (bound, handle) = crate::udp::start(addr, events.clone(), stop.clone())?;
+            sources.push(handle);
+            Some(bound)
+        }
+        None => None,
+    };
+    let http = match http {
+        Some(addr) => {
+            let state = crate::http::State {
+                events: events.clone(),
+                viewer: Arc::new(crate::heat::viewer(&routes, heat.clone())),
+            };
+            let (bound, handle) = crate::http::start(addr, state, stop.clone())?;
+            sources.push(handle);
+            Some(bound)
+        }
+        None => None,
+    };
+    if let Some(name) = lsl {
+        sources.push(crate::lsl::start(&name, events.clone(), stop.clone())?);
+    }
+    let mut session = Session::new(params, routes);
+    let caster = std::thread::Builder::new()
+        .name("meshgaze-live-cast".into())
+        .spawn(move || {
+            let mut last_snapshot = Instant::now();
+            let mut last_publish = Instant::now();
+            loop {
+                match rx.recv_timeout(PUBLISH_EVERY) {
+                    Ok(Event::Samples(samples, received)) => {
+                        for s in &samples {
+                            session.accept(s, received);
+                        }
+                    }
+                    Ok(Event::Malformed(why, source)) => session.reject(&why, source),
+                    Ok(Event::Status(reply)) => {
+                        let _ = reply.send(session.refresh_status().clone());
+                    }
+                    Ok(Event::Snapshot(reply)) => {
+                        let r = snapshots.write(&mut session).map_err(|e| format!("{e:#}"));
+                        last_snapshot = Instant::now();
+                        let _ = reply.send(r);
+                    }
+                    Ok(Event::Stop) | Err(RecvTimeoutError::Disconnected) => break,
+                    Err(RecvTimeoutError::Timeout) => {}
+                }
+                if last_publish.elapsed() >= PUBLISH_EVERY {
+                    last_publish = Instant::now();
+                    let status = session.refresh_status().clone();
+                    if let Ok(mut h) = heat.lock() {
+                        h.publish(&session, status);
+                    }
+                }
+                if snapshot_every.is_some_and(|every| last_snapshot.elapsed() >= every) {
+                    last_snapshot = Instant::now();
+                    if let Err(e) = snapshots.write(&mut session) {
+                        eprintln!("warning: snapshot failed: {e:#}");
+                    }
+                }
+            }
+            snapshots.write(&mut session)?;
+            Ok(session.refresh_status().clone())
+        })
+        .context("starting the casting thread")?;
+    Ok(Running {
+        udp,
+        http,
+        events,
+        caster,
+        stop,
+        sources,
+    })
+}
+
+impl Running {
+    /// Waits until the session stops (a stop command, Ctrl-C or SIGTERM), after its last
+    /// snapshot; returns the final status.
+    pub fn wait(self) -> Result<Status> {
+        let status = self
+            .caster
+            .join()
+            .map_err(|_| anyhow::anyhow!("the casting thread panicked"))?;
+        self.stop.store(true, Ordering::SeqCst);
+        for s in self.sources {
+            let _ = s.join();
+        }
+        status
+    }
+}
