@@ -8,12 +8,13 @@ mod common;
 mod live_support;
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use common::{meshgaze, ok, s, simulate, sphere_ply};
 use live_support::{
-    assert_same_as_sample, binary_records, csv_lines, http, send_udp, spawn_live, Live,
+    assert_same_as_sample, binary_records, csv_lines, http, live_on, recorded, sample, send_udp,
+    spawn_live, Live,
 };
 use meshgaze_export::write_mesh_ply;
 use meshgaze_gaze::{Scene, StimulusScene};
@@ -32,22 +33,9 @@ struct Fixture {
 fn fixture() -> Fixture {
     let dir = tempfile::tempdir().expect("a temporary folder");
     let root = dir.path().to_path_buf();
-    let mesh = sphere_ply(&root, 3);
-    let [rec, scene, _] = simulate(&root, &mesh, "3", "2", &["--seed", "5"]);
+    let [mesh, rec, scene] = recorded(&root, 3, "3", "2", "5");
     let sampled = root.join("sampled");
-    ok(&meshgaze(&[
-        "sample",
-        "--mesh",
-        s(&mesh),
-        "--gaze",
-        s(&rec),
-        "--scene",
-        s(&scene),
-        "--seed",
-        "9",
-        "--out",
-        s(&sampled),
-    ]));
+    sample(&mesh, &rec, &scene, "9", &sampled);
     Fixture {
         _dir: dir,
         root,
@@ -62,19 +50,24 @@ impl Fixture {
     /// `meshgaze live` on the sphere into `out`, snapshots only on request and on exit.
     fn live(&self, out: &str) -> (Live, PathBuf) {
         let out = self.root.join(out);
-        let live = spawn_live(&[
-            "--mesh",
-            s(&self.mesh),
-            "--scene",
-            s(&self.scene),
-            "--seed",
-            "9",
-            "--snapshot-every",
-            "0",
-            "--out",
-            s(&out),
-        ]);
-        (live, out)
+        (self.live_at(&out, "0"), out)
+    }
+
+    /// `meshgaze live` on the sphere into `out` with `--snapshot-every every`.
+    fn live_at(&self, out: &Path, every: &str) -> Live {
+        live_on(
+            &self.mesh,
+            &self.scene,
+            out,
+            &["--seed", "9", "--snapshot-every", every],
+        )
+    }
+
+    /// `meshgaze sample` of `recording` as the fixture's was sampled, into `again/`.
+    fn resample(&self, recording: &Path) -> PathBuf {
+        let again = self.root.join("again");
+        sample(&self.mesh, recording, &self.scene, "9", &again);
+        again
     }
 
     /// The number of rows of the recording.
@@ -100,20 +93,7 @@ fn udp_csv_rows_give_the_hits_of_sample() {
     );
     assert_same_as_sample(&out.join("latest"), &f.sampled);
     // The snapshot's recording is the streamed one: `sample` on it gives the same hits.
-    let again = f.root.join("again");
-    ok(&meshgaze(&[
-        "sample",
-        "--mesh",
-        s(&f.mesh),
-        "--gaze",
-        s(&out.join("latest/recording.csv")),
-        "--scene",
-        s(&f.scene),
-        "--seed",
-        "9",
-        "--out",
-        s(&again),
-    ]));
+    let again = f.resample(&out.join("latest/recording.csv"));
     assert_same_as_sample(&again, &f.sampled);
 }
 
@@ -331,18 +311,7 @@ fn sigterm_writes_a_last_snapshot() {
 fn kill_9_leaves_a_complete_snapshot() {
     let f = fixture();
     let out = f.root.join("live");
-    let live = spawn_live(&[
-        "--mesh",
-        s(&f.mesh),
-        "--scene",
-        s(&f.scene),
-        "--seed",
-        "9",
-        "--snapshot-every",
-        "0.1",
-        "--out",
-        s(&out),
-    ]);
+    let live = f.live_at(&out, "0.1");
     let records = binary_records(&f.rec);
     let socket = std::net::UdpSocket::bind("127.0.0.1:0").expect("a socket");
     let mut sent = 0;
@@ -374,33 +343,11 @@ fn kill_9_leaves_a_complete_snapshot() {
     let (_, rows) = csv_lines(&latest.join("recording.csv"));
     assert_eq!(rows.len() as u64, accepted);
     // The snapshot's hits are exactly those of its recording.
-    let again = f.root.join("again");
-    ok(&meshgaze(&[
-        "sample",
-        "--mesh",
-        s(&f.mesh),
-        "--gaze",
-        s(&latest.join("recording.csv")),
-        "--scene",
-        s(&f.scene),
-        "--seed",
-        "9",
-        "--out",
-        s(&again),
-    ]));
+    let again = f.resample(&latest.join("recording.csv"));
     assert_same_as_sample(&latest, &again);
     // A new session on the same folder removes any staging folder and numbers on.
     let before = common::listing(&out);
-    let live = spawn_live(&[
-        "--mesh",
-        s(&f.mesh),
-        "--scene",
-        s(&f.scene),
-        "--snapshot-every",
-        "0",
-        "--out",
-        s(&out),
-    ]);
+    let live = f.live_at(&out, "0");
     let (code, body) = http(live.http, "POST", "/snapshot");
     assert_eq!(code, 200, "{body}");
     live.stop();

@@ -8,8 +8,8 @@ mod live_support;
 
 use std::process::Command;
 
-use common::{meshgaze, ok, s, simulate, sphere_ply};
-use live_support::{assert_same_as_sample, csv_lines, spawn_live};
+use common::{s, sphere_ply};
+use live_support::{assert_same_as_sample, csv_lines, live_on, recorded, sample};
 
 /// The Python that has pylsl, or why there is none.
 fn python() -> Result<String, String> {
@@ -54,34 +54,17 @@ fn lsl_stream_gives_the_hits_of_sample() {
     };
     let dir = tempfile::tempdir().expect("a temporary folder");
     let d = dir.path();
-    let mesh = sphere_ply(d, 3);
-    let [rec, scene, _] = simulate(d, &mesh, "2", "1.5", &["--seed", "3"]);
+    let [mesh, rec, scene] = recorded(d, 3, "2", "1.5", "3");
     let sampled = d.join("sampled");
-    ok(&meshgaze(&[
-        "sample",
-        "--mesh",
-        s(&mesh),
-        "--gaze",
-        s(&rec),
-        "--scene",
-        s(&scene),
-        "--out",
-        s(&sampled),
-    ]));
+    sample(&mesh, &rec, &scene, "0", &sampled);
     let name = format!("meshgaze-test-{}", std::process::id());
     let out = d.join("live");
-    let live = spawn_live(&[
-        "--mesh",
-        s(&mesh),
-        "--scene",
-        s(&scene),
-        "--lsl",
-        &name,
-        "--snapshot-every",
-        "0",
-        "--out",
-        s(&out),
-    ]);
+    let live = live_on(
+        &mesh,
+        &scene,
+        &out,
+        &["--lsl", &name, "--snapshot-every", "0"],
+    );
     let push = Command::new(&py)
         .args(["-c", PUSH, &name, s(&rec)])
         .status()

@@ -11,8 +11,7 @@ mod web_support;
 
 use std::time::{Duration, Instant};
 
-use common::{s, simulate, sphere_ply};
-use live_support::{binary_records, send_udp, spawn_live};
+use live_support::{binary_records, live_on, recorded, send_udp};
 use serde_json::json;
 use web_support::browser::Browser;
 
@@ -23,19 +22,9 @@ fn streamed_samples_recolour_the_live_viewer() {
     };
     let dir = tempfile::tempdir().expect("a temporary folder");
     let d = dir.path();
-    let mesh = sphere_ply(d, 4);
-    let [rec, scene, _] = simulate(d, &mesh, "4", "3", &["--seed", "2"]);
+    let [mesh, rec, scene] = recorded(d, 4, "4", "3", "2");
     let out = d.join("live");
-    let live = spawn_live(&[
-        "--mesh",
-        s(&mesh),
-        "--scene",
-        s(&scene),
-        "--snapshot-every",
-        "0",
-        "--out",
-        s(&out),
-    ]);
+    let live = live_on(&mesh, &scene, &out, &["--snapshot-every", "0"]);
     browser.open(&format!("http://{}/?lit=0&face=1", live.http));
     browser.js("return meshgaze.ready.then(() => true);");
     // The background (a corner) and jet's zero: all there is before any sample.

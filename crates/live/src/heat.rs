@@ -5,6 +5,7 @@
 
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use meshgaze_gaze::UpAxis;
 use meshgaze_web::catalog::{Catalog, MapEntry, MeshEntry, RunEntry};
@@ -20,13 +21,21 @@ pub struct HeatMaps {
     pub status: Status,
     /// Per part, in the order of `status.parts`: its stimulus and running `face_hits`.
     pub maps: Vec<(Option<String>, Vec<u32>)>,
+    /// When a viewer last read a map: the maps are copied only while one is looking.
+    pub last_read: Option<Instant>,
 }
 
+/// The maps are copied while a viewer read one within this long.
+const VIEWER_GONE: Duration = Duration::from_secs(2);
+
 impl HeatMaps {
-    /// Copies the session's running hits.
+    /// Takes the session's status, and copies its running hits while a viewer is looking.
     pub fn publish(&mut self, session: &Session, status: Status) {
         self.generation += 1;
         self.status = status;
+        if self.last_read.is_none_or(|t| t.elapsed() >= VIEWER_GONE) {
+            return;
+        }
         self.maps.clear();
         for p in &session.parts {
             self.maps
@@ -46,7 +55,8 @@ pub struct LiveView {
 impl LiveMaps for LiveView {
     fn face_values(&self, map: usize) -> Option<Vec<f32>> {
         let (key, faces) = self.maps.get(map)?;
-        let heat = self.heat.lock().ok()?;
+        let mut heat = self.heat.lock().ok()?;
+        heat.last_read = Some(Instant::now());
         Some(match heat.maps.iter().find(|(s, _)| s == key) {
             Some((_, hits)) => hits.iter().map(|&h| h as f32).collect(),
             None => vec![0.0; *faces],

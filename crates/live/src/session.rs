@@ -65,6 +65,8 @@ pub struct Part {
     numbers: Numbering,
     pub running: RunningHits,
     pub rays: Vec<MeshRay>,
+    /// The mesh's AABB diagonal (for the scene's `mesh_size`), computed once.
+    diagonal: f64,
     /// (arrival, rays cast, rays hit) of the samples of the last [`MISS_WINDOW`].
     window: VecDeque<(Instant, u64, u64)>,
 }
@@ -73,6 +75,7 @@ impl Part {
     fn new(stimulus: Option<String>, mesh: Arc<StimulusMesh>, params: &SamplingParams) -> Part {
         let running = RunningHits::new(&mesh.prepared.mesh, params);
         Part {
+            diagonal: mesh.prepared.mesh.aabb_diagonal() as f64,
             recording: Recording {
                 stimuli: stimulus.iter().cloned().collect(),
                 ..Recording::default()
@@ -101,9 +104,8 @@ impl Part {
             stimuli: Vec::new(),
         };
         let m = &self.mesh;
-        let diagonal = m.prepared.mesh.aabb_diagonal() as f64;
         self.recording.samples.push(sample);
-        if let Some(mut ray) = one.mesh_rays(&m.scene, diagonal).pop() {
+        if let Some(mut ray) = one.mesh_rays(&m.scene, self.diagonal).pop() {
             ray.subject = subject;
             ray.index = index;
             let c = self.running.add(&m.caster, &ray, params);
@@ -164,7 +166,7 @@ impl Part {
             samples_cast: counts.samples_cast,
             rays_cast: counts.rays_cast,
             rays_kept: counts.rays_kept,
-            coverage: self.running.hits.coverage(),
+            coverage: self.running.coverage(),
             miss_rate_window: miss_rate,
             warnings,
         }
@@ -213,7 +215,7 @@ pub struct PartStatus {
     pub warnings: Vec<String>,
 }
 
-/// Receive-to-hits latencies, in microseconds.
+/// Receive-to-hits latencies, in microseconds (quantiles to the 10 us bin above them).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Latency {
     pub samples: u64,
@@ -252,8 +254,63 @@ pub struct Session {
     all_numbers: Numbering,
     all_stimuli: HashMap<String, u32>,
     last_sequence: HashMap<(String, Option<String>), u32>,
-    latencies_us: Vec<f32>,
+    latencies: LatencyHistogram,
     pub status: Status,
+}
+
+/// Width of a latency bin, in microseconds.
+const LATENCY_BIN_US: f64 = 10.0;
+/// Bins up to one second; slower samples go in the last.
+const LATENCY_BINS: usize = 100_000;
+
+/// Receive-to-hits latencies in bins of [`LATENCY_BIN_US`]: constant time per sample and a
+/// bounded scan per status, whatever the session's length.
+#[derive(Debug, Clone)]
+struct LatencyHistogram {
+    bins: Vec<u64>,
+    count: u64,
+    max_us: f64,
+}
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        LatencyHistogram {
+            bins: vec![0; LATENCY_BINS],
+            count: 0,
+            max_us: 0.0,
+        }
+    }
+}
+
+impl LatencyHistogram {
+    fn add(&mut self, us: f64) {
+        let bin = ((us / LATENCY_BIN_US) as usize).min(LATENCY_BINS - 1);
+        self.bins[bin] += 1;
+        self.count += 1;
+        self.max_us = self.max_us.max(us);
+    }
+
+    /// The upper edge of the bin that holds quantile `p`.
+    fn quantile_us(&self, p: f64) -> f64 {
+        let rank = ((self.count as f64 * p).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (i, &n) in self.bins.iter().enumerate() {
+            seen += n;
+            if seen >= rank {
+                return ((i + 1) as f64 * LATENCY_BIN_US).min(self.max_us);
+            }
+        }
+        self.max_us
+    }
+
+    fn summary(&self) -> Latency {
+        Latency {
+            samples: self.count,
+            p50_us: self.quantile_us(0.5),
+            p99_us: self.quantile_us(0.99),
+            max_us: self.max_us,
+        }
+    }
 }
 
 impl Session {
@@ -266,7 +323,7 @@ impl Session {
             all_numbers: Numbering::default(),
             all_stimuli: HashMap::new(),
             last_sequence: HashMap::new(),
-            latencies_us: Vec::new(),
+            latencies: LatencyHistogram::default(),
             status: Status::default(),
         }
     }
@@ -293,8 +350,7 @@ impl Session {
         self.parts[at].add(w, &self.params, received);
         self.record(w);
         self.status.accepted += 1;
-        self.latencies_us
-            .push(received.elapsed().as_secs_f32() * 1e6);
+        self.latencies.add(received.elapsed().as_secs_f64() * 1e6);
     }
 
     /// Counts a dropped message.
@@ -337,18 +393,7 @@ impl Session {
     /// The status with the latencies and parts brought up to date.
     pub fn refresh_status(&mut self) -> &Status {
         self.status.parts = self.parts.iter().map(Part::status).collect();
-        let mut l = self.latencies_us.clone();
-        l.sort_by(f32::total_cmp);
-        let q = |p: f64| {
-            l.get(((l.len() as f64 - 1.0) * p).round() as usize)
-                .map_or(0.0, |&v| f64::from(v))
-        };
-        self.status.latency = Latency {
-            samples: l.len() as u64,
-            p50_us: q(0.5),
-            p99_us: q(0.99),
-            max_us: q(1.0),
-        };
+        self.status.latency = self.latencies.summary();
         &self.status
     }
 
@@ -358,5 +403,28 @@ impl Session {
             .iter()
             .map(|p| (p.stimulus.clone(), p.summary(&self.params).alignment))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn latency_quantiles_come_from_the_bins() {
+        let mut h = LatencyHistogram::default();
+        assert_eq!(h.summary().p99_us, 0.0);
+        for us in 1..=1000 {
+            h.add(us as f64);
+        }
+        let s = h.summary();
+        assert_eq!(s.samples, 1000);
+        // The 500th smallest, 500 us, lies in bin [500, 510).
+        assert_eq!(s.p50_us, 510.0);
+        assert_eq!(s.p99_us, 1000.0);
+        assert_eq!(s.max_us, 1000.0);
+        h.add(5e6);
+        assert_eq!(h.summary().max_us, 5e6);
+        assert_eq!(h.bins[LATENCY_BINS - 1], 1);
     }
 }

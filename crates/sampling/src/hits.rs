@@ -230,6 +230,8 @@ pub fn cast_sample(
 pub struct RunningHits {
     pub hits: FaceHits,
     pub counts: RayCounts,
+    /// Faces with at least one kept hit, kept up to date so coverage costs nothing to read.
+    pub faces_hit: usize,
     normals: Vec<Vec3>,
     scratch: BundleScratch,
 }
@@ -246,6 +248,7 @@ impl RunningHits {
                 face_hits_by_subject: Vec::new(),
             },
             counts: RayCounts::default(),
+            faces_hit: 0,
             normals: mesh.face_normals(),
             scratch: BundleScratch::new(params),
         }
@@ -292,6 +295,16 @@ impl RunningHits {
         self.counts.rays_hit += mine.rays_hit;
         self.counts.rays_kept += mine.rays_kept;
         mine
+    }
+
+    /// [`FaceHits::coverage`] of the hits so far, from the running count.
+    pub fn coverage(&self) -> f64 {
+        let nf = self.hits.face_hits.len();
+        if nf == 0 {
+            0.0
+        } else {
+            self.faces_hit as f64 / nf as f64
+        }
     }
 }
 

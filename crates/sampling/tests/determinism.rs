@@ -64,4 +64,5 @@ fn running_hits_one_sample_at_a_time_match_the_batch() {
         .iter()
         .all(|s| s.iter().all(|&h| h == 0)));
     assert!(counts.rays_kept > 0);
+    assert_eq!(running.coverage(), batch.coverage());
 }

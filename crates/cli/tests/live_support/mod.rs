@@ -11,6 +11,39 @@ use std::time::{Duration, Instant};
 
 use meshgaze_gaze::Recording;
 
+use crate::common::{self, meshgaze, ok, s};
+
+/// A sphere of `subdivisions` in `dir` and `meshgaze simulate` of `observers` x `duration` s
+/// on it with `seed`: the mesh, the recording and the scene.
+pub fn recorded(
+    dir: &Path,
+    subdivisions: u32,
+    observers: &str,
+    duration: &str,
+    seed: &str,
+) -> [PathBuf; 3] {
+    let mesh = common::sphere_ply(dir, subdivisions);
+    let [rec, scene, _] = common::simulate(dir, &mesh, observers, duration, &["--seed", seed]);
+    [mesh, rec, scene]
+}
+
+/// `meshgaze sample` of `gaze` on `mesh` in `scene` with `seed` into `out`.
+pub fn sample(mesh: &Path, gaze: &Path, scene: &Path, seed: &str, out: &Path) {
+    ok(&meshgaze(&[
+        "sample",
+        "--mesh",
+        s(mesh),
+        "--gaze",
+        s(gaze),
+        "--scene",
+        s(scene),
+        "--seed",
+        seed,
+        "--out",
+        s(out),
+    ]));
+}
+
 /// A `meshgaze live` child and its addresses.
 pub struct Live {
     pub child: Child,
@@ -51,6 +84,14 @@ pub fn spawn_live(args: &[&str]) -> Live {
         http: http.expect("http address"),
         stdout,
     }
+}
+
+/// `meshgaze live` on `mesh` in `scene` into `out`, with `extra` flags.
+pub fn live_on(mesh: &Path, scene: &Path, out: &Path, extra: &[&str]) -> Live {
+    let mut a = vec!["--mesh", s(mesh), "--scene", s(scene)];
+    a.extend(extra);
+    a.extend(["--out", s(out)]);
+    spawn_live(&a)
 }
 
 impl Live {
@@ -173,18 +214,13 @@ pub fn assert_same_as_sample(live: &Path, sample: &Path) {
         let text = std::fs::read_to_string(d.join("summary.json")).expect("summary.json");
         serde_json::from_str(&text).expect("JSON")
     };
-    let (a, b) = (json(live), json(sample));
-    for k in [
-        "samples_total",
-        "samples_valid",
-        "rays_cast",
-        "rays_hit",
-        "rays_kept",
-        "coverage",
-        "subject_names",
-        "samples_skipped",
-    ] {
-        assert_eq!(a[k], b[k], "summary.json {k}");
+    // Everything but how it was called, where the samples came from and how long it took.
+    let (mut a, mut b) = (json(live), json(sample));
+    for v in [&mut a, &mut b] {
+        for k in ["command_line", "gaze", "timings_s"] {
+            v.as_object_mut().map(|o| o.remove(k));
+        }
+        v["visibility"].as_object_mut().map(|o| o.remove("time_s"));
     }
-    assert_eq!(a["alignment"]["warnings"], b["alignment"]["warnings"]);
+    assert_eq!(a, b, "summary.json");
 }
