@@ -110,7 +110,7 @@ fn udp_binary_records_give_the_hits_of_sample() {
 }
 
 /// WebSocket: the first half as CSV text messages (header first), the second as binary
-/// records on a second connection.
+/// records on a second connection, still open when the server is stopped.
 #[test]
 fn websocket_gives_the_hits_of_sample() {
     let f = fixture();
@@ -132,8 +132,9 @@ fn websocket_gives_the_hits_of_sample() {
             .expect("sent");
     }
     live.wait_accepted(f.rows());
-    drop(ws);
+    // A client still connected does not hold up the stop.
     live.stop();
+    drop(ws);
     assert_same_as_sample(&out.join("latest"), &f.sampled);
 }
 

@@ -92,8 +92,9 @@ pub fn start(config: Config) -> Result<Running> {
                 events: events.clone(),
                 viewer: Arc::new(crate::heat::viewer(&routes, heat.clone())),
             };
-            let (bound, handle) = crate::http::start(addr, state, stop.clone())?;
-            sources.push(handle);
+            // Not joined on exit: a graceful shutdown would wait for every open WebSocket to
+            // close; the process ends with the last snapshot written.
+            let (bound, _detached) = crate::http::start(addr, state, stop.clone())?;
             Some(bound)
         }
         None => None,
@@ -163,6 +164,7 @@ impl Running {
             .join()
             .map_err(|_| anyhow::anyhow!("the casting thread panicked"))?;
         self.stop.store(true, Ordering::SeqCst);
+        // The UDP and LSL threads look at the stop flag at least every 0.2 s.
         for s in self.sources {
             let _ = s.join();
         }
