@@ -12,6 +12,7 @@ mod mesh;
 mod normalize;
 mod orient;
 pub mod procedural;
+mod subdivide;
 mod topology;
 
 use std::path::Path;
@@ -22,6 +23,7 @@ pub use error::MeshError;
 pub use mesh::{LoadReport, Mesh};
 pub use normalize::Normalization;
 pub use orient::OrientReport;
+pub use subdivide::{subdivide_midpoint, Subdivision};
 pub use topology::{Csr, FaceNeighbor, Topology, TopologyStats};
 
 /// A mesh ready for the pipeline: loaded, oriented, with its topology and normalization.
