@@ -5,19 +5,16 @@
 //! bootstrap confidence intervals over participants, and a sample-efficiency curve.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use glam::Vec3;
-use meshgaze_diffusion::{diffuse, DiffusionParams, Method};
+use meshgaze_diffusion::Method;
 use meshgaze_export::{read_npy_f32, read_values, write_json, write_npy};
-use meshgaze_map::build_map;
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_metrics::Scores;
-use meshgaze_sampling::{Caster, SamplingParams, Strategy};
-use meshgaze_simulate::simulate;
+use meshgaze_sampling::Strategy;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::acquire::acquire_parts;
 use crate::fields::{Parity, SubjectFields};
 use crate::resample::{bootstrap, bootstrap_interval, mean, random_halves, stream, subset};
 use crate::score;
@@ -309,120 +306,8 @@ pub struct MeshMaps {
     pub pipelines: Vec<(String, Vec<f32>)>,
 }
 
-/// Runs the study on one loaded mesh. `negatives` are this mesh's sAUC negatives (vertex
-/// indices) or `None` for AUC-Borji. `step` is called after each (truth, strategy) stage.
-pub fn run_mesh(
-    mesh: &LoadedMesh,
-    negatives: Option<&[u32]>,
-    negatives_info: Negatives,
-    fingerprint: String,
-    params: &AblationParams,
-    step: &(dyn Fn(&str) + Sync),
-) -> Result<(MeshResult, Vec<MeshMaps>), StudyError> {
-    let start = Instant::now();
-    let prepared = &mesh.prepared;
-    let caster = Caster::new(&prepared.mesh);
-    let mesh_seed = params.seed ^ stable_hash(&mesh.spec.name);
-    let mut truths = Vec::new();
-    let mut all_maps = Vec::new();
-    for (wi, &width) in params.truth_widths.iter().enumerate() {
-        let truth = crate::truth::truth_field(prepared, &mesh.raw, width);
-        let mut sim_params = params.simulator.clone();
-        sim_params.seed = meshgaze_sampling::rng::mix64(mesh_seed ^ wi as u64);
-        let sim = simulate(&prepared.mesh, Some(&truth), &sim_params, &|_| {})
-            .map_err(|e| StudyError::Input(format!("{}: {e}", mesh.spec.name)))?;
-        let mut pipelines = Vec::new();
-        let mut maps = Vec::new();
-        for strategy in [Strategy::Srs, Strategy::Vcs] {
-            let sampling = SamplingParams {
-                strategy,
-                seed: sim_params.seed,
-                ..params.sampling.clone()
-            };
-            let hits = acquire_parts(
-                &prepared.mesh,
-                &caster,
-                &sim.recording,
-                &sim.scene,
-                &sampling,
-                &|_| {},
-            );
-            for method in [Method::Direct, Method::Euclidean, Method::Hcd] {
-                let diffusion = DiffusionParams {
-                    method,
-                    ..params.diffusion.clone()
-                };
-                let fields = SubjectFields::build(prepared, &hits.parts, &diffusion, &params.map);
-                let raw: Vec<f64> = hits.face_hits.iter().map(|&h| h as f64).collect();
-                let direct_map = build_map(
-                    &prepared.topology,
-                    &diffuse(&prepared.mesh, &prepared.topology, &raw, &diffusion),
-                    &params.map,
-                )
-                .vertex_saliency;
-                let (result, map) = evaluate_pipeline(
-                    &fields,
-                    direct_map,
-                    &truth,
-                    &mesh.fixated,
-                    negatives,
-                    params,
-                    mesh_seed ^ wi as u64,
-                )?;
-                maps.push((pipeline_name(strategy, method), map));
-                pipelines.push(PipelineResult {
-                    pipeline: pipeline_name(strategy, method),
-                    strategy,
-                    method,
-                    coverage: hits.coverage,
-                    rays_kept: hits.counts.rays_kept,
-                    ..result
-                });
-            }
-            step(&format!(
-                "{} width {width} {}",
-                mesh.spec.name,
-                format!("{strategy:?}").to_uppercase()
-            ));
-        }
-        truths.push(TruthResult {
-            truth_width: width,
-            samples: sim.recording.samples.len() as u64,
-            samples_valid: sim
-                .recording
-                .samples
-                .iter()
-                .filter(|s| s.usable_ray().is_some())
-                .count() as u64,
-            pipelines,
-        });
-        all_maps.push(MeshMaps {
-            truth_width: width,
-            truth,
-            pipelines: maps,
-        });
-    }
-    Ok((
-        MeshResult {
-            name: mesh.spec.name.clone(),
-            mesh: mesh.spec.mesh.clone(),
-            truth: mesh.spec.truth.clone(),
-            vertices: prepared.mesh.positions.len(),
-            faces: prepared.mesh.faces.len(),
-            mesh_hash: prepared.report.hash.clone(),
-            fixated_vertices: mesh.fixated.len(),
-            fixations_rule: mesh.fixations_rule.clone(),
-            negatives: negatives_info,
-            truths,
-            fingerprint,
-            seconds: start.elapsed().as_secs_f64(),
-        },
-        all_maps,
-    ))
-}
-
 /// Scores, consistency, intervals and the efficiency curve of one pipeline's fields.
-fn evaluate_pipeline(
+pub(crate) fn evaluate_pipeline(
     fields: &SubjectFields,
     direct_map: Vec<f32>,
     truth: &[f32],
@@ -445,6 +330,7 @@ fn evaluate_pipeline(
     );
     // Split-half: the same random halves for every pipeline (stream 1).
     let halves: Vec<Option<f64>> = (0..params.splits)
+        .into_par_iter()
         .map(|k| {
             let (a, b) = random_halves(n, &mut stream(seed, 1, k as u64));
             cc(&fields.map(&a, Parity::Both), &fields.map(&b, Parity::Both))
@@ -454,24 +340,34 @@ fn evaluate_pipeline(
     // Bootstrap over participants (stream 2): participants drawn with replacement for CC, KL
     // and the odd/even IC; for the split-half IC, a random split with each half resampled
     // within itself, so that no participant is on both sides.
+    // Each replicate has its own stream, so they run in parallel and are collected in order.
+    let replicates: Vec<[Option<f64>; 4]> = (0..params.bootstrap)
+        .into_par_iter()
+        .map(|b| {
+            let mut rng = stream(seed, 2, b as u64);
+            let sample = bootstrap(&everyone, n, &mut rng);
+            let map = fields.map(&sample, Parity::Both);
+            let odd_even = cc(
+                &fields.map(&sample, Parity::Odd),
+                &fields.map(&sample, Parity::Even),
+            );
+            let (a, c) = random_halves(n, &mut rng);
+            let a = bootstrap(&a, a.len(), &mut rng);
+            let c = bootstrap(&c, c.len(), &mut rng);
+            [
+                cc(&map, truth),
+                score::kl(truth, &map, params.metrics.eps),
+                odd_even,
+                cc(&fields.map(&a, Parity::Both), &fields.map(&c, Parity::Both)),
+            ]
+        })
+        .collect();
     let mut rep = Replicates::default();
-    for b in 0..params.bootstrap {
-        let mut rng = stream(seed, 2, b as u64);
-        let sample = bootstrap(&everyone, n, &mut rng);
-        let map = fields.map(&sample, Parity::Both);
-        rep.cc.push(cc(&map, truth));
-        rep.kl.push(score::kl(truth, &map, params.metrics.eps));
-        rep.ic_odd_even.push(cc(
-            &fields.map(&sample, Parity::Odd),
-            &fields.map(&sample, Parity::Even),
-        ));
-        let (a, c) = random_halves(n, &mut rng);
-        let a = bootstrap(&a, a.len(), &mut rng);
-        let c = bootstrap(&c, c.len(), &mut rng);
-        rep.ic_split_half.push(cc(
-            &fields.map(&a, Parity::Both),
-            &fields.map(&c, Parity::Both),
-        ));
+    for [c, k, oe, sh] in replicates {
+        rep.cc.push(c);
+        rep.kl.push(k);
+        rep.ic_odd_even.push(oe);
+        rep.ic_split_half.push(sh);
     }
     let ci = |v: &[Option<f64>], estimate: Option<f64>, max: f64| {
         bootstrap_interval(
@@ -486,7 +382,7 @@ fn evaluate_pipeline(
     sizes.sort_unstable();
     sizes.dedup();
     let efficiency = sizes
-        .iter()
+        .par_iter()
         .map(|&k| {
             let draws = if k == n {
                 1
@@ -529,9 +425,9 @@ fn evaluate_pipeline(
     ))
 }
 
-/// The fingerprint of one mesh's run: its inputs, the other meshes' inputs (their fixations are
-/// the sAUC negatives) and every parameter.
-pub fn fingerprint(mesh: &LoadedMesh, others: &[&LoadedMesh], params: &AblationParams) -> String {
+/// What identifies one mesh's inputs for fingerprints: its mesh and truth, and the other
+/// meshes' (their fixations are the sAUC negatives).
+pub fn inputs_id(mesh: &LoadedMesh, others: &[&LoadedMesh]) -> serde_json::Value {
     let id = |m: &LoadedMesh| {
         serde_json::json!({
             "name": m.spec.name,
@@ -539,14 +435,10 @@ pub fn fingerprint(mesh: &LoadedMesh, others: &[&LoadedMesh], params: &AblationP
             "truth_hash": m.truth_hash(),
         })
     };
-    let text = serde_json::json!({
+    serde_json::json!({
         "mesh": id(mesh),
         "others": others.iter().map(|m| id(m)).collect::<Vec<_>>(),
-        "params": params,
-        "version": env!("CARGO_PKG_VERSION"),
     })
-    .to_string();
-    format!("{:016x}", stable_hash(&text))
 }
 
 /// Writes the maps of one mesh into `dir/<width>/`: `truth.npy` and `<pipeline>.npy`.

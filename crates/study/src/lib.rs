@@ -9,11 +9,13 @@ mod acquire;
 pub mod coverage;
 mod fields;
 mod figure;
+pub mod grid;
 mod params;
 mod report;
 mod resample;
 mod runner;
 mod score;
+pub mod summary;
 mod truth;
 
 pub use ablation::{discover, StudyMesh};

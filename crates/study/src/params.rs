@@ -35,6 +35,16 @@ pub struct AblationParams {
     pub diffusion: DiffusionParams,
     pub map: MapParams,
     pub metrics: MetricsParams,
+    /// Midpoint subdivision levels of every mesh (0 = as loaded; each level has 4x the faces).
+    /// The recordings are simulated once on level 0 and replayed at every level.
+    pub subdivide: Vec<u32>,
+    /// Kernel widths of the maps (fraction of the AABB diagonal); empty = `diffusion.sigma`.
+    pub sigmas: Vec<f64>,
+    /// Simulator angular noise levels in degrees; empty = `simulator.tracker_noise_deg`.
+    pub noise_deg: Vec<f64>,
+    /// From this subdivision level on, HCD uses the heat kernel instead of geodesics, and each
+    /// cell records the CC of the two all-participant maps; `None` = geodesic at every level.
+    pub heat_from_level: Option<u32>,
 }
 
 impl Default for AblationParams {
@@ -52,11 +62,41 @@ impl Default for AblationParams {
             diffusion: DiffusionParams::default(),
             map: MapParams::default(),
             metrics: MetricsParams::default(),
+            subdivide: vec![0],
+            sigmas: Vec::new(),
+            noise_deg: Vec::new(),
+            heat_from_level: None,
         }
     }
 }
 
 impl AblationParams {
+    /// The subdivision levels, ascending without repeats.
+    pub fn levels(&self) -> Vec<u32> {
+        let mut l = self.subdivide.clone();
+        l.sort_unstable();
+        l.dedup();
+        l
+    }
+
+    /// The maps' kernel widths of the grid, in the given order.
+    pub fn sigma_grid(&self) -> Vec<f64> {
+        if self.sigmas.is_empty() {
+            vec![self.diffusion.sigma]
+        } else {
+            self.sigmas.clone()
+        }
+    }
+
+    /// The simulator noise levels of the grid, in the given order.
+    pub fn noise_grid(&self) -> Vec<f64> {
+        if self.noise_deg.is_empty() {
+            vec![self.simulator.tracker_noise_deg]
+        } else {
+            self.noise_deg.clone()
+        }
+    }
+
     /// Checks ranges; the message names the parameter.
     pub fn check(&self) -> Result<(), String> {
         if self.truth_widths.is_empty() {
@@ -86,6 +126,29 @@ impl AblationParams {
                 "bootstrap must be >= 2 replicates for an interval, got {}",
                 self.bootstrap
             ));
+        }
+        if self.subdivide.is_empty() {
+            return Err("subdivide: give at least one level (0 = the mesh as loaded)".into());
+        }
+        if let Some(l) = self.subdivide.iter().find(|&&l| l > 4) {
+            return Err(format!(
+                "subdivide: level {l} would multiply the faces by {} (at most 4)",
+                1u64 << (2 * l)
+            ));
+        }
+        if let Some(s) = self
+            .sigmas
+            .iter()
+            .find(|s| !(s.is_finite() && **s > 0.0 && **s < 1.0))
+        {
+            return Err(format!("sigmas: {s} is not in (0, 1)"));
+        }
+        if let Some(n) = self
+            .noise_deg
+            .iter()
+            .find(|n| !(n.is_finite() && **n >= 0.0 && **n <= 45.0))
+        {
+            return Err(format!("noise_deg: {n} is not in [0, 45] degrees"));
         }
         self.metrics.check().map_err(|e| e.to_string())?;
         self.simulator.check().map_err(|e| e.to_string())?;

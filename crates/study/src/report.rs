@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use crate::ablation::{pipeline_label, MeshResult, PIPELINES};
+use crate::ablation::{pipeline_label, MeshResult, PipelineResult, Replicates, PIPELINES};
 use crate::coverage::{table2, CoverageRow};
 use crate::resample::{bootstrap_interval, mean};
 use crate::score;
@@ -62,18 +62,59 @@ pub struct Difference {
     pub ci: Option<[f64; 2]>,
 }
 
+/// A pipeline's value of one statistic.
+pub type Point = fn(&PipelineResult) -> Option<f64>;
+/// A pipeline's bootstrap replicates of that statistic.
+pub type Reps = fn(&Replicates) -> &Vec<Option<f64>>;
+
+/// IC split-half, CC and KL, as [`Difference`] names them.
+pub const STATISTICS: [(&str, Point, Reps); 3] = [
+    ("ic_split_half", |p| p.ic_split_half, |r| &r.ic_split_half),
+    ("cc", |p| Some(p.scores.cc), |r| &r.cc),
+    ("kl", |p| Some(p.scores.kl), |r| &r.kl),
+];
+
+/// The mean over meshes of `a - b` for pairs `(a, b)` of one mesh each, with a bootstrap
+/// interval from the per-replicate means of the differences: replicate k of both sides resamples
+/// the same participants, so the interval is paired.
+pub fn paired_mean(
+    pairs: &[(&PipelineResult, &PipelineResult)],
+    point: Point,
+    reps: Reps,
+    confidence: f64,
+) -> (Option<f64>, Option<[f64; 2]>) {
+    let estimate = mean(
+        &pairs
+            .iter()
+            .filter_map(|(pa, pb)| Some(point(pa)? - point(pb)?))
+            .collect::<Vec<_>>(),
+    );
+    let n = pairs
+        .iter()
+        .map(|(pa, pb)| reps(&pa.replicates).len().min(reps(&pb.replicates).len()))
+        .min()
+        .unwrap_or(0);
+    let means: Vec<f64> = (0..n)
+        .filter_map(|k| {
+            mean(
+                &pairs
+                    .iter()
+                    .filter_map(|(pa, pb)| {
+                        Some(reps(&pa.replicates)[k]? - reps(&pb.replicates)[k]?)
+                    })
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .collect();
+    let ci = estimate.and_then(|e| bootstrap_interval(&means, e, confidence, f64::INFINITY));
+    (estimate, ci)
+}
+
 /// The paired differences of [`PAIRS`] for IC split-half, CC and KL at one truth width.
 pub fn differences(results: &[MeshResult], width: f64, confidence: f64) -> Vec<Difference> {
-    type Point = fn(&crate::ablation::PipelineResult) -> Option<f64>;
-    type Reps = fn(&crate::ablation::Replicates) -> &Vec<Option<f64>>;
-    let stats: [(&str, Point, Reps); 3] = [
-        ("ic_split_half", |p| p.ic_split_half, |r| &r.ic_split_half),
-        ("cc", |p| Some(p.scores.cc), |r| &r.cc),
-        ("kl", |p| Some(p.scores.kl), |r| &r.kl),
-    ];
     let mut out = Vec::new();
     for (a, b) in PAIRS {
-        for (name, point, reps) in stats {
+        for (name, point, reps) in STATISTICS {
             let pairs: Vec<_> = results
                 .iter()
                 .filter_map(|r| r.truths.iter().find(|t| t.truth_width == width))
@@ -83,31 +124,7 @@ pub fn differences(results: &[MeshResult], width: f64, confidence: f64) -> Vec<D
                     Some((pa, pb))
                 })
                 .collect();
-            let estimate = mean(
-                &pairs
-                    .iter()
-                    .filter_map(|(pa, pb)| Some(point(pa)? - point(pb)?))
-                    .collect::<Vec<_>>(),
-            );
-            let n = pairs
-                .iter()
-                .map(|(pa, pb)| reps(&pa.replicates).len().min(reps(&pb.replicates).len()))
-                .min()
-                .unwrap_or(0);
-            let means: Vec<f64> = (0..n)
-                .filter_map(|k| {
-                    mean(
-                        &pairs
-                            .iter()
-                            .filter_map(|(pa, pb)| {
-                                Some(reps(&pa.replicates)[k]? - reps(&pb.replicates)[k]?)
-                            })
-                            .collect::<Vec<_>>(),
-                    )
-                })
-                .collect();
-            let ci =
-                estimate.and_then(|e| bootstrap_interval(&means, e, confidence, f64::INFINITY));
+            let (estimate, ci) = paired_mean(&pairs, point, reps, confidence);
             out.push(Difference {
                 a: a.to_string(),
                 b: b.to_string(),
@@ -333,7 +350,7 @@ pub fn table1_markdown(
     s
 }
 
-fn signed_ci(v: Option<f64>, ci: Option<[f64; 2]>) -> String {
+pub(crate) fn signed_ci(v: Option<f64>, ci: Option<[f64; 2]>) -> String {
     match (v, ci) {
         (Some(v), Some([lo, hi])) => format!("{v:+.4} [{lo:+.3}, {hi:+.3}]"),
         (Some(v), None) => format!("{v:+.4}"),
@@ -342,7 +359,7 @@ fn signed_ci(v: Option<f64>, ci: Option<[f64; 2]>) -> String {
 }
 
 /// The display label of a pipeline name such as `vcs_hcd`.
-fn label_of(name: &str) -> String {
+pub(crate) fn label_of(name: &str) -> String {
     PIPELINES
         .iter()
         .find(|&&(s, m)| crate::ablation::pipeline_name(s, m) == name)

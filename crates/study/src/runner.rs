@@ -8,10 +8,11 @@ use meshgaze_export::{write_atomic, write_json};
 use serde_json::json;
 
 use crate::ablation::{
-    fingerprint, read_maps, run_mesh, width_dir, write_maps, write_result, LoadedMesh, MeshMaps,
-    MeshResult, Negatives, StudyMesh,
+    inputs_id, read_maps, width_dir, write_maps, write_result, LoadedMesh, MeshMaps, MeshResult,
+    Negatives, StudyMesh,
 };
 use crate::coverage::{measure, table2, CoverageMesh, CoverageRow};
+use crate::grid::{self, CellResult};
 use crate::report::{table1, table1_markdown, table2_markdown};
 use crate::{score, AblationParams, CoverageParams, StudyError};
 
@@ -33,8 +34,13 @@ impl Progress for Silent {}
 pub type FigureFn<'a> =
     &'a (dyn Fn(&LoadedMesh, &MeshMaps, &Path) -> Result<(), StudyError> + Sync);
 
-/// Runs the ablation on `meshes` into `out`: `meshes/<name>.json`, `maps/<name>/<truth>/*.npy`,
-/// optional figures `figures/<name>_<truth>.png`, `table1.json`, `table1.md`, `params.json`.
+/// Runs the ablation on `meshes` into `out`: every cell of the grid (mesh x subdivision level x
+/// sigma x noise x truth) into `cells/<name>/`, `tables/<point>.md|json` (Table 1 per grid
+/// point), `levels.md|json` (paired differences between levels), `summary.md|json` (the best
+/// pipeline per point); and, for the grid's first point as before the grid existed,
+/// `meshes/<name>.json`, `maps/<name>/<truth>/*.npy`, optional figures
+/// `figures/<name>_<truth>.png`, `table1.json`, `table1.md`; `params.json`. A mesh the
+/// simulator cannot show is left out and reported. Returns the first point's per-mesh results.
 pub fn run_ablation(
     meshes: &[StudyMesh],
     out: &Path,
@@ -43,7 +49,7 @@ pub fn run_ablation(
     progress: &dyn Progress,
 ) -> Result<Vec<MeshResult>, StudyError> {
     params.check().map_err(StudyError::Input)?;
-    for sub in ["meshes", "maps", "figures"] {
+    for sub in ["meshes", "maps", "figures", "cells", "tables"] {
         mkdir(&out.join(sub))?;
     }
     write_json(&out.join("params.json"), params)?;
@@ -52,8 +58,10 @@ pub fn run_ablation(
         .map(LoadedMesh::load)
         .collect::<Result<_, _>>()?;
     let points: Vec<Vec<glam::Vec3>> = loaded.iter().map(LoadedMesh::fixated_points).collect();
-    progress.begin((loaded.len() * params.truth_widths.len() * 2) as u64);
-    let mut results = Vec::new();
+    let grid_points = grid::points(params);
+    progress.begin((loaded.len() * grid::cells_per_mesh(params)) as u64);
+    let mut done: Vec<(&LoadedMesh, Negatives, Vec<CellResult>)> = Vec::new();
+    let mut skipped = Vec::new();
     for (i, mesh) in loaded.iter().enumerate() {
         let other_meshes: Vec<&LoadedMesh> = loaded
             .iter()
@@ -61,83 +69,100 @@ pub fn run_ablation(
             .filter(|&(j, _)| j != i)
             .map(|(_, m)| m)
             .collect();
-        let others: Vec<String> = other_meshes.iter().map(|m| m.spec.name.clone()).collect();
-        let fp = fingerprint(mesh, &other_meshes, params);
-        let path = out.join("meshes").join(format!("{}.json", mesh.spec.name));
-        if let Some(done) = previous(&path, &fp) {
-            progress.note(&format!("{}: finished earlier, reused", mesh.spec.name));
-            for _ in 0..params.truth_widths.len() * 2 {
-                progress.advance(&mesh.spec.name);
-            }
-            figures(figure, mesh, &params.truth_widths, out)?;
-            results.push(done);
-            continue;
-        }
         let other_points: Vec<glam::Vec3> = points
             .iter()
             .enumerate()
             .filter(|&(j, _)| j != i)
             .flat_map(|(_, p)| p.iter().copied())
             .collect();
-        let (negatives, info) = if other_points.is_empty() {
-            (
-                None,
-                Negatives {
-                    kind: "borji".into(),
-                    count: 0,
-                    share_of_vertices: 0.0,
-                    points: 0,
-                    snap_distance_mean: 0.0,
-                    snap_distance_max: 0.0,
-                    from_meshes: Vec::new(),
-                },
-            )
-        } else {
-            let normalized: Vec<glam::Vec3> = mesh
-                .prepared
-                .mesh
-                .positions
-                .iter()
-                .map(|&p| mesh.prepared.normalization.apply(p))
-                .collect();
-            let n = score::snap(&normalized, &other_points)?;
-            let info = Negatives {
-                kind: "shuffled".into(),
-                count: n.indices.len(),
-                share_of_vertices: n.indices.len() as f64 / normalized.len().max(1) as f64,
-                points: n.points,
-                snap_distance_mean: n.mean_distance,
-                snap_distance_max: n.max_distance,
-                from_meshes: others.clone(),
-            };
-            (Some(n.indices), info)
+        let (negatives, info) = negatives_of(mesh, &other_meshes, &other_points)?;
+        let inputs = grid::MeshInputs {
+            mesh,
+            negatives: negatives.as_deref(),
+            negatives_info: &info,
+            inputs: inputs_id(mesh, &other_meshes),
         };
-        let (result, maps) = run_mesh(mesh, negatives.as_deref(), info, fp, params, &|m| {
-            progress.advance(m)
-        })?;
-        let map_dir = out.join("maps").join(&mesh.spec.name);
-        write_maps(&map_dir, &maps)?;
-        // Figures of an earlier run with other parameters no longer match these maps.
-        for &w in &params.truth_widths {
-            let png = figure_path(out, &mesh.spec.name, w);
-            if png.is_file() {
-                std::fs::remove_file(&png)
-                    .map_err(|e| StudyError::Output(format!("{}: {e}", png.display())))?;
+        let g = match grid::run_mesh_grid(&inputs, params, out, progress)? {
+            grid::Outcome::Done(g) => g,
+            grid::Outcome::Skipped(e) => {
+                // One mesh the observers cannot look at must not stop the study.
+                let e = format!("{}: {e}", mesh.spec.name);
+                progress.note(&format!("{e}; skipped"));
+                skipped.push(json!({ "name": mesh.spec.name, "mesh": mesh.spec.mesh, "error": e }));
+                for _ in 0..grid::cells_per_mesh(params) {
+                    progress.advance(&mesh.spec.name);
+                }
+                continue;
+            }
+        };
+        if g.computed == 0 {
+            progress.note(&format!("{}: finished earlier, reused", mesh.spec.name));
+        } else {
+            let seconds: f64 = g
+                .cells
+                .iter()
+                .rev()
+                .take(g.computed)
+                .map(|c| c.seconds)
+                .sum();
+            progress.note(&format!(
+                "{}: {} cells done in {seconds:.1} s ({} finished earlier)",
+                mesh.spec.name, g.computed, g.reused
+            ));
+        }
+        if !g.first_maps.is_empty() {
+            write_maps(&out.join("maps").join(&mesh.spec.name), &g.first_maps)?;
+            // Figures of an earlier run with other parameters no longer match these maps.
+            for m in &g.first_maps {
+                let png = figure_path(out, &mesh.spec.name, m.truth_width);
+                if png.is_file() {
+                    std::fs::remove_file(&png)
+                        .map_err(|e| StudyError::Output(format!("{}: {e}", png.display())))?;
+                }
             }
         }
-        write_result(&path, &result)?;
-        progress.note(&format!(
-            "{}: {} faces, done in {:.1} s",
-            result.name, result.faces, result.seconds
-        ));
-        drop(maps);
+        if let Some(r) = grid_points
+            .first()
+            .and_then(|&p| grid::mesh_result(mesh, &info, &g.cells, p))
+        {
+            write_result(
+                &out.join("meshes").join(format!("{}.json", mesh.spec.name)),
+                &r,
+            )?;
+        }
+        drop(g.first_maps);
         figures(figure, mesh, &params.truth_widths, out)?;
-        results.push(result);
+        done.push((mesh, info, g.cells));
     }
-    let tables = table1(&results, params.confidence);
-    let negatives = negatives_description(&results);
+    let mut first = Vec::new();
+    for (k, &point) in grid_points.iter().enumerate() {
+        let results: Vec<MeshResult> = done
+            .iter()
+            .filter_map(|(m, info, cells)| grid::mesh_result(m, info, cells, point))
+            .collect();
+        let name = out.join("tables").join(crate::summary::point_name(point));
+        write_table1(&name, &results, params, &skipped)?;
+        if k == 0 {
+            write_table1(&out.join("table1"), &results, params, &skipped)?;
+            first = results;
+        }
+    }
+    let cells: Vec<&CellResult> = done.iter().flat_map(|(_, _, c)| c).collect();
+    crate::summary::write(out, &cells, params, &skipped)?;
+    Ok(first)
+}
+
+/// `<stem>.json` and `<stem>.md`: Table 1 of `results`, with the meshes left out.
+fn write_table1(
+    stem: &Path,
+    results: &[MeshResult],
+    params: &AblationParams,
+    skipped: &[serde_json::Value],
+) -> Result<(), StudyError> {
+    let tables = table1(results, params.confidence);
+    let negatives = negatives_description(results);
     write_json(
-        &out.join("table1.json"),
+        &stem.with_extension("json"),
         &json!({
             "negatives": negatives,
             "confidence": params.confidence,
@@ -148,13 +173,66 @@ pub fn run_ablation(
                 "fixated_vertices": r.fixated_vertices, "fixations_rule": r.fixations_rule,
                 "negatives": r.negatives, "seconds": r.seconds,
             })).collect::<Vec<_>>(),
+            "skipped": skipped,
         }),
     )?;
-    write_atomic(
-        &out.join("table1.md"),
-        table1_markdown(&tables, &results, &negatives, params.confidence).as_bytes(),
-    )?;
-    Ok(results)
+    let mut md = table1_markdown(&tables, results, &negatives, params.confidence);
+    md += &left_out(skipped);
+    write_atomic(&stem.with_extension("md"), md.as_bytes())?;
+    Ok(())
+}
+
+/// The "Left out" list of a table, empty when nothing was left out.
+pub(crate) fn left_out(skipped: &[serde_json::Value]) -> String {
+    if skipped.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from("\nLeft out:\n\n");
+    for s in skipped {
+        md += &format!("- {}\n", s["error"].as_str().unwrap_or(""));
+    }
+    md
+}
+
+/// The sAUC negatives of `mesh`: the other meshes' fixated points snapped to its vertices, or
+/// AUC-Borji's when it is the only mesh.
+fn negatives_of(
+    mesh: &LoadedMesh,
+    other_meshes: &[&LoadedMesh],
+    other_points: &[glam::Vec3],
+) -> Result<(Option<Vec<u32>>, Negatives), StudyError> {
+    if other_points.is_empty() {
+        return Ok((
+            None,
+            Negatives {
+                kind: "borji".into(),
+                count: 0,
+                share_of_vertices: 0.0,
+                points: 0,
+                snap_distance_mean: 0.0,
+                snap_distance_max: 0.0,
+                from_meshes: Vec::new(),
+            },
+        ));
+    }
+    let normalized: Vec<glam::Vec3> = mesh
+        .prepared
+        .mesh
+        .positions
+        .iter()
+        .map(|&p| mesh.prepared.normalization.apply(p))
+        .collect();
+    let n = score::snap(&normalized, other_points)?;
+    let info = Negatives {
+        kind: "shuffled".into(),
+        count: n.indices.len(),
+        share_of_vertices: n.indices.len() as f64 / normalized.len().max(1) as f64,
+        points: n.points,
+        snap_distance_mean: n.mean_distance,
+        snap_distance_max: n.max_distance,
+        from_meshes: other_meshes.iter().map(|m| m.spec.name.clone()).collect(),
+    };
+    Ok((Some(n.indices), info))
 }
 
 fn negatives_description(results: &[MeshResult]) -> String {
@@ -279,13 +357,6 @@ fn figures(
 fn figure_path(out: &Path, mesh: &str, width: f64) -> PathBuf {
     out.join("figures")
         .join(format!("{mesh}_{}.png", width_dir(width)))
-}
-
-fn previous(path: &Path, fingerprint: &str) -> Option<MeshResult> {
-    let text = std::fs::read_to_string(path).ok()?;
-    serde_json::from_str::<MeshResult>(&text)
-        .ok()
-        .filter(|r| r.fingerprint == fingerprint)
 }
 
 fn mkdir(p: &PathBuf) -> Result<(), StudyError> {

@@ -63,6 +63,20 @@ struct AblationArgs {
     /// Skip the per-mesh figures.
     #[arg(long)]
     no_figures: bool,
+    /// Midpoint subdivision levels of every mesh (each level 4x the faces); the recordings are
+    /// simulated once on level 0 and replayed at every level [default: 0].
+    #[arg(long, value_delimiter = ',')]
+    subdivide: Option<Vec<u32>>,
+    /// Kernel widths of the maps, fractions of the AABB diagonal [default: --sigma].
+    #[arg(long, value_delimiter = ',')]
+    sigmas: Option<Vec<f64>>,
+    /// Simulator angular noise levels in degrees [default: --noise-deg].
+    #[arg(long, value_delimiter = ',')]
+    noise: Option<Vec<f64>>,
+    /// From this subdivision level on, HCD uses the heat kernel, and each cell records the CC
+    /// of the heat and geodesic all-participant maps [default: geodesic at every level].
+    #[arg(long)]
+    heat_from_level: Option<u32>,
     #[command(flatten)]
     sim: SimulatorArgs,
     #[command(flatten)]
@@ -136,6 +150,10 @@ fn ablation(a: AblationArgs) -> Result<()> {
         sampling: a.sampling.params(Strategy::Vcs)?,
         diffusion: a.gt.diffusion(Method::Hcd)?,
         map: a.gt.map()?,
+        subdivide: a.subdivide.unwrap_or(d.subdivide),
+        sigmas: a.sigmas.unwrap_or_default(),
+        noise_deg: a.noise.unwrap_or_default(),
+        heat_from_level: a.heat_from_level,
         ..d
     };
     let meshes = meshgaze_study::discover(&a.meshes, &a.truth_field)?;
@@ -174,6 +192,10 @@ fn ablation(a: AblationArgs) -> Result<()> {
     bar.0.finish_and_clear();
     let table = std::fs::read_to_string(a.out.join("table1.md")).unwrap_or_default();
     println!("\n{table}");
+    if meshgaze_study::grid::points(&params).len() > 1 {
+        let summary = std::fs::read_to_string(a.out.join("summary.md")).unwrap_or_default();
+        println!("\n{summary}");
+    }
     println!(
         "wrote {} ({} meshes) in {:.1} s",
         a.out.display(),
