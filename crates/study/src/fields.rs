@@ -4,7 +4,7 @@
 //! field per (participant, sample parity) once and then forms every split, bootstrap replicate
 //! and sample-efficiency subset by addition, instead of re-diffusing each.
 
-use meshgaze_diffusion::{diffuse, DiffusionParams};
+use meshgaze_diffusion::PreparedDiffusion;
 use meshgaze_map::{face_to_vertex, laplacian_smooth, normalize_min_max, MapParams};
 use meshgaze_mesh::PreparedMesh;
 use rayon::prelude::*;
@@ -26,18 +26,31 @@ pub struct SubjectFields {
 }
 
 impl SubjectFields {
+    #[cfg(test)]
     /// Diffuses and maps each part's hits. `parts[2 s + p]` are the kept hits per face of
     /// participant `s` from the samples of index parity `p`; parts without hits cost nothing.
     pub fn build(
         prepared: &PreparedMesh,
         parts: &[Vec<u32>],
-        diffusion: &DiffusionParams,
+        diffusion: &meshgaze_diffusion::DiffusionParams,
+        map: &MapParams,
+    ) -> SubjectFields {
+        let kernel = PreparedDiffusion::new(&prepared.mesh, &prepared.topology, diffusion);
+        Self::build_with(prepared, &kernel, parts, map)
+    }
+
+    /// [`SubjectFields::build`] with a diffusion prepared once for the mesh and parameters, so
+    /// that the all-participant map and every pipeline's parts share it.
+    pub fn build_with(
+        prepared: &PreparedMesh,
+        kernel: &PreparedDiffusion,
+        parts: &[Vec<u32>],
         map: &MapParams,
     ) -> SubjectFields {
         let vertices = prepared.mesh.positions.len();
         let fields: Vec<Vec<f32>> = parts
             .par_iter()
-            .map(|hits| field(prepared, hits, diffusion, map))
+            .map(|hits| field(prepared, kernel, hits, map))
             .collect();
         let mut data = Vec::with_capacity(vertices * parts.len());
         for f in &fields {
@@ -88,8 +101,8 @@ impl SubjectFields {
 /// Steps 3-5 for one set of hits, before normalization.
 fn field(
     prepared: &PreparedMesh,
+    kernel: &PreparedDiffusion,
     hits: &[u32],
-    diffusion: &DiffusionParams,
     map: &MapParams,
 ) -> Vec<f32> {
     let vertices = prepared.mesh.positions.len();
@@ -97,7 +110,7 @@ fn field(
         return vec![0.0; vertices];
     }
     let raw: Vec<f64> = hits.iter().map(|&h| h as f64).collect();
-    let s_diff = diffuse(&prepared.mesh, &prepared.topology, &raw, diffusion);
+    let s_diff = kernel.diffuse(&raw);
     let vertex = face_to_vertex(&prepared.topology, &s_diff);
     laplacian_smooth(
         &prepared.topology,
@@ -113,7 +126,7 @@ fn field(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use meshgaze_diffusion::Method;
+    use meshgaze_diffusion::{diffuse, DiffusionParams, Method};
     use meshgaze_map::build_map;
     use meshgaze_mesh::{procedural, LoadReport};
 

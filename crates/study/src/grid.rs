@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use meshgaze_diffusion::{diffuse, DiffusionParams, HcdMode, Method};
+use meshgaze_diffusion::{DiffusionParams, HcdMode, Method, PreparedDiffusion};
 use meshgaze_export::write_json;
 use meshgaze_map::build_map;
 use meshgaze_mesh::{subdivide_midpoint, LoadReport, PreparedMesh, Subdivision};
@@ -47,8 +47,10 @@ pub struct Stages {
     pub simulate: f64,
     pub refine: f64,
     pub sampling: f64,
-    /// Per-part fields and the all-participant maps (diffusion, Eqs. 9-11).
-    pub diffusion: f64,
+    /// Per-part fields and the all-participant maps (diffusion, Eqs. 9-11), per method.
+    pub direct: f64,
+    pub euclidean: f64,
+    pub hcd: f64,
     /// Scores, consistency, bootstrap and efficiency curve.
     pub evaluation: f64,
 }
@@ -335,13 +337,31 @@ pub fn run_mesh_grid(
                     let (mut stages, since) = shared
                         .take()
                         .unwrap_or_else(|| (Stages::default(), Instant::now()));
+                    let mode = hcd_mode_at(params, level);
+                    let kernels: Vec<PreparedDiffusion> =
+                        [Method::Direct, Method::Euclidean, Method::Hcd]
+                            .into_iter()
+                            .map(|method| {
+                                PreparedDiffusion::new(
+                                    &prepared.mesh,
+                                    &prepared.topology,
+                                    &DiffusionParams {
+                                        method,
+                                        sigma: key.sigma,
+                                        hcd_mode: mode,
+                                        ..params.diffusion.clone()
+                                    },
+                                )
+                            })
+                            .collect();
                     let cell = Cell {
                         prepared,
+                        kernels: &kernels,
                         truth: &truth,
                         acquired: &acquired,
                         key,
                         seed: mesh_seed ^ wi as u64,
-                        mode: hcd_mode_at(params, level),
+                        mode,
                     };
                     let (pipelines, maps, agreement) = cell.run(m, params, &mut stages)?;
                     let result = CellResult {
@@ -388,6 +408,8 @@ pub fn run_mesh_grid(
 /// One cell's inputs once the truth is carried and the recording cast.
 struct Cell<'a> {
     prepared: &'a PreparedMesh,
+    /// The diffusion of each method at this cell's sigma, prepared once for both strategies.
+    kernels: &'a [PreparedDiffusion<'a>],
     truth: &'a [f32],
     acquired: &'a [(Strategy, PartHits)],
     key: &'a CellKey,
@@ -422,27 +444,35 @@ impl Cell<'_> {
                     hcd_mode: self.mode,
                     ..params.diffusion.clone()
                 };
-                let fields = SubjectFields::build(prepared, &hits.parts, &diffusion, &params.map);
-                let all = |d: &DiffusionParams| {
-                    build_map(
-                        &prepared.topology,
-                        &diffuse(&prepared.mesh, &prepared.topology, &raw, d),
-                        &params.map,
-                    )
-                    .vertex_saliency
+                let kernel = self
+                    .kernels
+                    .iter()
+                    .find(|k| k.params() == &diffusion)
+                    .ok_or_else(|| StudyError::Input(format!("no kernel for {method:?}")))?;
+                let fields = SubjectFields::build_with(prepared, kernel, &hits.parts, &params.map);
+                let all = |k: &PreparedDiffusion| {
+                    build_map(&prepared.topology, &k.diffuse(&raw), &params.map).vertex_saliency
                 };
-                let direct_map = all(&diffusion);
+                let direct_map = all(kernel);
                 if method == Method::Hcd && self.mode == HcdMode::Heat {
-                    let geodesic = all(&DiffusionParams {
-                        hcd_mode: HcdMode::Geodesic,
-                        ..diffusion.clone()
-                    });
+                    let geodesic = all(&PreparedDiffusion::new(
+                        &prepared.mesh,
+                        &prepared.topology,
+                        &DiffusionParams {
+                            hcd_mode: HcdMode::Geodesic,
+                            ..diffusion.clone()
+                        },
+                    ));
                     agreement.push((
                         format!("{strategy:?}").to_lowercase(),
                         meshgaze_metrics::cc(&direct_map, &geodesic),
                     ));
                 }
-                stages.diffusion += t.elapsed().as_secs_f64();
+                *match method {
+                    Method::Direct => &mut stages.direct,
+                    Method::Euclidean => &mut stages.euclidean,
+                    Method::Hcd => &mut stages.hcd,
+                } += t.elapsed().as_secs_f64();
                 let t = Instant::now();
                 let (result, map) = evaluate_pipeline(
                     &fields,

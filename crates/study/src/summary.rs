@@ -332,11 +332,11 @@ pub fn write(
             );
         }
     }
-    md += "\nSeconds per stage, summed over the cells of each level:\n\n| level | cells | truth | simulate | refine | sampling | diffusion | evaluation | total |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    md += "\nSeconds per stage, summed over the cells of each level:\n\n| level | cells | truth | simulate | refine | sampling | Direct | Euclidean | HCD | evaluation | total |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for (level, n, s, total) in &stages {
         md += &format!(
-            "| {level} | {n} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {total:.1} |\n",
-            s.truth, s.simulate, s.refine, s.sampling, s.diffusion, s.evaluation
+            "| {level} | {n} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {total:.1} |\n",
+            s.truth, s.simulate, s.refine, s.sampling, s.direct, s.euclidean, s.hcd, s.evaluation
         );
     }
     md += &crate::runner::left_out(skipped);
@@ -361,7 +361,9 @@ fn stage_totals(cells: &[&CellResult], params: &AblationParams) -> Vec<(u32, usi
                 s.simulate += c.stages.simulate;
                 s.refine += c.stages.refine;
                 s.sampling += c.stages.sampling;
-                s.diffusion += c.stages.diffusion;
+                s.direct += c.stages.direct;
+                s.euclidean += c.stages.euclidean;
+                s.hcd += c.stages.hcd;
                 s.evaluation += c.stages.evaluation;
             }
             let total = here.iter().map(|c| c.seconds).sum();
