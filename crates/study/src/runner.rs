@@ -86,8 +86,8 @@ pub fn run_ablation(
             grid::Outcome::Done(g) => g,
             grid::Outcome::Skipped(e) => {
                 // One mesh the observers cannot look at must not stop the study.
+                progress.note(&format!("{}: skipped: {e}", mesh.spec.name));
                 let e = format!("{}: {e}", mesh.spec.name);
-                progress.note(&format!("{e}; skipped"));
                 skipped.push(json!({ "name": mesh.spec.name, "mesh": mesh.spec.mesh, "error": e }));
                 for _ in 0..grid::cells_per_mesh(params) {
                     progress.advance(&mesh.spec.name);
@@ -140,10 +140,10 @@ pub fn run_ablation(
             .iter()
             .filter_map(|(m, info, cells)| grid::mesh_result(m, info, cells, point))
             .collect();
-        let name = out.join("tables").join(crate::summary::point_name(point));
-        write_table1(&name, &results, params, &skipped)?;
+        let name = crate::summary::point_name(point);
+        write_table1(&out.join("tables"), &name, &results, params, &skipped)?;
         if k == 0 {
-            write_table1(&out.join("table1"), &results, params, &skipped)?;
+            write_table1(out, "table1", &results, params, &skipped)?;
             first = results;
         }
     }
@@ -152,9 +152,10 @@ pub fn run_ablation(
     Ok(first)
 }
 
-/// `<stem>.json` and `<stem>.md`: Table 1 of `results`, with the meshes left out.
+/// `dir/<stem>.json` and `dir/<stem>.md`: Table 1 of `results`, with the meshes left out.
 fn write_table1(
-    stem: &Path,
+    dir: &Path,
+    stem: &str,
     results: &[MeshResult],
     params: &AblationParams,
     skipped: &[serde_json::Value],
@@ -162,7 +163,7 @@ fn write_table1(
     let tables = table1(results, params.confidence);
     let negatives = negatives_description(results);
     write_json(
-        &stem.with_extension("json"),
+        &dir.join(format!("{stem}.json")),
         &json!({
             "negatives": negatives,
             "confidence": params.confidence,
@@ -178,7 +179,7 @@ fn write_table1(
     )?;
     let mut md = table1_markdown(&tables, results, &negatives, params.confidence);
     md += &left_out(skipped);
-    write_atomic(&stem.with_extension("md"), md.as_bytes())?;
+    write_atomic(&dir.join(format!("{stem}.md")), md.as_bytes())?;
     Ok(())
 }
 
