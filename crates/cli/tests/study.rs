@@ -104,6 +104,71 @@ fn study_ablation_and_coverage_on_a_tiny_set() {
     assert_eq!(t["buckets"][0]["bucket"], "<100k");
 }
 
+/// The ablation's level 0 is the Table 1 of the study before it had a grid: the same tiny set
+/// through the release before the grid (`tests/data/ablation_level0_table1.md`) and through
+/// this one, alone and as the first point of a grid, byte for byte.
+#[test]
+fn ablation_level0_reproduces_the_table_before_the_grid() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    study_mesh(&data.join("ball"), &procedural::icosphere(1.0, 3), 1);
+    study_mesh(
+        &data.join("can"),
+        &procedural::cylinder(0.5, 1.5, 40, 20),
+        2,
+    );
+    let golden = include_str!("data/ablation_level0_table1.md");
+    let run = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "study",
+            "ablation",
+            "--meshes",
+            s(&data),
+            "--truth-widths",
+            "0,0.05",
+            "--no-figures",
+            "--out",
+            s(out),
+        ];
+        args.extend(TINY);
+        args.extend(extra);
+        ok(&meshgaze(&args));
+    };
+    let plain = tmp.path().join("plain");
+    run(&plain, &[]);
+    assert_eq!(
+        std::fs::read_to_string(plain.join("table1.md")).unwrap(),
+        golden
+    );
+    let grid = tmp.path().join("grid");
+    run(
+        &grid,
+        &[
+            "--subdivide",
+            "0,1",
+            "--sigmas",
+            "0.02,0.05",
+            "--noise",
+            "0.5,1",
+        ],
+    );
+    for table in ["table1.md", "tables/L0_sigma0.02_noise0.5.md"] {
+        assert_eq!(
+            std::fs::read_to_string(grid.join(table)).unwrap(),
+            golden,
+            "{table}"
+        );
+    }
+    let summary = std::fs::read_to_string(grid.join("summary.md")).unwrap();
+    assert!(summary.contains("| 1 | "), "{summary}");
+    assert!(summary.contains("VCS + HCD is best by CC in"), "{summary}");
+    let levels = std::fs::read_to_string(grid.join("levels.md")).unwrap();
+    assert!(
+        levels.contains("## Level 1 - level 0, sigma 0.05, noise 1 deg"),
+        "{levels}"
+    );
+}
+
 #[test]
 fn study_errors_name_the_problem() {
     let tmp = tempfile::tempdir().unwrap();

@@ -258,11 +258,9 @@ pub fn run_mesh_grid(
                 let start = Instant::now();
                 let mut shared = Stages::default();
                 let t = Instant::now();
-                if !truths0.contains_key(&wi) {
-                    let truth = crate::truth::truth_field(&mesh.prepared, &mesh.raw, width);
-                    truths0.insert(wi, truth);
-                }
-                let truth0 = &truths0[&wi];
+                let truth0: &Vec<f32> = truths0
+                    .entry(wi)
+                    .or_insert_with(|| crate::truth::truth_field(&mesh.prepared, &mesh.raw, width));
                 shared.truth = t.elapsed().as_secs_f64();
                 let t = Instant::now();
                 let mut sim_params = params.simulator.clone();
