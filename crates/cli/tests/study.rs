@@ -20,6 +20,18 @@ fn study_mesh(dir: &Path, mesh: &meshgaze_mesh::Mesh, seed: u64) {
     write_npy(&dir.join("fixation_time.npy"), &truth).unwrap();
 }
 
+/// A ball and a can under `dir/data`.
+fn tiny_set(dir: &Path) -> PathBuf {
+    let data = dir.join("data");
+    study_mesh(&data.join("ball"), &procedural::icosphere(1.0, 3), 1);
+    study_mesh(
+        &data.join("can"),
+        &procedural::cylinder(0.5, 1.5, 40, 20),
+        2,
+    );
+    data
+}
+
 const TINY: [&str; 10] = [
     "--observers",
     "4",
@@ -33,28 +45,28 @@ const TINY: [&str; 10] = [
     "1,2,4",
 ];
 
-#[test]
-fn study_ablation_and_coverage_on_a_tiny_set() {
-    let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("data");
-    study_mesh(&data.join("ball"), &procedural::icosphere(1.0, 3), 1);
-    study_mesh(
-        &data.join("can"),
-        &procedural::cylinder(0.5, 1.5, 40, 20),
-        2,
-    );
-    let out = tmp.path().join("ablation");
+/// `study ablation` on `data` into `out` with the tiny settings and two truths.
+fn ablation_args<'a>(data: &'a Path, out: &'a Path) -> Vec<&'a str> {
     let mut args = vec![
         "study",
         "ablation",
         "--meshes",
-        s(&data),
+        s(data),
         "--truth-widths",
         "0,0.05",
         "--out",
-        s(&out),
+        s(out),
     ];
     args.extend(TINY);
+    args
+}
+
+#[test]
+fn study_ablation_and_coverage_on_a_tiny_set() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tiny_set(tmp.path());
+    let out = tmp.path().join("ablation");
+    let args = ablation_args(&data, &out);
     let stdout = ok(&meshgaze(&args));
     assert!(stdout.contains("# Ablation (Table 1)") && stdout.contains("VCS + HCD"));
     for f in [
@@ -110,27 +122,11 @@ fn study_ablation_and_coverage_on_a_tiny_set() {
 #[test]
 fn ablation_level0_reproduces_the_table_before_the_grid() {
     let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("data");
-    study_mesh(&data.join("ball"), &procedural::icosphere(1.0, 3), 1);
-    study_mesh(
-        &data.join("can"),
-        &procedural::cylinder(0.5, 1.5, 40, 20),
-        2,
-    );
+    let data = tiny_set(tmp.path());
     let golden = include_str!("data/ablation_level0_table1.md");
     let run = |out: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "study",
-            "ablation",
-            "--meshes",
-            s(&data),
-            "--truth-widths",
-            "0,0.05",
-            "--no-figures",
-            "--out",
-            s(out),
-        ];
-        args.extend(TINY);
+        let mut args = ablation_args(&data, out);
+        args.push("--no-figures");
         args.extend(extra);
         ok(&meshgaze(&args));
     };

@@ -81,10 +81,17 @@ impl SubjectFields {
             Parity::Odd => &[1],
             Parity::Even => &[0],
         };
-        for &s in subjects {
-            for &p in parities {
-                for (o, &v) in out.iter_mut().zip(self.part(s, p)) {
-                    *o += v as f64;
+        // Block by block, so that a block of the sum stays in cache while every part is added
+        // to it; each vertex still adds its parts in the same order, so the sum is the same.
+        const BLOCK: usize = 4096;
+        for (b, chunk) in out.chunks_mut(BLOCK).enumerate() {
+            let lo = b * BLOCK;
+            for &s in subjects {
+                for &p in parities {
+                    let part = &self.part(s, p)[lo..lo + chunk.len()];
+                    for (o, &v) in chunk.iter_mut().zip(part) {
+                        *o += v as f64;
+                    }
                 }
             }
         }
