@@ -20,6 +20,18 @@ fn study_mesh(dir: &Path, mesh: &meshgaze_mesh::Mesh, seed: u64) {
     write_npy(&dir.join("fixation_time.npy"), &truth).unwrap();
 }
 
+/// A ball and a can under `dir/data`.
+fn tiny_set(dir: &Path) -> PathBuf {
+    let data = dir.join("data");
+    study_mesh(&data.join("ball"), &procedural::icosphere(1.0, 3), 1);
+    study_mesh(
+        &data.join("can"),
+        &procedural::cylinder(0.5, 1.5, 40, 20),
+        2,
+    );
+    data
+}
+
 const TINY: [&str; 10] = [
     "--observers",
     "4",
@@ -33,28 +45,28 @@ const TINY: [&str; 10] = [
     "1,2,4",
 ];
 
-#[test]
-fn study_ablation_and_coverage_on_a_tiny_set() {
-    let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("data");
-    study_mesh(&data.join("ball"), &procedural::icosphere(1.0, 3), 1);
-    study_mesh(
-        &data.join("can"),
-        &procedural::cylinder(0.5, 1.5, 40, 20),
-        2,
-    );
-    let out = tmp.path().join("ablation");
+/// `study ablation` on `data` into `out` with the tiny settings and two truths.
+fn ablation_args<'a>(data: &'a Path, out: &'a Path) -> Vec<&'a str> {
     let mut args = vec![
         "study",
         "ablation",
         "--meshes",
-        s(&data),
+        s(data),
         "--truth-widths",
         "0,0.05",
         "--out",
-        s(&out),
+        s(out),
     ];
     args.extend(TINY);
+    args
+}
+
+#[test]
+fn study_ablation_and_coverage_on_a_tiny_set() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tiny_set(tmp.path());
+    let out = tmp.path().join("ablation");
+    let args = ablation_args(&data, &out);
     let stdout = ok(&meshgaze(&args));
     assert!(stdout.contains("# Ablation (Table 1)") && stdout.contains("VCS + HCD"));
     for f in [
@@ -102,6 +114,55 @@ fn study_ablation_and_coverage_on_a_tiny_set() {
         serde_json::from_str(&std::fs::read_to_string(cov.join("table2.json")).unwrap()).unwrap();
     assert_eq!(t["meshes"].as_array().unwrap().len(), 3);
     assert_eq!(t["buckets"][0]["bucket"], "<100k");
+}
+
+/// The ablation's level 0 is the Table 1 of the study before it had a grid: the same tiny set
+/// through the release before the grid (`tests/data/ablation_level0_table1.md`) and through
+/// this one, alone and as the first point of a grid, byte for byte.
+#[test]
+fn ablation_level0_reproduces_the_table_before_the_grid() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tiny_set(tmp.path());
+    let golden = include_str!("data/ablation_level0_table1.md");
+    let run = |out: &Path, extra: &[&str]| {
+        let mut args = ablation_args(&data, out);
+        args.push("--no-figures");
+        args.extend(extra);
+        ok(&meshgaze(&args));
+    };
+    let plain = tmp.path().join("plain");
+    run(&plain, &[]);
+    assert_eq!(
+        std::fs::read_to_string(plain.join("table1.md")).unwrap(),
+        golden
+    );
+    let grid = tmp.path().join("grid");
+    run(
+        &grid,
+        &[
+            "--subdivide",
+            "0,1",
+            "--sigmas",
+            "0.02,0.05",
+            "--noise",
+            "0.5,1",
+        ],
+    );
+    for table in ["table1.md", "tables/L0_sigma0.02_noise0.5.md"] {
+        assert_eq!(
+            std::fs::read_to_string(grid.join(table)).unwrap(),
+            golden,
+            "{table}"
+        );
+    }
+    let summary = std::fs::read_to_string(grid.join("summary.md")).unwrap();
+    assert!(summary.contains("| 1 | "), "{summary}");
+    assert!(summary.contains("VCS + HCD is best by CC in"), "{summary}");
+    let levels = std::fs::read_to_string(grid.join("levels.md")).unwrap();
+    assert!(
+        levels.contains("## Level 1 - level 0, sigma 0.05, noise 1 deg"),
+        "{levels}"
+    );
 }
 
 #[test]
