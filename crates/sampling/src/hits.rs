@@ -276,6 +276,7 @@ impl RunningHits {
         let subject = &mut face_hits_by_subject[s.subject as usize];
         let mut mine = RayCounts::default();
         let normals = &self.normals;
+        let faces_hit = &mut self.faces_hit;
         cast_sample(
             caster,
             normals,
@@ -285,6 +286,9 @@ impl RunningHits {
             &mut mine,
             |f| {
                 let f = f as usize;
+                if face_hits[f] == 0 {
+                    *faces_hit += 1;
+                }
                 face_hits[f] += 1;
                 parity[f] += 1;
                 subject[f] += 1;
