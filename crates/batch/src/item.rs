@@ -316,12 +316,11 @@ fn read_recording(
         let options = meshgaze_gaze::formats::ConvertOptions::default();
         let converted =
             meshgaze_gaze::formats::convert(format, gaze, &options).map_err(|e| e.to_string())?;
-        if converted.handedness.is_some_and(|h| h != scene.handedness) {
-            return Err(format!(
-                "{}: format {format} gives rays in another frame than the scene's handedness",
-                gaze.display()
-            ));
-        }
+        meshgaze_gaze::formats::check_frame(
+            converted.handedness,
+            &scene,
+            &format!("{}: format {format}", gaze.display()),
+        )?;
         converted.recording
     };
     if let Some(name) = stimulus {

@@ -278,25 +278,6 @@ pub fn read_recording(
 /// A converted log's frame against the scene's, as `--gaze-format` checks them: they must
 /// agree, or every ray is mirrored.
 pub fn check_frame(recording: &PyRecording, scene: &Scene) -> PyResult<()> {
-    let Some(h) = recording.handedness else {
-        return Ok(());
-    };
-    let name = |h: Handedness| match h {
-        Handedness::Right => "right",
-        Handedness::Unity => "unity",
-    };
-    if h != scene.handedness {
-        return Err(errors::RecordingError::new_err(format!(
-            "the log gives rays in the {} frame, but the scene says handedness = \"{}\": set handedness = \"{}\" (and give the mesh pose in that frame)",
-            name(h),
-            name(scene.handedness),
-            name(h)
-        )));
-    }
-    if scene.units != Units::M {
-        return Err(errors::RecordingError::new_err(
-            "the log gives positions in metres, but the scene says units = \"mm\": set units = \"m\" (mesh_position and mesh_size in metres)",
-        ));
-    }
-    Ok(())
+    meshgaze_gaze::formats::check_frame(recording.handedness, scene, "the log")
+        .map_err(errors::RecordingError::new_err)
 }

@@ -9,7 +9,7 @@ use clap::ValueEnum;
 use meshgaze_gaze::formats::{
     convert, ConvertOptions, Converted, Eye, EyeFrame, Format, PoseJoin, SourceFrame,
 };
-use meshgaze_gaze::{Handedness, Recording, Scene, Units};
+use meshgaze_gaze::{Recording, Scene, Units};
 
 #[derive(ValueEnum, Clone, Copy, Debug)]
 pub enum EyeArg {
@@ -175,29 +175,14 @@ impl GazeFormatArgs {
     }
 }
 
-fn handedness_name(h: Handedness) -> &'static str {
-    match h {
-        Handedness::Right => "right",
-        Handedness::Unity => "unity",
-    }
-}
-
 /// A converted log's frame against the scene's: they must agree, or every ray is mirrored.
 fn check_scene(format: Format, converted: &Converted, scene: &Scene) -> Result<()> {
-    if let Some(h) = converted.handedness {
-        if h != scene.handedness {
-            bail!(
-                "--gaze-format {format} gives rays in the {} frame, but the scene says handedness = \"{}\": set handedness = \"{}\" (and give the mesh pose in that frame)",
-                handedness_name(h),
-                handedness_name(scene.handedness),
-                handedness_name(h)
-            );
-        }
-    }
-    if scene.units != Units::M {
-        bail!("--gaze-format {format} gives positions in metres, but the scene says units = \"mm\": set units = \"m\" (mesh_position and mesh_size in metres)");
-    }
-    Ok(())
+    meshgaze_gaze::formats::check_frame(
+        converted.handedness,
+        scene,
+        &format!("--gaze-format {format}"),
+    )
+    .map_err(anyhow::Error::msg)
 }
 
 #[derive(clap::Args)]
@@ -242,8 +227,8 @@ pub fn run(args: Args) -> Result<()> {
             text,
             "# meshgaze convert --from {}: {} frame, metres; use handedness = \"{}\" and units = \"m\" in the scene",
             args.from,
-            handedness_name(h),
-            handedness_name(h)
+            h.name(),
+            h.name()
         )?;
     }
     converted.recording.write_csv(&mut text)?;

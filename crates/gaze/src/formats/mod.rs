@@ -302,6 +302,41 @@ pub struct Converted {
     pub handedness: Option<Handedness>,
 }
 
+impl Handedness {
+    /// The name a scene file uses for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Handedness::Right => "right",
+            Handedness::Unity => "unity",
+        }
+    }
+}
+
+/// A converted log (metres, in the `handedness` of its engine, if known) against the scene it
+/// is cast in: they must agree, or every ray is mirrored or scaled. `source` names the log in
+/// the message (e.g. `--gaze-format varjo`).
+pub fn check_frame(
+    handedness: Option<Handedness>,
+    scene: &crate::Scene,
+    source: &str,
+) -> Result<(), String> {
+    let Some(h) = handedness else {
+        return Ok(());
+    };
+    if h != scene.handedness {
+        return Err(format!(
+            "{source} gives rays in the {} frame, but the scene says handedness = \"{}\": set handedness = \"{}\" (and give the mesh pose in that frame)",
+            h.name(),
+            scene.handedness.name(),
+            h.name()
+        ));
+    }
+    if scene.units != Units::M {
+        return Err(format!("{source} gives positions in metres, but the scene says units = \"mm\": set units = \"m\" (mesh_position and mesh_size in metres)"));
+    }
+    Ok(())
+}
+
 /// Reads `path` as `format`. Row problems are errors naming the file, line and column; a
 /// header that lacks a needed column names the format it looks like.
 pub fn convert(
