@@ -175,14 +175,7 @@ fn batch_maps_equal_run_and_diffuse_and_a_rerun_skips_every_item() {
             "{f}"
         );
     }
-    for f in [
-        "face_hits.npy",
-        "face_hits_odd.npy",
-        "face_hits_even.npy",
-        "face_hits_by_subject.npz",
-        "visible_faces.npy",
-        "visible_vertices.npy",
-    ] {
+    for f in common::SAMPLE_FILES {
         assert_eq!(
             read(&run.join("hits_vcs").join(f)),
             read(&item.join("hits_vcs").join(f)),

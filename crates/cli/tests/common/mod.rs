@@ -112,3 +112,14 @@ pub fn spawn_server<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> (std::process::Chi
         .to_string();
     (child, addr)
 }
+
+/// The files of `meshgaze sample` that must match byte for byte (summary.json holds the
+/// command line and paths).
+pub const SAMPLE_FILES: [&str; 6] = [
+    "face_hits.npy",
+    "face_hits_odd.npy",
+    "face_hits_even.npy",
+    "face_hits_by_subject.npz",
+    "visible_faces.npy",
+    "visible_vertices.npy",
+];

@@ -186,20 +186,9 @@ pub fn send_udp(to: SocketAddr, messages: &[Vec<u8>]) {
     }
 }
 
-/// The files of `meshgaze sample` that must match byte for byte (summary.json holds the
-/// command line and paths).
-pub const SAMPLE_FILES: [&str; 6] = [
-    "face_hits.npy",
-    "face_hits_odd.npy",
-    "face_hits_even.npy",
-    "face_hits_by_subject.npz",
-    "visible_faces.npy",
-    "visible_vertices.npy",
-];
-
 /// Asserts that `live` holds the same files as `sample`, byte for byte, and the same counts.
 pub fn assert_same_as_sample(live: &Path, sample: &Path) {
-    for f in SAMPLE_FILES {
+    for f in super::common::SAMPLE_FILES {
         let (a, b) = (live.join(f), sample.join(f));
         let read =
             |p: &PathBuf| std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
