@@ -231,7 +231,7 @@ pub struct RunningHits {
     pub hits: FaceHits,
     pub counts: RayCounts,
     /// Faces with at least one kept hit, kept up to date so coverage costs nothing to read.
-    pub faces_hit: usize,
+    faces_hit: usize,
     normals: Vec<Vec3>,
     scratch: BundleScratch,
 }
