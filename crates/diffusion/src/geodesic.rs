@@ -29,9 +29,11 @@
 //! single precision), and each face is settled once; `geodesic_diffuse` reuses one search
 //! buffer per thread.
 
+use std::borrow::Cow;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, OnceLock};
 
 use glam::{DVec2, DVec3};
 use meshgaze_mesh::{Mesh, Topology};
@@ -400,6 +402,8 @@ pub(crate) const EXPANSION_MIN_MEMBERS: usize = 16;
 #[derive(Debug, Clone)]
 struct Cluster {
     seed: u32,
+    /// Members' faces, in the order of `members`.
+    faces: Vec<u32>,
     /// Members' masses and tangent offsets from the seed.
     members: Sources,
 }
@@ -460,6 +464,7 @@ fn clusters_greedy(graph: &FaceGraph, values: &[f64], r: f64, assigned: &[bool])
         let n = normals[s];
         let cs = centroids[s];
         let mut members = Sources::default();
+        let mut faces = Vec::new();
         if r > 0.0 {
             search.run(s as u32, r);
             for &c in &search.reached {
@@ -468,14 +473,17 @@ fn clusters_greedy(graph: &FaceGraph, values: &[f64], r: f64, assigned: &[bool])
                     assigned[c] = true;
                     let v = centroids[c] - cs;
                     members.push((v - n * v.dot(n)).to_array(), values[c]);
+                    faces.push(c as u32);
                 }
             }
         } else {
             assigned[s] = true;
             members.push([0.0; 3], values[s]);
+            faces.push(s as u32);
         }
         out.push(Cluster {
             seed: s as u32,
+            faces,
             members,
         });
     }
@@ -584,7 +592,14 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluste
         seeds.dedup();
     }
     let (label, _) = nearest_seeds(graph, &seeds, (2.0 * r).min(MAX_MEMBER_SIGMAS * sigma));
-    let mut members = vec![Sources::default(); seeds.len()];
+    let mut out: Vec<Cluster> = seeds
+        .iter()
+        .map(|&seed| Cluster {
+            seed,
+            faces: Vec::new(),
+            members: Sources::default(),
+        })
+        .collect();
     let mut assigned = vec![false; values.len()];
     for &f in &order {
         let (l, c) = (label[f as usize], f as usize);
@@ -595,16 +610,15 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluste
                 continue;
             }
             let v = centroids[c] - centroids[s];
-            members[l as usize].push((v - n * v.dot(n)).to_array(), values[c]);
+            let cluster = &mut out[l as usize];
+            cluster
+                .members
+                .push((v - n * v.dot(n)).to_array(), values[c]);
+            cluster.faces.push(f);
             assigned[c] = true;
         }
     }
-    let mut out: Vec<Cluster> = seeds
-        .iter()
-        .zip(members)
-        .filter(|(_, m)| !m.is_empty())
-        .map(|(&seed, members)| Cluster { seed, members })
-        .collect();
+    out.retain(|c| !c.members.is_empty());
     out.extend(clusters_greedy(graph, values, r, &assigned));
     out
 }
@@ -622,15 +636,43 @@ pub(crate) fn tangent_offset(c: DVec3, cs: DVec3, n: DVec3, d: f64) -> DVec3 {
     }
 }
 
+/// Searches kept by one [`GeodesicKernel`] at most: about 12 bytes per reached face (a 40k-face
+/// mesh at sigma 0.02 needs about 60 MB, a 160k-face one about 0.9 GB); beyond it each map
+/// searches again.
+const SEARCH_CACHE_BYTES: usize = 1 << 30;
+
+/// A cluster of the per-mesh partition: its seed, its faces with their offsets from the seed in
+/// the seed's tangent frame `(e1, e2)` (as `[x, y, 0]`).
+struct Cell {
+    seed: u32,
+    faces: Vec<u32>,
+    points: Vec<[f64; 3]>,
+    frame: [DVec3; 2],
+}
+
+/// The faces within `cutoff + 2 r` of a cell's seed, each with its offset `u` in the seed's
+/// tangent frame, scaled to the geodesic distance (`|u| = d(seed, f)`).
+#[derive(Clone)]
+struct Reached {
+    faces: Vec<u32>,
+    offsets: Vec<[f32; 2]>,
+}
+
 /// What geodesic HCD needs that does not depend on the hits, built once per mesh and kernel:
-/// the face graph with its unfolding steps and the expansion degrees. `Sync`, so maps of one
-/// mesh may be built in parallel.
+/// the face graph with its unfolding steps, the partition of all faces into clusters (the
+/// relaxed tiling of [`clusters`] with every face a source) and, filled by the maps as they
+/// need them, each cluster's search (up to [`SEARCH_CACHE_BYTES`]). A map's clusters are the
+/// partition's, restricted to its hit faces, so every map of the mesh reuses the same searches.
+/// `Sync`, so maps of one mesh may be built in parallel.
 pub(crate) struct GeodesicKernel<'a> {
     graph: FaceGraph<'a>,
     orders: ExpansionOrders,
     sigma: f64,
     cutoff: f64,
     merge_radius: f64,
+    cells: Vec<Cell>,
+    searches: Vec<OnceLock<Reached>>,
+    cached_bytes: AtomicUsize,
 }
 
 impl<'a> GeodesicKernel<'a> {
@@ -643,87 +685,134 @@ impl<'a> GeodesicKernel<'a> {
         cutoff: f64,
         merge_radius: f64,
     ) -> Self {
+        let graph = FaceGraph::new(mesh, topology);
+        let every_face = vec![1.0; mesh.faces.len()];
+        let cells: Vec<Cell> = clusters(&graph, &every_face, merge_radius, sigma)
+            .into_par_iter()
+            .map(|cl| {
+                let n = graph.normals[cl.seed as usize];
+                let e1 = n.any_orthonormal_vector();
+                let e2 = n.cross(e1);
+                let points = cl
+                    .members
+                    .points()
+                    .iter()
+                    .map(|&p| {
+                        let p = DVec3::from_array(p);
+                        [p.dot(e1), p.dot(e2), 0.0]
+                    })
+                    .collect();
+                Cell {
+                    seed: cl.seed,
+                    faces: cl.faces,
+                    points,
+                    frame: [e1, e2],
+                }
+            })
+            .collect();
+        let searches = cells.iter().map(|_| OnceLock::new()).collect();
         GeodesicKernel {
-            graph: FaceGraph::new(mesh, topology),
+            graph,
             orders: ExpansionOrders::new(),
             sigma,
             cutoff,
             merge_radius,
+            cells,
+            searches,
+            cached_bytes: AtomicUsize::new(0),
         }
     }
 
-    /// Eq. 9 along the surface: `S_diff(f) = sum_c S_raw(c) exp(-d_G(c, f)^2 / (2 sigma^2))`
-    /// for `d_G <= cutoff`, with clusters of radius `merge_radius`. Clusters that use the
-    /// expansion cut the kernel where the seed's distance passes `cutoff`, smaller ones where
-    /// each member's does. The result does not depend on the number of threads.
-    /// `progress(searched, clusters)` is called after each batch of searches.
-    pub(crate) fn diffuse(&self, values: &[f64], progress: &dyn Fn(u64, u64)) -> Vec<f64> {
-        let (sigma, cutoff, merge_radius) = (self.sigma, self.cutoff, self.merge_radius);
-        let graph = &self.graph;
-        let orders = &self.orders;
-        let nf = values.len();
-        let clusters = clusters(graph, values, merge_radius, sigma);
-        let (centroids, normals) = (&graph.centroids, &graph.normals);
-        let inv2s2 = 1.0 / (2.0 * sigma * sigma);
-        let cut2 = cutoff * cutoff;
-        let mut out = vec![0.0f64; nf];
-        // One search buffer per worker thread, reused by all its clusters.
-        let searchers: Vec<Mutex<Option<FaceDijkstra>>> = (0..rayon::current_num_threads().max(1))
-            .map(|_| Mutex::new(None))
-            .collect();
-        let evaluate = |cl: &Cluster, search: &mut FaceDijkstra| -> Vec<(u32, f64)> {
-            // The degrees of [`expansion_order`] hold for targets within 3 sigma of the seed (the
-            // paper's cut-off); with a longer cut-off every cluster is summed member by member.
-            let expand = cl.members.len() > EXPANSION_MIN_MEMBERS
-                && cutoff <= REACH_SIGMAS * sigma * (1.0 + 1e-9);
-            // The expansion is cut where the seed's distance passes the cut-off; member by member,
-            // members up to `2 merge_radius` from the seed reach that much farther.
-            search.run(
-                cl.seed,
-                if expand {
-                    cutoff
+    /// The search from cell `k`'s seed, made with `search` and kept while the cache has room.
+    fn search(&self, k: usize, search: &mut FaceDijkstra) -> Cow<'_, Reached> {
+        let cell = &self.cells[k];
+        let (centroids, [e1, e2]) = (&self.graph.centroids, cell.frame);
+        let cs = centroids[cell.seed as usize];
+        search.run(cell.seed, self.cutoff + 2.0 * self.merge_radius);
+        let offsets = search
+            .reached
+            .iter()
+            .map(|&f| {
+                let d = search.distance(f);
+                let v = centroids[f as usize] - cs;
+                let t = DVec2::new(v.dot(e1), v.dot(e2));
+                let len = t.length();
+                // Straight above or below the seed (the other side of a thin part): any
+                // direction, at the right distance.
+                let u = if len > 0.0 {
+                    t * (d / len)
                 } else {
-                    cutoff + 2.0 * merge_radius
-                },
-            );
-            let cs = centroids[cl.seed as usize];
-            let n = normals[cl.seed as usize];
-            let mut part = Vec::with_capacity(search.reached.len());
-            if expand {
-                // One Taylor expansion instead of a sum over members, evaluated where the seed's
-                // distance is within the cut-off.
-                let e1 = n.any_orthonormal_vector();
-                let e2 = n.cross(e1);
-                let order = orders.order(cl.members.radius() / sigma);
-                let expansion =
-                    cl.members
-                        .tangent_expansion(e1.to_array(), e2.to_array(), sigma, order);
-                let mut faces = Vec::with_capacity(search.reached.len());
-                let mut offsets = Vec::with_capacity(search.reached.len());
-                for &f in &search.reached {
-                    let d = search.distance(f);
-                    let v = centroids[f as usize] - cs;
-                    let t = DVec2::new(v.dot(e1), v.dot(e2));
-                    let len = t.length();
-                    let u = if len > 0.0 {
-                        t * (d / len)
-                    } else {
-                        DVec2::ZERO
-                    };
-                    faces.push(f);
-                    offsets.push(u);
-                }
-                let mut values = vec![0.0; faces.len()];
-                expansion.eval_many(&offsets, &mut values);
-                for (f, acc) in faces.into_iter().zip(values) {
-                    if acc > 0.0 {
-                        part.push((f, acc));
+                    DVec2::new(d, 0.0)
+                };
+                [u.x as f32, u.y as f32]
+            })
+            .collect();
+        let reached = Reached {
+            faces: search.reached.clone(),
+            offsets,
+        };
+        let bytes = reached.faces.len() * 12;
+        if self.cached_bytes.fetch_add(bytes, Ordering::Relaxed) + bytes <= SEARCH_CACHE_BYTES {
+            // Another thread may have set it meanwhile, to the same values.
+            let kept = self.searches[k].get_or_init(|| reached);
+            return Cow::Borrowed(kept);
+        }
+        self.cached_bytes.fetch_sub(bytes, Ordering::Relaxed);
+        Cow::Owned(reached)
+    }
+
+    /// Eq. 9 along the surface: `S_diff(f) = sum_c S_raw(c) exp(-d_G(c, f)^2 / (2 sigma^2))`
+    /// for `d_G <= cutoff`, over the partition's clusters restricted to the hit faces. Clusters
+    /// with more than [`EXPANSION_MIN_MEMBERS`] hit faces use the expansion, cut where the
+    /// seed's distance passes `cutoff`; smaller ones sum member by member, each member cut at
+    /// its own distance. The result does not depend on the number of threads, nor on which
+    /// searches were kept. `progress(summed, clusters)` is called after each batch of clusters.
+    pub(crate) fn diffuse(&self, values: &[f64], progress: &dyn Fn(u64, u64)) -> Vec<f64> {
+        let (sigma, cutoff) = (self.sigma, self.cutoff);
+        let nf = values.len();
+        let hit = |f: u32| {
+            let v = values.get(f as usize).copied().unwrap_or(0.0);
+            (v.is_finite() && v > 0.0).then_some(v)
+        };
+        // === The map's clusters: the partition's cells, restricted to the hit faces
+        let clusters: Vec<(usize, Sources)> = self
+            .cells
+            .par_iter()
+            .enumerate()
+            .filter_map(|(k, cell)| {
+                let mut members = Sources::default();
+                for (&f, &p) in cell.faces.iter().zip(&cell.points) {
+                    if let Some(v) = hit(f) {
+                        members.push(p, v);
                     }
                 }
+                (!members.is_empty()).then_some((k, members))
+            })
+            .collect();
+        let inv2s2 = 1.0 / (2.0 * sigma * sigma);
+        let cut2 = cutoff * cutoff;
+        // The degrees of [`expansion_order`] hold for targets within 3 sigma of the seed (the
+        // paper's cut-off); with a longer cut-off every cluster is summed member by member.
+        let may_expand = cutoff <= REACH_SIGMAS * sigma * (1.0 + 1e-9);
+        let evaluate = |members: &Sources, reached: &Reached| -> Vec<(u32, f64)> {
+            let within = reached.faces.iter().zip(&reached.offsets);
+            let mut part = Vec::with_capacity(reached.faces.len());
+            if may_expand && members.len() > EXPANSION_MIN_MEMBERS {
+                // One Taylor expansion instead of a sum over members, evaluated where the seed's
+                // distance is within the cut-off.
+                let order = self.orders.order(members.radius() / sigma);
+                let expansion =
+                    members.tangent_expansion([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], sigma, order);
+                let (faces, offsets): (Vec<u32>, Vec<DVec2>) = within
+                    .map(|(&f, u)| (f, DVec2::new(u[0] as f64, u[1] as f64)))
+                    .filter(|(_, u)| u.length_squared() <= cut2)
+                    .unzip();
+                let mut sums = vec![0.0; faces.len()];
+                expansion.eval_many(&offsets, &mut sums);
+                part.extend(faces.into_iter().zip(sums).filter(|&(_, acc)| acc > 0.0));
             } else {
-                for &f in &search.reached {
-                    let u = tangent_offset(centroids[f as usize], cs, n, search.distance(f));
-                    let acc = cl.members.kernel_sum(u.to_array(), inv2s2, cut2);
+                for (&f, u) in within {
+                    let acc = members.kernel_sum([u[0] as f64, u[1] as f64, 0.0], inv2s2, cut2);
                     if acc > 0.0 {
                         part.push((f, acc));
                     }
@@ -731,24 +820,36 @@ impl<'a> GeodesicKernel<'a> {
             }
             part
         };
-        // Chunks of clusters are searched in parallel; their sparse results are added in cluster
-        // order, so the sum is the same for any number of threads.
-        let mut searched = 0u64;
+        // === Sums, in chunks of clusters in parallel; their sparse results are added in
+        // cluster order, so the sum is the same for any number of threads.
+        let mut out = vec![0.0f64; nf];
+        // One search buffer per worker thread, made when a search is not kept.
+        let searchers: Vec<Mutex<Option<FaceDijkstra>>> = (0..rayon::current_num_threads().max(1))
+            .map(|_| Mutex::new(None))
+            .collect();
+        let mut summed = 0u64;
         for chunk in clusters.chunks(256) {
             let parts: Vec<Vec<(u32, f64)>> = chunk
                 .par_iter()
-                .map(|cl| {
-                    let slot = rayon::current_thread_index().unwrap_or(0) % searchers.len();
-                    let mut guard = searchers[slot]
-                        .lock()
-                        .unwrap_or_else(|poisoned| poisoned.into_inner());
-                    let search = guard.get_or_insert_with(|| FaceDijkstra::new(graph));
-                    evaluate(cl, search)
+                .map(|(k, members)| {
+                    let reached = match self.searches[*k].get() {
+                        Some(kept) => Cow::Borrowed(kept),
+                        None => {
+                            let slot = rayon::current_thread_index().unwrap_or(0) % searchers.len();
+                            let mut guard = searchers[slot]
+                                .lock()
+                                .unwrap_or_else(|poisoned| poisoned.into_inner());
+                            let search =
+                                guard.get_or_insert_with(|| FaceDijkstra::new(&self.graph));
+                            self.search(*k, search)
+                        }
+                    };
+                    evaluate(members, &reached)
                 })
                 .collect();
             add_parts(&mut out, parts);
-            searched += chunk.len() as u64;
-            progress(searched, clusters.len() as u64);
+            summed += chunk.len() as u64;
+            progress(summed, clusters.len() as u64);
         }
         out
     }

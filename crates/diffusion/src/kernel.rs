@@ -34,6 +34,10 @@ impl Sources {
         self.masses.len()
     }
 
+    pub(crate) fn points(&self) -> &[[f64; 3]] {
+        &self.points
+    }
+
     pub(crate) fn is_empty(&self) -> bool {
         self.masses.is_empty()
     }

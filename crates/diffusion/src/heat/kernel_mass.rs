@@ -29,8 +29,9 @@ const KERNEL_SUM_CELL_SIGMAS: f64 = 0.5;
 ///
 /// Faces are lumped into cells of side sigma / 2 per component (area, area-weighted centroid
 /// and second moments; cells adjacent when faces across an edge are). Hits are grouped by cells
-/// of side sigma / 4 (per component); a group's Z is evaluated at its hits' weighted mean
-/// centroid `p` and shared by them. One search per cell serves the groups in it: it reaches the
+/// of side sigma / 4 (per component); a group's Z is evaluated at its hits' `values`-weighted
+/// mean centroid `p` and shared by them (the heat mode passes every face with its area, so that
+/// Z does not depend on the hits). One search per cell serves the groups in it: it reaches the
 /// cells connected to it through cells whose centroids lie within 3 sigma of a group (a ball of
 /// 3 sigma plus the groups' spread around their centre). A group's Z sums those of the reached
 /// cells within 3 sigma of `p` in space, with the straight-line distance for d (close to the

@@ -134,6 +134,8 @@ pub(crate) struct HeatKernel<'a> {
     tau: f64,
     coeffs: Vec<f64>,
     whole: OnceLock<Operator>,
+    /// Z per face ([`kernel_mass`] with every face a source), made by the first map.
+    masses: OnceLock<Vec<f64>>,
 }
 
 /// The Laplacian of a region and the factorised resolvent matrix.
@@ -167,7 +169,28 @@ impl<'a> HeatKernel<'a> {
             tau,
             coeffs,
             whole: OnceLock::new(),
+            masses: OnceLock::new(),
         }
+    }
+
+    /// Eq. 9's kernel mass Z of every face, independent of the hits: each group of faces (a
+    /// cell of side sigma / 4, see [`kernel_mass`]) shares the Z at its area-weighted centroid,
+    /// so every map of the mesh reads the same Z, made once.
+    fn kernel_masses(&self) -> &[f64] {
+        self.masses.get_or_init(|| {
+            let (mesh, topology, sigma) = (self.mesh, self.topology, self.sigma_abs);
+            let weights = centroid_weights(mesh);
+            let flat = std::f64::consts::TAU * sigma * sigma;
+            flat_kernel_mass(mesh, topology, &weights, flat).unwrap_or_else(|| {
+                (self.options.mass)(&Hits {
+                    mesh,
+                    topology,
+                    values: &weights,
+                    sigma,
+                    region: None,
+                })
+            })
+        })
     }
 
     /// S_diff per face from S_raw per face, as [`diffuse_with_options`] says.
@@ -181,7 +204,7 @@ impl<'a> HeatKernel<'a> {
         let HeatOptions {
             restrict,
             integrator,
-            mass,
+            ..
         } = self.options;
         let mut clock = Stopwatch::new(phases);
         let nf = mesh.faces.len();
@@ -215,25 +238,13 @@ impl<'a> HeatKernel<'a> {
         } else {
             None
         };
-        // === Kernel masses, beside the ordering and the symbolic analysis (partly sequential)
-        let kernel_mass = || {
-            let flat = std::f64::consts::TAU * sigma_abs * sigma_abs;
-            flat_kernel_mass(mesh, topology, &values, flat).unwrap_or_else(|| {
-                mass(&Hits {
-                    mesh,
-                    topology,
-                    values: &values,
-                    sigma: sigma_abs,
-                    region: region.as_deref(),
-                })
-            })
-        };
+        // === Kernel masses (once per mesh), beside the ordering and the symbolic analysis
         let fresh;
         let (operator, z) = match cached {
             Some(operator) => {
                 clock.lap("cotan Laplacian, lumped mass");
                 progress(2, PHASES);
-                let z = kernel_mass();
+                let z = self.kernel_masses();
                 clock.lap("kernel masses | ordering, symbolic analysis");
                 progress(3, PHASES);
                 (operator, z)
@@ -243,7 +254,8 @@ impl<'a> HeatKernel<'a> {
                     CotanLaplacian::assemble(mesh, &topology.face_component, region.as_deref());
                 clock.lap("cotan Laplacian, lumped mass");
                 progress(2, PHASES);
-                let (z, analysed) = rayon::join(kernel_mass, || analyse(mesh, &laplacian, tau));
+                let (z, analysed) =
+                    rayon::join(|| self.kernel_masses(), || analyse(mesh, &laplacian, tau));
                 clock.lap("kernel masses | ordering, symbolic analysis");
                 progress(3, PHASES);
                 // === Numeric factorisation: the whole mesh's is kept for the next maps.
@@ -263,7 +275,7 @@ impl<'a> HeatKernel<'a> {
         clock.lap("numeric factorisation");
         progress(4, PHASES);
         // === Solves
-        let rhs = heat_sources(&operator.laplacian, &values, &z);
+        let rhs = heat_sources(&operator.laplacian, &values, z);
         let density = propagate(
             &operator.solver,
             &operator.laplacian.lumped_mass,
@@ -279,6 +291,26 @@ impl<'a> HeatKernel<'a> {
         progress(6, PHASES);
         out
     }
+}
+
+/// Each face's weight in its group's centroid: its area, and a tiny positive weight for faces
+/// without one (so that they too get a Z, from their group's other faces).
+fn centroid_weights(mesh: &Mesh) -> Vec<f64> {
+    let areas: Vec<f64> = mesh
+        .face_areas()
+        .iter()
+        .map(|&a| if a.is_finite() && a > 0.0 { a } else { 0.0 })
+        .collect();
+    let positive = areas.iter().filter(|&&a| a > 0.0).count();
+    let typical = if positive > 0 {
+        areas.iter().sum::<f64>() / positive as f64
+    } else {
+        1.0
+    };
+    areas
+        .into_iter()
+        .map(|a| if a > 0.0 { a } else { 1e-12 * typical })
+        .collect()
 }
 
 /// The ordering of the vertices (nested dissection at their positions) and the symbolic
