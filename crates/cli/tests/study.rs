@@ -116,9 +116,10 @@ fn study_ablation_and_coverage_on_a_tiny_set() {
     assert_eq!(t["buckets"][0]["bucket"], "<100k");
 }
 
-/// The ablation's level 0 is the Table 1 of the study before it had a grid: the same tiny set
-/// through the release before the grid (`tests/data/ablation_level0_table1.md`) and through
-/// this one, alone and as the first point of a grid, byte for byte.
+/// The ablation's level 0 is the Table 1 of the study without a grid: the same tiny set gives
+/// the table recorded in `tests/data/ablation_level0_table1.md` (made by the plain study when
+/// the diffusion kernels became per-mesh structures), alone and as the first point of a grid,
+/// byte for byte.
 #[test]
 fn ablation_level0_reproduces_the_table_before_the_grid() {
     let tmp = tempfile::tempdir().unwrap();

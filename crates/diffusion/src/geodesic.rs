@@ -3,31 +3,33 @@
 //! unfolding where the straight line stays on the surface).
 //!
 //! Dense VCS hits make one search per hit face wasteful: neighbouring hit faces would repeat
-//! almost the same search. Hit faces are therefore grouped into clusters around seeds; one
-//! search from the seed (to `3 sigma`) serves the whole cluster, and a member `c` at
-//! tangent-plane offset `delta_c` from the seed gets `d(c, f) ~ |d(s, f) u_f - delta_c|`, with
-//! `u_f` the unit tangent direction from the seed to `f`. This is exact on a plane (up to the
-//! graph metric) and first-order accurate on curved surfaces; the tests
-//! `clustering_error_is_bounded_on_a_sphere` and `clustering_error_is_bounded_on_real_meshes`
-//! measure it against one search per hit face (`merge_radius_sigmas = 0`, exact graph
-//! distances). Searches only walk shared edges, so nothing crosses a gap between parts.
+//! almost the same search. The faces are therefore grouped into clusters around seeds, once per
+//! mesh (the partition, [`GeodesicKernel::new`]); one search from a cluster's seed serves its
+//! hit faces, and a member `c` at tangent-plane offset `delta_c` from the seed gets
+//! `d(c, f) ~ |d(s, f) u_f - delta_c|`, with `u_f` the unit tangent direction from the seed to
+//! `f`. This is exact on a plane (up to the graph metric) and first-order accurate on curved
+//! surfaces; the tests `clustering_error_is_bounded_on_a_sphere` and
+//! `clustering_error_is_bounded_on_real_meshes` measure it against one search per hit face
+//! (`merge_radius_sigmas = 0`, exact graph distances). Searches only walk shared edges, so
+//! nothing crosses a gap between parts. The partition and the searches do not depend on the
+//! hits, so every map of a mesh reuses them: a dataset's maps cost the kernel sums only.
 //!
 //! Clusters (`clusters`): with `r = merge_radius_sigmas * sigma`, seeds are spread `1.2 r`
-//! apart (greedily along a Morton curve through the hit faces, then one step of Lloyd's
-//! relaxation) and every hit face joins its nearest seed if within `2 r` and on the seed's side
+//! apart (greedily along a Morton curve through the faces, then one step of Lloyd's
+//! relaxation) and every face joins its nearest seed if within `2 r` and on the seed's side
 //! of any crease (normals within 37 degrees); the rest form clusters of radius `r` as they
-//! come (fewer clusters than letting each seed claim the hit faces within `r` of it as they
-//! come; the measurements are in `docs/performance.md`). Clusters with more than
-//! [`EXPANSION_MIN_MEMBERS`] members sum their kernel through a Taylor expansion in the seed's
-//! tangent plane ([`crate::kernel::TangentExpansion`], evaluated several faces at a time with
-//! SIMD), of the degree [`expansion_order`] gives for the cluster's radius: at most [`EXPANSION_TOLERANCE`] (5.3e-6) of the cluster's mass off, and
-//! cut where the seed's distance passes the cut-off; smaller clusters sum member by member, each
-//! member cut at its own distance.
+//! come (fewer clusters than letting each seed claim the faces within `r` of it as they
+//! come; the measurements are in `docs/performance.md`). A map's clusters are these, restricted
+//! to its hit faces. Clusters with more than [`EXPANSION_MIN_MEMBERS`] hit faces sum their
+//! kernel through a Taylor expansion in the seed's tangent plane
+//! ([`crate::kernel::TangentExpansion`], evaluated several faces at a time with SIMD), of the
+//! degree [`expansion_order`] gives for the cluster's radius: at most [`EXPANSION_TOLERANCE`]
+//! (5.3e-6) of the cluster's mass off, and cut where the seed's distance passes the cut-off;
+//! smaller clusters sum member by member, each member cut at its own distance.
 //!
 //! The search (`FaceDijkstra`) keeps what a step across each edge needs precomputed per
 //! neighbour entry (`Link`: the unfolding as a plane motion between the two faces' frames, in
-//! single precision), and each face is settled once; `geodesic_diffuse` reuses one search
-//! buffer per thread.
+//! single precision), and each face is settled once; a map reuses one search buffer per thread.
 
 use std::borrow::Cow;
 use std::cmp::Reverse;
@@ -404,6 +406,8 @@ struct Cluster {
     seed: u32,
     /// Members' faces, in the order of `members`.
     faces: Vec<u32>,
+    /// The largest distance of a member from the seed along the face graph.
+    reach: f64,
     /// Members' masses and tangent offsets from the seed.
     members: Sources,
 }
@@ -465,6 +469,7 @@ fn clusters_greedy(graph: &FaceGraph, values: &[f64], r: f64, assigned: &[bool])
         let cs = centroids[s];
         let mut members = Sources::default();
         let mut faces = Vec::new();
+        let mut reach: f64 = 0.0;
         if r > 0.0 {
             search.run(s as u32, r);
             for &c in &search.reached {
@@ -474,6 +479,7 @@ fn clusters_greedy(graph: &FaceGraph, values: &[f64], r: f64, assigned: &[bool])
                     let v = centroids[c] - cs;
                     members.push((v - n * v.dot(n)).to_array(), values[c]);
                     faces.push(c as u32);
+                    reach = search.distance(c as u32).max(reach);
                 }
             }
         } else {
@@ -484,6 +490,7 @@ fn clusters_greedy(graph: &FaceGraph, values: &[f64], r: f64, assigned: &[bool])
         out.push(Cluster {
             seed: s as u32,
             faces,
+            reach,
             members,
         });
     }
@@ -591,12 +598,13 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluste
         seeds.sort_unstable();
         seeds.dedup();
     }
-    let (label, _) = nearest_seeds(graph, &seeds, (2.0 * r).min(MAX_MEMBER_SIGMAS * sigma));
+    let (label, dist) = nearest_seeds(graph, &seeds, (2.0 * r).min(MAX_MEMBER_SIGMAS * sigma));
     let mut out: Vec<Cluster> = seeds
         .iter()
         .map(|&seed| Cluster {
             seed,
             faces: Vec::new(),
+            reach: 0.0,
             members: Sources::default(),
         })
         .collect();
@@ -615,6 +623,7 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluste
                 .members
                 .push((v - n * v.dot(n)).to_array(), values[c]);
             cluster.faces.push(f);
+            cluster.reach = cluster.reach.max(dist[c]);
             assigned[c] = true;
         }
     }
@@ -642,15 +651,18 @@ pub(crate) fn tangent_offset(c: DVec3, cs: DVec3, n: DVec3, d: f64) -> DVec3 {
 const SEARCH_CACHE_BYTES: usize = 1 << 30;
 
 /// A cluster of the per-mesh partition: its seed, its faces with their offsets from the seed in
-/// the seed's tangent frame `(e1, e2)` (as `[x, y, 0]`).
+/// the seed's tangent frame `(e1, e2)` (as `[x, y, 0]`), and how far its search reaches: the
+/// cut-off plus its farthest member's distance from the seed (members summed one by one are
+/// each cut at their own distance).
 struct Cell {
     seed: u32,
+    radius: f64,
     faces: Vec<u32>,
     points: Vec<[f64; 3]>,
     frame: [DVec3; 2],
 }
 
-/// The faces within `cutoff + 2 r` of a cell's seed, each with its offset `u` in the seed's
+/// The faces within a cell's search radius of its seed, each with its offset `u` in the seed's
 /// tangent frame, scaled to the geodesic distance (`|u| = d(seed, f)`).
 #[derive(Clone)]
 struct Reached {
@@ -660,8 +672,8 @@ struct Reached {
 
 /// What geodesic HCD needs that does not depend on the hits, built once per mesh and kernel:
 /// the face graph with its unfolding steps, the partition of all faces into clusters (the
-/// relaxed tiling of [`clusters`] with every face a source) and, filled by the maps as they
-/// need them, each cluster's search (up to [`SEARCH_CACHE_BYTES`]). A map's clusters are the
+/// relaxed tiling of [`clusters`] with every face a source) and, filled by the maps after the
+/// first as they need them, each cluster's search (up to [`SEARCH_CACHE_BYTES`]). A map's clusters are the
 /// partition's, restricted to its hit faces, so every map of the mesh reuses the same searches.
 /// `Sync`, so maps of one mesh may be built in parallel.
 pub(crate) struct GeodesicKernel<'a> {
@@ -669,10 +681,11 @@ pub(crate) struct GeodesicKernel<'a> {
     orders: ExpansionOrders,
     sigma: f64,
     cutoff: f64,
-    merge_radius: f64,
     cells: Vec<Cell>,
     searches: Vec<OnceLock<Reached>>,
     cached_bytes: AtomicUsize,
+    /// Maps begun.
+    maps: AtomicUsize,
 }
 
 impl<'a> GeodesicKernel<'a> {
@@ -704,6 +717,7 @@ impl<'a> GeodesicKernel<'a> {
                     .collect();
                 Cell {
                     seed: cl.seed,
+                    radius: cutoff + cl.reach,
                     faces: cl.faces,
                     points,
                     frame: [e1, e2],
@@ -716,19 +730,20 @@ impl<'a> GeodesicKernel<'a> {
             orders: ExpansionOrders::new(),
             sigma,
             cutoff,
-            merge_radius,
             cells,
             searches,
             cached_bytes: AtomicUsize::new(0),
+            maps: AtomicUsize::new(0),
         }
     }
 
-    /// The search from cell `k`'s seed, made with `search` and kept while the cache has room.
-    fn search(&self, k: usize, search: &mut FaceDijkstra) -> Cow<'_, Reached> {
+    /// The search from cell `k`'s seed, made with `search`; with `keep`, kept while the cache
+    /// has room.
+    fn search(&self, k: usize, search: &mut FaceDijkstra, keep: bool) -> Cow<'_, Reached> {
         let cell = &self.cells[k];
         let (centroids, [e1, e2]) = (&self.graph.centroids, cell.frame);
         let cs = centroids[cell.seed as usize];
-        search.run(cell.seed, self.cutoff + 2.0 * self.merge_radius);
+        search.run(cell.seed, cell.radius);
         let offsets = search
             .reached
             .iter()
@@ -752,6 +767,9 @@ impl<'a> GeodesicKernel<'a> {
             offsets,
         };
         let bytes = reached.faces.len() * 12;
+        if !keep {
+            return Cow::Owned(reached);
+        }
         if self.cached_bytes.fetch_add(bytes, Ordering::Relaxed) + bytes <= SEARCH_CACHE_BYTES {
             // Another thread may have set it meanwhile, to the same values.
             let kept = self.searches[k].get_or_init(|| reached);
@@ -770,6 +788,8 @@ impl<'a> GeodesicKernel<'a> {
     pub(crate) fn diffuse(&self, values: &[f64], progress: &dyn Fn(u64, u64)) -> Vec<f64> {
         let (sigma, cutoff) = (self.sigma, self.cutoff);
         let nf = values.len();
+        // A single map gains nothing from kept searches: the first keeps none.
+        let keep = self.maps.fetch_add(1, Ordering::Relaxed) > 0;
         let hit = |f: u32| {
             let v = values.get(f as usize).copied().unwrap_or(0.0);
             (v.is_finite() && v > 0.0).then_some(v)
@@ -841,7 +861,7 @@ impl<'a> GeodesicKernel<'a> {
                                 .unwrap_or_else(|poisoned| poisoned.into_inner());
                             let search =
                                 guard.get_or_insert_with(|| FaceDijkstra::new(&self.graph));
-                            self.search(*k, search)
+                            self.search(*k, search, keep)
                         }
                     };
                     evaluate(members, &reached)
@@ -954,6 +974,28 @@ mod tests {
         assert!(one.iter().any(|&v| v > 0.0));
         assert_eq!(one, run(2));
         assert_eq!(one, run(3));
+    }
+
+    /// The first map keeps no search, the next keep them, and all three give the same map.
+    #[test]
+    fn kept_searches_give_the_same_maps() {
+        let mesh = procedural::demo_scene();
+        let topo = Topology::build(&mesh);
+        let nf = mesh.faces.len();
+        let values: Vec<f64> = (0..nf).map(|f| ((f * 7) % 5) as f64).collect();
+        let sigma = 0.02 * mesh.aabb_diagonal() as f64;
+        let kernel = GeodesicKernel::new(&mesh, &topo, sigma, 3.0 * sigma, 0.5 * sigma);
+        let kept = || kernel.cached_bytes.load(Ordering::Relaxed);
+        let first = kernel.diffuse(&values, &|_, _| {});
+        assert_eq!(kept(), 0);
+        let second = kernel.diffuse(&values, &|_, _| {});
+        let after_second = kept();
+        assert!(after_second > 0);
+        let third = kernel.diffuse(&values, &|_, _| {});
+        assert_eq!(kept(), after_second, "the third map searches nothing new");
+        assert!(first.iter().any(|&v| v > 0.0));
+        assert_eq!(first, second);
+        assert_eq!(first, third);
     }
 
     #[test]

@@ -46,10 +46,12 @@ pub fn diffuse_with_progress(
 }
 
 /// Eq. 9's kernel on one mesh with one set of parameters, with everything that does not depend
-/// on the hits built once: for HCD geodesic the face graph with its unfolding steps, for HCD
-/// heat the whole mesh's cotangent Laplacian and Cholesky factorisation (made by the first map
-/// that needs it). Each map equals [`diffuse`]'s bit for bit ([`diffuse`] is this, built for
-/// one map). `Sync`: maps of one mesh may be built in parallel from one `PreparedDiffusion`.
+/// on the hits built once: for HCD geodesic the face graph with its unfolding steps, the
+/// partition of the faces into clusters and each cluster's truncated search (kept from the
+/// second map on); for HCD heat each face's kernel mass and the whole mesh's cotangent
+/// Laplacian and Cholesky factorisation (made by the first map that needs them). Each map
+/// equals [`diffuse`]'s bit for bit ([`diffuse`] is this, built for one map). `Sync`: maps of
+/// one mesh may be built in parallel from one `PreparedDiffusion`.
 pub struct PreparedDiffusion<'a> {
     params: DiffusionParams,
     kernel: Kernel<'a>,
