@@ -645,9 +645,8 @@ pub(crate) fn tangent_offset(c: DVec3, cs: DVec3, n: DVec3, d: f64) -> DVec3 {
     }
 }
 
-/// Searches kept by one [`GeodesicKernel`] at most: about 12 bytes per reached face (a 40k-face
-/// mesh at sigma 0.02 needs about 60 MB, a 160k-face one about 0.9 GB); beyond it each map
-/// searches again.
+/// Bytes of searches one [`GeodesicKernel`] keeps at most (12 per face a search reaches); the
+/// searches that do not fit are made again by each map.
 const SEARCH_CACHE_BYTES: usize = 1 << 30;
 
 /// A cluster of the per-mesh partition: its seed, its faces with their offsets from the seed in
@@ -673,9 +672,9 @@ struct Reached {
 /// What geodesic HCD needs that does not depend on the hits, built once per mesh and kernel:
 /// the face graph with its unfolding steps, the partition of all faces into clusters (the
 /// relaxed tiling of [`clusters`] with every face a source) and, filled by the maps after the
-/// first as they need them, each cluster's search (up to [`SEARCH_CACHE_BYTES`]). A map's clusters are the
-/// partition's, restricted to its hit faces, so every map of the mesh reuses the same searches.
-/// `Sync`, so maps of one mesh may be built in parallel.
+/// first as they need them, each cluster's search (up to [`SEARCH_CACHE_BYTES`]). A map's
+/// clusters are the partition's, restricted to its hit faces, so every map of the mesh reuses
+/// the same searches. `Sync`, so maps of one mesh may be built in parallel.
 pub(crate) struct GeodesicKernel<'a> {
     graph: FaceGraph<'a>,
     orders: ExpansionOrders,
