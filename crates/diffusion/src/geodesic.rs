@@ -632,19 +632,6 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64, sigma: f64) -> Vec<Cluste
     out
 }
 
-/// Face centroid `c` seen from a seed at `cs` with normal `n`: its offset projected into the
-/// seed's tangent plane and scaled to the geodesic distance `d` (0 at the seed itself).
-pub(crate) fn tangent_offset(c: DVec3, cs: DVec3, n: DVec3, d: f64) -> DVec3 {
-    let v = c - cs;
-    let t = v - n * v.dot(n);
-    let len = t.length();
-    if len > 0.0 {
-        t * (d / len)
-    } else {
-        DVec3::ZERO
-    }
-}
-
 /// Bytes of searches one [`GeodesicKernel`] keeps at most (12 per face a search reaches); the
 /// searches that do not fit are made again by each map.
 const SEARCH_CACHE_BYTES: usize = 1 << 30;
@@ -769,13 +756,20 @@ impl<'a> GeodesicKernel<'a> {
         if !keep {
             return Cow::Owned(reached);
         }
-        if self.cached_bytes.fetch_add(bytes, Ordering::Relaxed) + bytes <= SEARCH_CACHE_BYTES {
-            // Another thread may have set it meanwhile, to the same values.
-            let kept = self.searches[k].get_or_init(|| reached);
-            return Cow::Borrowed(kept);
+        if self.cached_bytes.fetch_add(bytes, Ordering::Relaxed) + bytes > SEARCH_CACHE_BYTES {
+            self.cached_bytes.fetch_sub(bytes, Ordering::Relaxed);
+            return Cow::Owned(reached);
         }
-        self.cached_bytes.fetch_sub(bytes, Ordering::Relaxed);
-        Cow::Owned(reached)
+        let mut ours = false;
+        let kept = self.searches[k].get_or_init(|| {
+            ours = true;
+            reached
+        });
+        if !ours {
+            // Another thread kept the same search meanwhile: count its bytes once.
+            self.cached_bytes.fetch_sub(bytes, Ordering::Relaxed);
+        }
+        Cow::Borrowed(kept)
     }
 
     /// Eq. 9 along the surface: `S_diff(f) = sum_c S_raw(c) exp(-d_G(c, f)^2 / (2 sigma^2))`
@@ -953,13 +947,20 @@ mod tests {
         assert!(relaxed.len() < greedy.len());
     }
 
-    #[test]
-    fn geodesic_does_not_depend_on_the_thread_count() {
+    /// The demo scene with hits of 0 to 4 on its faces, and sigma 0.02 of its diagonal.
+    fn demo_with_hits() -> (Mesh, Topology, Vec<f64>, f64) {
         let mesh = procedural::demo_scene();
         let topo = Topology::build(&mesh);
-        let nf = mesh.faces.len();
-        let values: Vec<f64> = (0..nf).map(|f| ((f * 7) % 5) as f64).collect();
+        let values: Vec<f64> = (0..mesh.faces.len())
+            .map(|f| ((f * 7) % 5) as f64)
+            .collect();
         let sigma = 0.02 * mesh.aabb_diagonal() as f64;
+        (mesh, topo, values, sigma)
+    }
+
+    #[test]
+    fn geodesic_does_not_depend_on_the_thread_count() {
+        let (mesh, topo, values, sigma) = demo_with_hits();
         let run = |threads: usize| {
             let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(threads).build() else {
                 panic!("no thread pool");
@@ -978,11 +979,7 @@ mod tests {
     /// The first map keeps no search, the next keep them, and all three give the same map.
     #[test]
     fn kept_searches_give_the_same_maps() {
-        let mesh = procedural::demo_scene();
-        let topo = Topology::build(&mesh);
-        let nf = mesh.faces.len();
-        let values: Vec<f64> = (0..nf).map(|f| ((f * 7) % 5) as f64).collect();
-        let sigma = 0.02 * mesh.aabb_diagonal() as f64;
+        let (mesh, topo, values, sigma) = demo_with_hits();
         let kernel = GeodesicKernel::new(&mesh, &topo, sigma, 3.0 * sigma, 0.5 * sigma);
         let kept = || kernel.cached_bytes.load(Ordering::Relaxed);
         let first = kernel.diffuse(&values, &|_, _| {});

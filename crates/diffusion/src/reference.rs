@@ -246,12 +246,7 @@ pub fn geodesic_diffuse_reference(
                     });
                     let mut part = Vec::with_capacity(search.reached.len());
                     for &f in &search.reached {
-                        let u = crate::geodesic::tangent_offset(
-                            centroids[f as usize],
-                            cs,
-                            n,
-                            search.distance(f),
-                        );
+                        let u = tangent_offset(centroids[f as usize], cs, n, search.distance(f));
                         let acc = match &expansion {
                             Some(e) if u.length_squared() <= cut2 => e.eval(u.to_array()),
                             Some(_) => 0.0,
@@ -370,7 +365,7 @@ const KERNEL_FINE_CELL_SIGMAS: f64 = 0.25;
 /// [`heat_diffuse_reference`].
 pub(crate) fn kernel_mass_fine(hits: &Hits) -> Vec<f64> {
     let (mesh, topology, values) = (hits.mesh, hits.topology, hits.values);
-    let (sigma, region) = (hits.sigma, hits.region);
+    let sigma = hits.sigma;
     let nf = mesh.faces.len();
     let flat = std::f64::consts::TAU * sigma * sigma;
     let mut z = vec![0.0; nf];
@@ -383,10 +378,6 @@ pub(crate) fn kernel_mass_fine(hits: &Hits) -> Vec<f64> {
     let mut cell_area: Vec<f64> = Vec::new();
     let mut cell_moment: Vec<DVec3> = Vec::new();
     for f in 0..nf {
-        if region.is_some_and(|r| !r.get(f).copied().unwrap_or(false)) {
-            cell_of.push(u32::MAX);
-            continue;
-        }
         let q = (centroids[f] / side).floor();
         let key = (
             topology.face_component[f],
@@ -542,5 +533,19 @@ mod tests {
                 assert!(mean < 1e-2 * sigma, "{name}: {mean}");
             }
         }
+    }
+}
+
+/// Face centroid `c` seen from a seed at `cs` with normal `n`: its offset projected into the
+/// seed's tangent plane and scaled to the geodesic distance `d` (0 at the seed
+/// itself, as the previous geodesic mode had it).
+fn tangent_offset(c: DVec3, cs: DVec3, n: DVec3, d: f64) -> DVec3 {
+    let v = c - cs;
+    let t = v - n * v.dot(n);
+    let len = t.length();
+    if len > 0.0 {
+        t * (d / len)
+    } else {
+        DVec3::ZERO
     }
 }

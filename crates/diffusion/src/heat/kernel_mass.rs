@@ -42,8 +42,7 @@ const KERNEL_SUM_CELL_SIGMAS: f64 = 0.5;
 /// that a flat patch gives `2 pi sigma^2`, and capped there: more area than a flat disc within
 /// that ball comes from curvature (straight lines are shorter than geodesics) or folds (other
 /// sheets, far along the surface), which Eq. 9 would not count. Sheets of one component closer
-/// than a cell may share cells; that can only raise Z, up to the cap. With a `region` (the
-/// [`support`], which holds every face within 3 sigma of a hit) only its faces are lumped.
+/// than a cell may share cells; that can only raise Z, up to the cap.
 ///
 /// [`crate::reference::kernel_mass_fine`] is the same sum over cells of side sigma / 4 without the second-moment
 /// term, one search per group (16 times the work with dense hits); the two agree within 1% of
@@ -54,11 +53,10 @@ pub(crate) fn kernel_mass(hits: &Hits) -> Vec<f64> {
         topology,
         values,
         sigma,
-        region,
     } = *hits;
     let flat = std::f64::consts::TAU * sigma * sigma;
     // === Cells and hit groups
-    let lumped = lump(mesh, topology, values, sigma, region);
+    let lumped = lump(mesh, topology, values, sigma);
     // === The Gaussian's Taylor terms per cell
     let cells = taylor_cells(&lumped.moments, sigma);
     let (offsets, adjacency) = cell_adjacency(topology, &lumped.cell_of, cells.len());
@@ -90,7 +88,7 @@ struct Moments {
 
 /// The faces lumped into summation cells and the hits grouped, by [`lump`].
 struct Lumped {
-    /// Summation cell of each face (`u32::MAX` outside the region).
+    /// Summation cell of each face.
     cell_of: Vec<u32>,
     moments: Vec<Moments>,
     /// Hit group of each face (`u32::MAX` without hits).
@@ -99,25 +97,18 @@ struct Lumped {
     groups: Vec<(u32, f64, DVec3)>,
 }
 
-/// Lumps the faces (of `region`, all without one) into summation cells of side
+/// Lumps the faces into summation cells of side
 /// [`KERNEL_SUM_CELL_SIGMAS`] sigma per component, and the hits into groups by cells of side
 /// [`KERNEL_CELL_SIGMAS`] sigma.
-fn lump(
-    mesh: &Mesh,
-    topology: &Topology,
-    values: &[f64],
-    sigma: f64,
-    region: Option<&[bool]>,
-) -> Lumped {
+fn lump(mesh: &Mesh, topology: &Topology, values: &[f64], sigma: f64) -> Lumped {
     let nf = mesh.faces.len();
-    let inside = |f: usize| region.is_none_or(|r| r.get(f).copied().unwrap_or(false));
     let fine_side = KERNEL_CELL_SIGMAS * sigma;
     let side = KERNEL_SUM_CELL_SIGMAS * sigma;
     let ratio = (KERNEL_SUM_CELL_SIGMAS / KERNEL_CELL_SIGMAS).round() as i64;
     let per_face = face_cells(mesh, fine_side);
     type Key = (u32, i64, i64, i64);
     let mut ids: FxHashMap<Key, u32> = FxHashMap::default();
-    let mut cell_of = vec![u32::MAX; nf];
+    let mut cell_of = vec![0; nf];
     let mut moments: Vec<Moments> = Vec::new();
     // Hit groups: (component, fine cell) -> index.
     let mut group_ids: FxHashMap<Key, u32> = FxHashMap::default();
@@ -126,9 +117,6 @@ fn lump(
     // Consecutive faces mostly share their cell: remember the last one.
     let mut last: Option<(Key, u32)> = None;
     for f in 0..nf {
-        if !inside(f) {
-            continue;
-        }
         let comp = topology.face_component[f];
         let (x, area, [fx, fy, fz]) = per_face[f];
         let key = (
@@ -449,15 +437,14 @@ pub(crate) fn cell_adjacency(
     (offsets, pairs.into_iter().map(|p| p.1).collect())
 }
 
-/// What a kernel mass is found from: the mesh, S_raw per face, sigma and the support (`None`:
-/// the whole mesh).
+/// What a kernel mass is found from: the mesh, a weight per face (S_raw, or the heat mode's
+/// areas) and sigma.
 #[derive(Clone, Copy)]
 pub(crate) struct Hits<'a> {
     pub(crate) mesh: &'a Mesh,
     pub(crate) topology: &'a Topology,
     pub(crate) values: &'a [f64],
     pub(crate) sigma: f64,
-    pub(crate) region: Option<&'a [bool]>,
 }
 
 /// Z = `flat` for every hit face, when `topology` does not describe `mesh` and no cells can be

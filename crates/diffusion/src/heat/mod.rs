@@ -187,7 +187,6 @@ impl<'a> HeatKernel<'a> {
                     topology,
                     values: &weights,
                     sigma,
-                    region: None,
                 })
             })
         })

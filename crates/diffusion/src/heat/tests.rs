@@ -125,7 +125,6 @@ fn heat_kernel_mass_matches_the_fine_sum() {
             topology: &topo,
             values: &raw,
             sigma,
-            region: None,
         };
         let coarse = kernel_mass(&hits);
         let fine = kernel_mass_fine(&hits);
