@@ -476,6 +476,20 @@ pub(crate) fn kernel_mass_fine(hits: &Hits) -> Vec<f64> {
     z
 }
 
+/// Face centroid `c` seen from a seed at `cs` with normal `n`: its offset projected into the
+/// seed's tangent plane and scaled to the geodesic distance `d` (0 at the seed
+/// itself, as the previous geodesic mode had it).
+fn tangent_offset(c: DVec3, cs: DVec3, n: DVec3, d: f64) -> DVec3 {
+    let v = c - cs;
+    let t = v - n * v.dot(n);
+    let len = t.length();
+    if len > 0.0 {
+        t * (d / len)
+    } else {
+        DVec3::ZERO
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -533,19 +547,5 @@ mod tests {
                 assert!(mean < 1e-2 * sigma, "{name}: {mean}");
             }
         }
-    }
-}
-
-/// Face centroid `c` seen from a seed at `cs` with normal `n`: its offset projected into the
-/// seed's tangent plane and scaled to the geodesic distance `d` (0 at the seed
-/// itself, as the previous geodesic mode had it).
-fn tangent_offset(c: DVec3, cs: DVec3, n: DVec3, d: f64) -> DVec3 {
-    let v = c - cs;
-    let t = v - n * v.dot(n);
-    let len = t.length();
-    if len > 0.0 {
-        t * (d / len)
-    } else {
-        DVec3::ZERO
     }
 }
