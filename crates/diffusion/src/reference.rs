@@ -416,7 +416,7 @@ pub(crate) fn kernel_mass_fine(hits: &Hits) -> Vec<f64> {
     // Hit groups: the hits of one cell, at their weighted mean centroid.
     let mut groups: FxHashMap<u32, (f64, DVec3)> = FxHashMap::default();
     for (f, &v) in values.iter().enumerate() {
-        if v != 0.0 && cell_of[f] != u32::MAX {
+        if v != 0.0 {
             let e = groups.entry(cell_of[f]).or_insert((0.0, DVec3::ZERO));
             e.0 += v.abs();
             e.1 += centroids[f] * v.abs();

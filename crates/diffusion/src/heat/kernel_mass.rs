@@ -405,8 +405,8 @@ const FAR_AWAY: f64 = 1e30;
 /// Lanes of [`ReachedCells::sum`]; the arrays are padded to a multiple with empty cells far away.
 const REACHED_LANES: usize = 8;
 
-/// The adjacency of cells (`cell_of[f]` per face, `u32::MAX` outside) through shared face
-/// edges, as CSR: cell `c`'s neighbours are `adjacency[offsets[c]..offsets[c + 1]]`, sorted.
+/// The adjacency of cells (`cell_of[f]` per face) through shared face edges, as CSR: cell `c`'s
+/// neighbours are `adjacency[offsets[c]..offsets[c + 1]]`, sorted.
 pub(crate) fn cell_adjacency(
     topology: &Topology,
     cell_of: &[u32],
@@ -414,12 +414,9 @@ pub(crate) fn cell_adjacency(
 ) -> (Vec<u32>, Vec<u32>) {
     let mut pairs: Vec<(u32, u32)> = Vec::new();
     for (f, &cf) in cell_of.iter().enumerate() {
-        if cf == u32::MAX {
-            continue;
-        }
         for n in topology.face_neighbors.row(f) {
             if let Some(&cg) = cell_of.get(n.face as usize) {
-                if cg != cf && cg != u32::MAX {
+                if cg != cf {
                     pairs.push((cf, cg));
                 }
             }
