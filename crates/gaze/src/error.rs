@@ -34,6 +34,27 @@ pub enum GazeError {
     },
     #[error("{path}: {message}")]
     Scene { path: PathBuf, message: String },
+    /// A log profile that cannot be read: TOML syntax, an unknown key, a bad value.
+    #[error("{path}: line {line}: {message}")]
+    Profile {
+        path: String,
+        line: usize,
+        message: String,
+    },
+    /// A log that does not match its profile: names the profile's line and the log's line and
+    /// column.
+    #[error("{log}: line {log_line}, column `{column}`: {message} (profile {profile}, line {profile_line})")]
+    Mismatch {
+        profile: String,
+        profile_line: usize,
+        log: PathBuf,
+        log_line: u64,
+        column: String,
+        message: String,
+    },
+    /// A conversion whose self-check failed under `--strict`.
+    #[error("{path}: {message}")]
+    Check { path: PathBuf, message: String },
     /// A malformed XDF file (naming the byte offset) or streams that do not fit.
     #[error("{path}: {message}")]
     Xdf { path: PathBuf, message: String },

@@ -13,7 +13,7 @@ pub use error::GazeError;
 pub use fixations::{
     detect_fixations, Detector, Fixation, FixationCounts, FixationParams, Fixations,
 };
-pub use frames::{Handedness, Units};
+pub use frames::{Frame, Units};
 pub use recording::{check_stimulus_name, GazeSample, MeshRay, Recording, SampleGaze, SkipCounts};
 pub use scene::{MeshPose, Scene, StimulusScene, TurntableOverride, TurntableParams, UpAxis};
 

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
-use crate::{GazeError, Handedness, Ray, Units};
+use crate::{GazeError, Frame, Ray, Units};
 
 /// Which axis of the mesh file points up in the world.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -47,9 +47,9 @@ impl Default for TurntableParams {
 pub struct Scene {
     /// Units of the log's positions (and of `mesh_position` and `mesh_size`).
     pub units: Units,
-    /// Handedness of the log's positions, rotations and yaws (and of `mesh_position` and
+    /// Frame of the log's positions, rotations and yaws (and of `mesh_position` and
     /// `mesh_rotation`).
-    pub handedness: Handedness,
+    pub handedness: Frame,
     /// Mesh origin in the world, in log units and handedness.
     pub mesh_position: [f64; 3],
     /// Extra mesh orientation as a quaternion `[x, y, z, w]` in log handedness, applied after
@@ -95,7 +95,7 @@ impl Default for Scene {
     fn default() -> Self {
         Scene {
             units: Units::M,
-            handedness: Handedness::Right,
+            handedness: Frame::RIGHT,
             mesh_position: [0.0; 3],
             mesh_rotation: [0.0, 0.0, 0.0, 1.0],
             mesh_scale: 1.0,

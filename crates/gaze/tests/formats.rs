@@ -10,7 +10,7 @@ use glam::{DQuat, DVec3};
 use meshgaze_gaze::formats::{
     convert, ConvertOptions, Converted, Eye, EyeFrame, Format, PoseJoin, SourceFrame,
 };
-use meshgaze_gaze::{Handedness, Ray};
+use meshgaze_gaze::{Frame, Ray};
 
 const EPS: f64 = 1e-6;
 
@@ -104,7 +104,7 @@ fn tobii_pro_unity_world_and_head_forms_agree_with_hand_values() {
     let d = Dir::new();
     let p = tobii_fixture(&d);
     let world = read(Format::TobiiProUnity, &p, &opts());
-    assert_eq!(world.handedness, Some(Handedness::Unity));
+    assert_eq!(world.handedness, Some(Frame::UNITY));
     assert_eq!(world.recording.subjects, vec!["tobii"]);
     assert_times(&world, &[0.0, 0.008333, 0.016666]);
     assert_ray(&world, 0, [1.0, 1.6, 2.0], [1.0, 0.0, 0.0]);
@@ -137,7 +137,7 @@ fn tobii_pro_unity_world_and_head_forms_agree_with_hand_values() {
     // In meshgaze's right-handed frame the z mirror applies: (x, y, -z).
     let r = ray(&left, 0).unwrap();
     assert!(close(
-        Handedness::Unity.vector(r.origin),
+        Frame::UNITY.vector(r.origin),
         DVec3::new(1.0, 1.6, -2.032)
     ));
     let right = read(
@@ -341,7 +341,7 @@ fn sranipal_mirrors_x_scales_mm_and_reads_the_bit_mask() {
         ..opts()
     };
     let c = read(Format::Sranipal, &p, &o);
-    assert_eq!(c.handedness, Some(Handedness::Unity));
+    assert_eq!(c.handedness, Some(Frame::UNITY));
     assert_times(&c, &[0.0, 0.008, 0.016]);
     // Device x points to the wearer's left: (30, 2, -40) mm -> Unity (-0.030, 0.002, -0.040) m.
     assert_ray(&c, 0, [-0.03, 1.602, -0.04], [-0.6, 0.0, 0.8]);
@@ -420,7 +420,7 @@ fn openxr_gaze_poses_look_along_minus_z_and_unity_ones_along_plus_z() {
         ..opts()
     };
     let c = read(Format::OpenXr, &p, &world);
-    assert_eq!(c.handedness, Some(Handedness::Right));
+    assert_eq!(c.handedness, Some(Frame::RIGHT));
     assert_times(&c, &[0.0, 0.011, 0.022, 0.033]);
     assert_ray(&c, 0, [0.0, 1.6, 0.0], [0.0, 0.0, -1.0]);
     // +90 deg about y turns -z into -x.
@@ -438,7 +438,7 @@ fn openxr_gaze_poses_look_along_minus_z_and_unity_ones_along_plus_z() {
     assert!(ray(&low, 2).is_some());
     // Quest Pro through OVR: Unity's frame, forward +z; +90 deg about y turns +z into +x.
     let q = read(Format::QuestPro, &p, &world);
-    assert_eq!(q.handedness, Some(Handedness::Unity));
+    assert_eq!(q.handedness, Some(Frame::UNITY));
     assert_ray(&q, 0, [0.0, 1.6, 0.0], [0.0, 0.0, 1.0]);
     assert_ray(&q, 1, [0.0, 1.6, 0.0], [1.0, 0.0, 0.0]);
     // Head space: the pose log's 180 deg about y turns -z into +z.
@@ -498,7 +498,7 @@ fn quest_pro_public_layout_keeps_both_eyes_or_combines_them() {
             ..opts()
         },
     );
-    assert_eq!(combined.handedness, Some(Handedness::Right));
+    assert_eq!(combined.handedness, Some(Frame::RIGHT));
     assert_times(&combined, &[0.0, 0.011]);
     assert_ray(&combined, 1, [0.0, 1.6, 0.0], [0.0, 0.0, -1.0]);
     let right = read(

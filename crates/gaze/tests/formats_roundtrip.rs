@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{DQuat, DVec3, EulerRot};
 use meshgaze_gaze::formats::{convert, ConvertOptions, Eye, EyeFrame, Format, SourceFrame};
-use meshgaze_gaze::{Handedness, Recording, SampleGaze, Scene};
+use meshgaze_gaze::{Frame, Recording, SampleGaze, Scene};
 use meshgaze_mesh::procedural;
 use meshgaze_sampling::{acquire, Caster, FaceHits, SamplingParams};
 use meshgaze_simulate::{simulate, SimulatorParams};
@@ -54,10 +54,10 @@ fn samples(r: &Recording) -> Vec<S> {
 
 /// Unity's frame: z mirrored, quaternions `(-x, -y, z, w)`.
 fn u(v: DVec3) -> DVec3 {
-    Handedness::Unity.vector(v)
+    Frame::UNITY.vector(v)
 }
 fn uq(q: DQuat) -> DQuat {
-    Handedness::Unity.rotation(q)
+    Frame::UNITY.rotation(q)
 }
 
 fn v3(v: DVec3) -> String {
@@ -313,7 +313,7 @@ fn files(s: &[S], subject: &str, dir: &Path) -> Vec<(Format, PathBuf, ConvertOpt
 /// The same scene in Unity's frame: positions and rotations mirrored, yaws negated.
 fn unity_scene(scene: &Scene) -> Scene {
     let mut s = scene.clone();
-    s.handedness = Handedness::Unity;
+    s.handedness = Frame::UNITY;
     let [x, y, z] = scene.mesh_position;
     s.mesh_position = [x, y, -z];
     let [qx, qy, qz, qw] = scene.mesh_rotation;
@@ -357,7 +357,7 @@ proptest! {
             let c = convert(format, &path, &options).map_err(|e| TestCaseError::fail(e.to_string()))?;
             prop_assert_eq!(c.recording.samples.len(), canonical.samples.len());
             let scene = match c.handedness {
-                Some(Handedness::Unity) => &unity,
+                Some(Frame::UNITY) => &unity,
                 _ => &sim.scene,
             };
             let got = hits(&mesh, &caster, &c.recording, scene);

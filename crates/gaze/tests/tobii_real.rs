@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use glam::DVec3;
 use meshgaze_gaze::formats::{convert, ConvertOptions, Eye, EyeFrame, Format};
-use meshgaze_gaze::Handedness;
+use meshgaze_gaze::Frame;
 
 fn log() -> Option<PathBuf> {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -70,7 +70,7 @@ fn every_world_ray_matches_the_quoted_fields_and_the_head_form_agrees() {
     let text = std::fs::read_to_string(&path).unwrap();
     let rows = rows(&text);
     let world = convert(Format::TobiiProUnity, &path, &ConvertOptions::default()).unwrap();
-    assert_eq!(world.handedness, Some(Handedness::Unity));
+    assert_eq!(world.handedness, Some(Frame::UNITY));
     assert_eq!(world.recording.samples.len(), rows.len());
     let t0: f64 = rows[0]["DeviceTimeStamp"].parse().unwrap();
     let mut valid = 0;
@@ -95,7 +95,7 @@ fn every_world_ray_matches_the_quoted_fields_and_the_head_form_agrees() {
                     r.direction
                 );
                 // In meshgaze's right-handed frame: z mirrored.
-                let m = Handedness::Unity.vector(r.origin);
+                let m = Frame::UNITY.vector(r.origin);
                 assert!((m - DVec3::new(o.x, o.y, -o.z)).length() < 1e-6);
                 valid += 1;
             }

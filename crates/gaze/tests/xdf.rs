@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use glam::{DQuat, DVec3};
 use meshgaze_gaze::formats::xdf::XdfFile;
 use meshgaze_gaze::formats::{convert, ConvertOptions, EyeFrame, Format, SourceFrame};
-use meshgaze_gaze::Handedness;
+use meshgaze_gaze::Frame;
 use xdf_writer::{ch, header_xml, Ch, XdfWriter};
 
 const GAZE_HZ: f64 = 120.0;
@@ -174,7 +174,7 @@ fn gaze_pose_and_markers_give_the_hand_computed_rays_and_stimuli() {
     session(&mut w);
     let path = write(tmp.path(), "P07.xdf", &w.bytes);
     let c = convert(Format::Xdf, &path, &options()).unwrap();
-    assert_eq!(c.handedness, Some(Handedness::Right));
+    assert_eq!(c.handedness, Some(Frame::RIGHT));
     let rec = c.recording;
     assert_eq!(rec.subjects, vec!["P07"]);
     assert_eq!(rec.samples.len(), N_GAZE);
@@ -263,7 +263,7 @@ fn nearest_join_and_world_frame_and_per_eye_channels() {
         ..ConvertOptions::default()
     };
     let c = convert(Format::Xdf, &path, &o).unwrap();
-    assert_eq!(c.handedness, Some(Handedness::Unity));
+    assert_eq!(c.handedness, Some(Frame::UNITY));
     let r = c.recording.samples[0].gaze.world_ray().unwrap();
     let right = DVec3::new(0.5, 0.0, -1.0).normalize();
     let expected = (DVec3::NEG_Z + right).normalize();

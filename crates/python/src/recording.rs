@@ -7,7 +7,7 @@ use std::sync::Arc;
 use meshgaze_gaze::formats::{
     convert, ConvertOptions, Eye, EyeFrame, Format, PoseJoin, SourceFrame,
 };
-use meshgaze_gaze::{Handedness, Recording, Scene, Units};
+use meshgaze_gaze::{Frame, Recording, Scene, Units};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 
@@ -20,11 +20,11 @@ pub struct PyRecording {
     pub recording: Arc<Recording>,
     /// The world frame of a converted headset log, which the scene must share; `None` for
     /// canonical CSV, whose frame the scene declares.
-    pub handedness: Option<Handedness>,
+    pub handedness: Option<Frame>,
 }
 
 impl PyRecording {
-    pub fn new(recording: Recording, handedness: Option<Handedness>) -> PyRecording {
+    pub fn new(recording: Recording, handedness: Option<Frame>) -> PyRecording {
         PyRecording {
             recording: Arc::new(recording),
             handedness,

@@ -19,7 +19,7 @@ use std::str::FromStr;
 
 use glam::{DQuat, DVec3};
 
-use crate::{GazeError, GazeSample, Handedness, Recording, SampleGaze, Units};
+use crate::{GazeError, GazeSample, Frame, Recording, SampleGaze, Units};
 
 /// A gaze log format that meshgaze reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -171,10 +171,10 @@ pub enum SourceFrame {
 }
 
 impl SourceFrame {
-    pub(crate) fn handedness(self) -> Handedness {
+    pub(crate) fn handedness(self) -> Frame {
         match self {
-            SourceFrame::OpenXr => Handedness::Right,
-            SourceFrame::Unity => Handedness::Unity,
+            SourceFrame::OpenXr => Frame::RIGHT,
+            SourceFrame::Unity => Frame::UNITY,
         }
     }
 
@@ -299,24 +299,14 @@ impl ConvertOptions {
 #[derive(Debug, Clone)]
 pub struct Converted {
     pub recording: Recording,
-    pub handedness: Option<Handedness>,
-}
-
-impl Handedness {
-    /// The name a scene file uses for it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Handedness::Right => "right",
-            Handedness::Unity => "unity",
-        }
-    }
+    pub handedness: Option<Frame>,
 }
 
 /// A converted log (metres, in the `handedness` of its engine, if known) against the scene it
 /// is cast in: they must agree, or every ray is mirrored or scaled. `source` names the log in
 /// the message (e.g. `--gaze-format varjo`).
 pub fn check_frame(
-    handedness: Option<Handedness>,
+    handedness: Option<Frame>,
     scene: &crate::Scene,
     source: &str,
 ) -> Result<(), String> {
@@ -344,9 +334,9 @@ pub fn convert(
     path: &Path,
     options: &ConvertOptions,
 ) -> Result<Converted, GazeError> {
-    type Reader = fn(&Table, &ConvertOptions) -> Result<(Recording, Handedness), GazeError>;
-    fn unity(r: Result<Recording, GazeError>) -> Result<(Recording, Handedness), GazeError> {
-        r.map(|rec| (rec, Handedness::Unity))
+    type Reader = fn(&Table, &ConvertOptions) -> Result<(Recording, Frame), GazeError>;
+    fn unity(r: Result<Recording, GazeError>) -> Result<(Recording, Frame), GazeError> {
+        r.map(|rec| (rec, Frame::UNITY))
     }
     let reader: Reader = match format {
         Format::Canonical => {

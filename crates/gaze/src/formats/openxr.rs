@@ -6,7 +6,7 @@
 //! a pose log in the same frame.
 
 use super::{join_with_pose, one_subject, ConvertOptions, EyeFrame, SourceFrame, Table};
-use crate::{GazeError, Handedness, Ray, Recording, SampleGaze};
+use crate::{GazeError, Frame, Ray, Recording, SampleGaze};
 
 /// Meta's `OVREyeGaze` drops samples below this confidence.
 pub(super) const DEFAULT_MIN_CONFIDENCE: f64 = 0.5;
@@ -15,7 +15,7 @@ pub(super) fn read(
     table: &Table,
     o: &ConvertOptions,
     default_frame: SourceFrame,
-) -> Result<(Recording, Handedness), GazeError> {
+) -> Result<(Recording, Frame), GazeError> {
     let frame = o.source_frame.unwrap_or(default_frame);
     let space = o.required(
         o.eye_frame,

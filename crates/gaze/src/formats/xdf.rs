@@ -9,7 +9,18 @@ use std::path::{Path, PathBuf};
 use glam::{DQuat, DVec3};
 
 use super::{cyclopean, joined_rows, one_subject, ConvertOptions, Eye, EyeFrame, PoseLog};
-use crate::{GazeError, Handedness, Recording, SampleGaze, Units};
+use crate::{GazeError, Frame, Recording, SampleGaze, Units};
+
+/// A log profile's `[xdf]` section: which streams to read and, for streams whose channels are
+/// not labelled by the Gaze meta-data convention, which channel holds what.
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct XdfSelection {
+    /// The gaze stream's name (default: the only stream that looks like gaze).
+    pub gaze_stream: Option<String>,
+    /// The head-pose stream's name (default: the only other stream that looks like a pose).
+    pub pose_stream: Option<String>,
+}
 
 /// The four bytes every XDF file starts with.
 pub const MAGIC: &[u8; 4] = b"XDF:";
@@ -863,7 +874,7 @@ fn stimuli_from_markers(
 /// with DirectionX/Y/Z channels), its head pose (its own HeadX/Y/Z + HeadQX..QW channels, else
 /// the pose stream), clock offsets applied, the pose joined by timestamp, and the stimulus of
 /// each sample from the marker streams.
-pub(crate) fn read(path: &Path, o: &ConvertOptions) -> Result<(Recording, Handedness), GazeError> {
+pub(crate) fn read(path: &Path, o: &ConvertOptions) -> Result<(Recording, Frame), GazeError> {
     let file = XdfFile::load(path)?;
     let frame = o.source_frame.ok_or_else(|| {
         file.error(
