@@ -6,6 +6,7 @@ mod error;
 mod fixations;
 pub mod formats;
 mod frames;
+pub mod profile;
 mod recording;
 mod scene;
 

@@ -268,6 +268,7 @@ pub fn read_recording(
         pose_stream,
         marker_start,
         marker_end,
+        xdf: None,
     };
     let converted = py
         .detach(|| convert(format, &path, &options))

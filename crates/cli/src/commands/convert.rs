@@ -139,6 +139,7 @@ impl ConvertArgs {
             pose_stream: self.pose_stream.clone(),
             marker_start: self.marker_start.clone(),
             marker_end: self.marker_end.clone(),
+            xdf: None,
         })
     }
 }

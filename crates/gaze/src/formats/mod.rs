@@ -230,6 +230,8 @@ pub struct ConvertOptions {
     pub marker_start: String,
     /// xdf: the marker token that closes it (`end NAME`).
     pub marker_end: String,
+    /// xdf: a profile's `[xdf]` section (streams by name, channels by label or index).
+    pub xdf: Option<xdf::XdfSelection>,
 }
 
 impl Default for ConvertOptions {
@@ -250,6 +252,7 @@ impl Default for ConvertOptions {
             pose_stream: None,
             marker_start: "start".into(),
             marker_end: "end".into(),
+            xdf: None,
         }
     }
 }
@@ -300,6 +303,9 @@ impl ConvertOptions {
 pub struct Converted {
     pub recording: Recording,
     pub handedness: Option<Frame>,
+    /// What the reader noticed about the file that the self-check cannot see in the samples
+    /// (e.g. an XDF stream whose declared rate is not its measured one).
+    pub notes: Vec<String>,
 }
 
 /// A converted log (metres, in the `handedness` of its engine, if known) against the scene it
@@ -343,6 +349,7 @@ pub fn convert(
             return Recording::load(path).map(|recording| Converted {
                 recording,
                 handedness: None,
+                notes: Vec::new(),
             })
         }
         Format::TobiiProUnity => |t, o| unity(tobii_pro_unity::read(t, o)),
@@ -354,10 +361,11 @@ pub fn convert(
         Format::Pico => |t, o| unity(pico::read(t, o)),
         Format::Pupil => |t, o| unity(pupil::read(t, o)),
         Format::Xdf => {
-            let (recording, handedness) = xdf::read(path, options)?;
+            let (recording, handedness, notes) = xdf::read(path, options)?;
             return Ok(Converted {
                 recording,
                 handedness: Some(handedness),
+                notes,
             });
         }
     };
@@ -365,6 +373,7 @@ pub fn convert(
     Ok(Converted {
         recording,
         handedness: Some(handedness),
+        notes: Vec::new(),
     })
 }
 

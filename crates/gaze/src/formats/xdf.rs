@@ -874,7 +874,10 @@ fn stimuli_from_markers(
 /// with DirectionX/Y/Z channels), its head pose (its own HeadX/Y/Z + HeadQX..QW channels, else
 /// the pose stream), clock offsets applied, the pose joined by timestamp, and the stimulus of
 /// each sample from the marker streams.
-pub(crate) fn read(path: &Path, o: &ConvertOptions) -> Result<(Recording, Frame), GazeError> {
+pub(crate) fn read(
+    path: &Path,
+    o: &ConvertOptions,
+) -> Result<(Recording, Frame, Vec<String>), GazeError> {
     let file = XdfFile::load(path)?;
     let frame = o.source_frame.ok_or_else(|| {
         file.error(
@@ -951,7 +954,7 @@ pub(crate) fn read(path: &Path, o: &ConvertOptions) -> Result<(Recording, Frame)
         }
     };
     stimuli_from_markers(&file, o, &times, &mut recording)?;
-    Ok((recording, frame.handedness()))
+    Ok((recording, frame.handedness(), Vec::new()))
 }
 
 /// The frame the gaze stream's direction channels declare in `coordinate_system`, if any.
