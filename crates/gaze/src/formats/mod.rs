@@ -12,6 +12,9 @@ mod tobii_pro_unity;
 mod tobii_xr;
 mod varjo;
 pub mod xdf;
+pub mod check;
+
+pub(crate) use pico::unity_euler_rad;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -306,6 +309,27 @@ pub struct Converted {
     /// What the reader noticed about the file that the self-check cannot see in the samples
     /// (e.g. an XDF stream whose declared rate is not its measured one).
     pub notes: Vec<String>,
+    /// Invalid samples by the reason the profile found, e.g. `` `eye_valid_L` = 25 ``.
+    pub invalid_reasons: Vec<(String, u64)>,
+    /// Where the time column first runs backwards, if it does.
+    pub time_backwards: Option<String>,
+    /// The head pose of each sample whose ray is given in the world (for the self-check);
+    /// empty when the rays carry their head pose or there is none.
+    pub head_poses: Vec<(DVec3, DQuat)>,
+}
+
+impl Converted {
+    /// A conversion that noticed nothing beyond its samples.
+    pub fn plain(recording: Recording, handedness: Option<Frame>, notes: Vec<String>) -> Converted {
+        Converted {
+            recording,
+            handedness,
+            notes,
+            invalid_reasons: Vec::new(),
+            time_backwards: None,
+            head_poses: Vec::new(),
+        }
+    }
 }
 
 /// A converted log (metres, in the `handedness` of its engine, if known) against the scene it
@@ -346,11 +370,7 @@ pub fn convert(
     }
     let reader: Reader = match format {
         Format::Canonical => {
-            return Recording::load(path).map(|recording| Converted {
-                recording,
-                handedness: None,
-                notes: Vec::new(),
-            })
+            return Recording::load(path).map(|recording| Converted::plain(recording, None, Vec::new()))
         }
         Format::TobiiProUnity => |t, o| unity(tobii_pro_unity::read(t, o)),
         Format::TobiiXr => |t, o| unity(tobii_xr::read(t, o)),
@@ -362,19 +382,11 @@ pub fn convert(
         Format::Pupil => |t, o| unity(pupil::read(t, o)),
         Format::Xdf => {
             let (recording, handedness, notes) = xdf::read(path, options)?;
-            return Ok(Converted {
-                recording,
-                handedness: Some(handedness),
-                notes,
-            });
+            return Ok(Converted::plain(recording, Some(handedness), notes));
         }
     };
     let (recording, handedness) = reader(&Table::load(path, format)?, options)?;
-    Ok(Converted {
-        recording,
-        handedness: Some(handedness),
-        notes: Vec::new(),
-    })
+    Ok(Converted::plain(recording, Some(handedness), Vec::new()))
 }
 
 /// How a vector column is laid out: one quoted `"(x, y, z)"` field or one column per part.
@@ -639,7 +651,7 @@ pub(crate) fn parse_vector<const N: usize>(field: &str) -> Option<[f64; N]> {
 
 /// The cyclopean ray of two eye rays: the mean origin and the normalized sum of the unit
 /// directions (Tobii's combined ray is built this way from its two eye rays).
-pub(crate) fn cyclopean(left: (DVec3, DVec3), right: (DVec3, DVec3)) -> (DVec3, DVec3) {
+pub fn cyclopean(left: (DVec3, DVec3), right: (DVec3, DVec3)) -> (DVec3, DVec3) {
     let origin = (left.0 + right.0) * 0.5;
     let direction = (left.1.normalize_or_zero() + right.1.normalize_or_zero()).normalize_or_zero();
     (origin, direction)

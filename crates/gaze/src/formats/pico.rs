@@ -14,12 +14,16 @@ const POSE_STATUS_VALID: f64 = 52.0;
 
 /// Unity's `Quaternion.Euler(x, y, z)`: rotate by z about z, then x about x, then y about y.
 pub(crate) fn unity_euler_deg(e: DVec3) -> DQuat {
-    DQuat::from_euler(
-        EulerRot::YXZ,
-        e.y.to_radians(),
+    unity_euler_rad(DVec3::new(
         e.x.to_radians(),
+        e.y.to_radians(),
         e.z.to_radians(),
-    )
+    ))
+}
+
+/// [`unity_euler_deg`] of angles in radians.
+pub(crate) fn unity_euler_rad(e: DVec3) -> DQuat {
+    DQuat::from_euler(EulerRot::YXZ, e.y, e.x, e.z)
 }
 
 pub(super) fn read(table: &Table, o: &ConvertOptions) -> Result<Recording, GazeError> {

@@ -172,7 +172,6 @@ impl LogReader {
             .has_headers(false)
             .flexible(true)
             .delimiter(delimiter)
-            .comment(comment)
             .trim(csv::Trim::All)
             .buffer_capacity(1 << 20)
             .from_reader(rest);
@@ -216,17 +215,30 @@ impl LogReader {
     /// The next row and its 1-based line in the file; `None` at the end.
     pub fn next_row(&mut self) -> Result<Option<(&csv::ByteRecord, u64)>, GazeError> {
         let skip = self.layout.skip;
-        match self.rdr.read_byte_record(&mut self.record) {
-            Ok(false) => Ok(None),
-            Ok(true) => {
-                let line = self.record.position().map_or(0, |p| p.line()) + skip;
-                Ok(Some((&self.record, line)))
+        loop {
+            match self.rdr.read_byte_record(&mut self.record) {
+                Ok(false) => return Ok(None),
+                // Comment lines are skipped here, not by the CSV reader, so that line numbers
+                // keep counting them.
+                Ok(true)
+                    if self.layout.comment.is_some()
+                        && self.record.get(0).and_then(|f| f.first()).copied()
+                            == self.layout.comment =>
+                {
+                    continue
+                }
+                Ok(true) => {
+                    let line = self.record.position().map_or(0, |p| p.line()) + skip;
+                    return Ok(Some((&self.record, line)));
+                }
+                Err(e) => {
+                    return Err(GazeError::Csv {
+                        path: self.path.clone(),
+                        line: e.position().map_or(0, |p| p.line()) + skip,
+                        message: e.to_string(),
+                    })
+                }
             }
-            Err(e) => Err(GazeError::Csv {
-                path: self.path.clone(),
-                line: e.position().map_or(0, |p| p.line()) + skip,
-                message: e.to_string(),
-            }),
         }
     }
 }
