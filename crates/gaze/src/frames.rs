@@ -102,11 +102,7 @@ impl Frame {
         let left = match handedness.trim() {
             "left" => true,
             "right" => false,
-            other => {
-                return Err(format!(
-                    "handedness {other:?} is not \"left\" or \"right\""
-                ))
-            }
+            other => return Err(format!("handedness {other:?} is not \"left\" or \"right\"")),
         };
         let up = Axis::parse(up).ok_or_else(|| format!("up {up:?} is not an axis like \"+y\""))?;
         let fwd = Axis::parse(forward)
@@ -337,7 +333,12 @@ impl Serialize for Frame {
                     .name()
                 };
                 FrameDoc::Axes(AxesDoc {
-                    handedness: if self.is_left_handed() { "left" } else { "right" }.into(),
+                    handedness: if self.is_left_handed() {
+                        "left"
+                    } else {
+                        "right"
+                    }
+                    .into(),
                     up: axis(self.up()),
                     forward: axis(self.forward()),
                 })
@@ -458,13 +459,19 @@ mod tests {
         }
         let s: S = toml::from_str("f = \"unreal\"").unwrap();
         assert_eq!(s.f, Frame::preset("unreal").unwrap());
-        let s: S =
-            toml::from_str("f = { handedness = \"right\", up = \"-y\", forward = \"+z\" }").unwrap();
+        let s: S = toml::from_str("f = { handedness = \"right\", up = \"-y\", forward = \"+z\" }")
+            .unwrap();
         assert_eq!(s.f.vector(DVec3::Y), DVec3::NEG_Y);
         let back: S = toml::from_str(&toml::to_string(&s).unwrap()).unwrap();
         assert_eq!(back.f, s.f);
-        let e = toml::from_str::<S>("f = \"unreall\"").err().unwrap().to_string();
-        assert!(e.contains("did not match") || e.contains("unknown frame"), "{e}");
+        let e = toml::from_str::<S>("f = \"unreall\"")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("did not match") || e.contains("unknown frame"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
-use crate::{GazeError, Frame, Ray, Units};
+use crate::{Frame, GazeError, Ray, Units};
 
 /// Which axis of the mesh file points up in the world.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

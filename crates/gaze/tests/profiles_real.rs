@@ -41,7 +41,11 @@ fn identity_pose_log(path: &Path, delimiter: char, column: &str, dir: &Path) -> 
     let i = header.iter().position(|h| h.trim() == column).unwrap();
     let out = dir.join("pose.csv");
     let mut f = std::fs::File::create(&out).unwrap();
-    writeln!(f, "timestamp,position_x,position_y,position_z,rotation_x,rotation_y,rotation_z,rotation_w").unwrap();
+    writeln!(
+        f,
+        "timestamp,position_x,position_y,position_z,rotation_x,rotation_y,rotation_z,rotation_w"
+    )
+    .unwrap();
     for line in lines.filter(|l| !l.trim().is_empty()) {
         let t = line.split(delimiter).nth(i).unwrap().trim();
         writeln!(f, "{t},0,1.6,0,0,0,0,1").unwrap();
@@ -65,7 +69,11 @@ fn vive_pro_eye_sranipal_logger() {
     assert!((c.rate_hz.unwrap() - 125.0).abs() < 10.0, "{:?}", c.rate_hz);
     let repeated = c.repeated_head_poses.unwrap();
     assert!(repeated > 0.15 && repeated < 0.35, "{repeated}");
-    assert!(c.invalid.iter().any(|r| r.reason.contains("eye_valid_")), "{:?}", c.invalid);
+    assert!(
+        c.invalid.iter().any(|r| r.reason.contains("eye_valid_")),
+        "{:?}",
+        c.invalid
+    );
     assert!(c.warnings.is_empty(), "{:?}", c.warnings);
 }
 
@@ -75,7 +83,9 @@ fn header_only_sranipal_file_is_a_clear_error() {
         return;
     };
     let profile = builtin::detect(&p).unwrap();
-    let e = read(&profile, &p, &ConvertOptions::default()).unwrap_err().to_string();
+    let e = read(&profile, &p, &ConvertOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("header but no rows"), "{e}");
 }
 
@@ -94,12 +104,16 @@ fn pico_neo_3_logger() {
 
 #[test]
 fn varjo_base_export_needs_a_pose_log() {
-    let Some(p) = public("varjo-base-export/varjobase_varjo_gaze_output_2021-06-21_17-14-49-439.csv") else {
+    let Some(p) =
+        public("varjo-base-export/varjobase_varjo_gaze_output_2021-06-21_17-14-49-439.csv")
+    else {
         return;
     };
     let profile = builtin::detect(&p).unwrap();
     assert_eq!(profile.name, "varjo-base");
-    let e = read(&profile, &p, &ConvertOptions::default()).unwrap_err().to_string();
+    let e = read(&profile, &p, &ConvertOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("--pose"), "{e}");
     let dir = tempfile::tempdir().unwrap();
     let pose = identity_pose_log(&p, ',', "raw_timestamp", dir.path());
@@ -119,7 +133,9 @@ fn pupil_player_export_needs_a_pose_log() {
     };
     let profile = builtin::detect(&p).unwrap();
     assert_eq!(profile.name, "pupil-player");
-    let e = read(&profile, &p, &ConvertOptions::default()).unwrap_err().to_string();
+    let e = read(&profile, &p, &ConvertOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("--pose"), "{e}");
     let dir = tempfile::tempdir().unwrap();
     let pose = identity_pose_log(&p, ',', "gaze_timestamp", dir.path());

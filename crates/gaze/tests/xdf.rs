@@ -537,3 +537,183 @@ fn bad_streams_and_markers_are_errors() {
         assert!(e.contains(needle) && e.contains("\"mk\""), "{e}");
     }
 }
+
+/// A Tobii XR SDK session as the PicoNeo2Eye outlets write it, at 50 Hz but declaring 20 Hz:
+/// gaze `Timestamp, GazeRayOriginX/Y/Z, GazeRayDirectionX/Y/Z, GazeRayIsValid` (here
+/// head-relative: eye offset and direction in the head) and a pose stream `PosX, PosY, PosZ,
+/// RotW, RotX, RotY, RotZ` (W first). Sample `i`: head at (0, 1.6, 0.1 i), turned 0.1 i rad about
+/// +y; eye offset (0.03, 0, 0), direction +z; every fifth sample flagged invalid.
+fn tobii_session() -> Vec<u8> {
+    let gaze_labels = [
+        "Timestamp",
+        "GazeRayOriginX",
+        "GazeRayOriginY",
+        "GazeRayOriginZ",
+        "GazeRayDirectionX",
+        "GazeRayDirectionY",
+        "GazeRayDirectionZ",
+        "GazeRayIsValid",
+    ];
+    let pose_labels = ["PosX", "PosY", "PosZ", "RotW", "RotX", "RotY", "RotZ"];
+    let chans = |labels: &[&'static str]| -> Vec<Ch<'static>> {
+        labels.iter().map(|l| ch(l, "", "")).collect()
+    };
+    let mut w = XdfWriter::new();
+    w.stream_header(
+        1,
+        &header_xml("tobii", "Gaze", "float32", 20.0, &chans(&gaze_labels), None),
+    );
+    w.stream_header(
+        2,
+        &header_xml("hmd", "MoCap", "double64", 20.0, &chans(&pose_labels), None),
+    );
+    let t = |i: usize| 10.0 + 0.02 * i as f64;
+    let gaze: Vec<(Option<f64>, Vec<f64>)> = (0..50)
+        .map(|i| {
+            let valid = if i % 5 == 0 { 0.0 } else { 1.0 };
+            (
+                Some(t(i)),
+                vec![123.0, 0.03, 0.0, 0.0, 0.0, 0.0, 1.0, valid],
+            )
+        })
+        .collect();
+    let pose: Vec<(Option<f64>, Vec<f64>)> = (0..50)
+        .map(|i| {
+            let q = DQuat::from_rotation_y(0.1 * i as f64);
+            (
+                Some(t(i)),
+                vec![0.0, 1.6, 0.1 * i as f64, q.w, q.x, q.y, q.z],
+            )
+        })
+        .collect();
+    w.samples(1, "float32", &gaze);
+    w.samples(2, "double64", &pose);
+    w.bytes
+}
+
+#[test]
+fn tobii_xr_labels_and_a_profile_by_index_give_one_recording() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = write(tmp.path(), "tobii.xdf", &tobii_session());
+    let auto = ConvertOptions {
+        source_frame: Some(SourceFrame::Unity),
+        eye_frame: Some(EyeFrame::Head),
+        ..Default::default()
+    };
+    let a = convert(Format::Xdf, &path, &auto).unwrap();
+    assert_eq!(a.recording.samples.len(), 50);
+    for (i, s) in a.recording.samples.iter().enumerate() {
+        assert_eq!(s.valid, i % 5 != 0, "sample {i}: GazeRayIsValid");
+        let q = DQuat::from_rotation_y(0.1 * i as f64);
+        let head = DVec3::new(0.0, 1.6, 0.1 * i as f64);
+        let r = s.gaze.world_ray().unwrap();
+        assert!((r.origin - (head + q * DVec3::new(0.03, 0.0, 0.0))).length() < 1e-6);
+        assert!((r.direction - q * DVec3::Z).length() < 1e-6, "sample {i}");
+    }
+    for needle in [
+        "stream \"tobii\" declares 20 Hz but its timestamps step at 50.0 Hz: the timestamps are used",
+        "stream \"hmd\" declares 20 Hz but its timestamps step at 50.0 Hz: the timestamps are used",
+        "gaze stream \"tobii\": 50 samples over 1.0 s, timestamps stepping at 50.0 Hz",
+    ] {
+        assert!(a.notes.iter().any(|n| n.contains(needle)), "{needle}: {:?}", a.notes);
+    }
+    // The same channels by index, the W-first quaternion given in x, y, z, w order; the profile
+    // wins over --gaze-stream, --source-frame and --eye-frame.
+    let profile = |text: &str| ConvertOptions {
+        source_frame: Some(SourceFrame::OpenXr),
+        eye_frame: Some(EyeFrame::World),
+        xdf: Some(toml::from_str(text).unwrap()),
+        ..Default::default()
+    };
+    let keys = "gaze_stream = \"tobii\"\norigin = [1, 2, 3]\ndirection = [4, 5, 6]\nvalid = 7\npose_stream = \"hmd\"\nposition = [0, 1, 2]\nrotation = [4, 5, 6, 3]\nspace = \"head\"\nframe = \"unity\"";
+    let b = ConvertOptions {
+        gaze_stream: Some("nope".into()),
+        ..profile(keys)
+    };
+    let b = convert(Format::Xdf, &path, &b).unwrap();
+    assert_eq!(a.recording, b.recording);
+    assert_eq!(b.handedness, Some(Frame::UNITY));
+    // Keys that do not fit the file: each names the stream and lists its channels.
+    for (keys, needles) in [
+        (
+            "gaze_stream = \"tobii\"\norigin = [1, 2, 3]\nspace = \"world\"\nframe = \"unity\"",
+            vec!["origin is set but direction is not", "\"tobii\""],
+        ),
+        (
+            "position = [\"PosX\", \"PosY\", \"PosZ\"]\nspace = \"head\"\nframe = \"unity\"",
+            vec!["position and rotation go together"],
+        ),
+        (
+            "pose_stream = \"hmd\"\nposition = [0, 1, 2]\nrotation = [\"QX\", \"QY\", \"QZ\", \"QW\"]\nspace = \"head\"\nframe = \"unity\"",
+            vec!["[xdf] rotation", "\"hmd\"", "no channel labelled \"QX\"", "3 \"RotW\""],
+        ),
+        (
+            "valid = \"IsValid\"\nspace = \"world\"\nframe = \"unity\"",
+            vec!["[xdf] valid", "\"tobii\"", "7 \"GazeRayIsValid\""],
+        ),
+        (
+            "gaze_stream = \"eyes\"\nspace = \"world\"\nframe = \"unity\"",
+            vec!["[xdf] gaze_stream \"eyes\"", "\"tobii\"", "\"hmd\""],
+        ),
+    ] {
+        let e = convert(Format::Xdf, &path, &profile(keys))
+            .unwrap_err()
+            .to_string();
+        for n in needles {
+            assert!(e.contains(n), "{n}: {e}");
+        }
+    }
+}
+
+#[test]
+fn a_clock_reset_inside_the_gaze_stream_is_fitted_per_segment() {
+    // World rays at 10 Hz; the stream's clock restarts after 60 samples (1000 s -> 0 s), with
+    // offsets -900 s before and +106 s after: on the recorder's clock the samples run on.
+    let mut w = gaze_only(Some("world"), &[]);
+    let rows = |range: std::ops::Range<usize>, t0: f64| -> Vec<(Option<f64>, Vec<f64>)> {
+        range
+            .map(|i| {
+                (
+                    Some(t0 + 0.1 * i as f64),
+                    vec![0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 1.0],
+                )
+            })
+            .collect()
+    };
+    for k in 0..3 {
+        w.clock_offset(1, 1000.0 + 2.0 * k as f64, -900.0);
+        w.samples(1, "double64", &rows(20 * k..20 * k + 20, 1000.0));
+    }
+    for k in 0..3 {
+        w.clock_offset(1, 1.0 + 2.0 * k as f64, 106.0);
+        w.samples(1, "double64", &rows(20 * k..20 * k + 20, 0.0));
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let path = write(tmp.path(), "reset.xdf", &w.bytes);
+    let world = ConvertOptions {
+        eye_frame: Some(EyeFrame::World),
+        ..options()
+    };
+    let c = convert(Format::Xdf, &path, &world).unwrap();
+    let t: Vec<f64> = c.recording.samples.iter().map(|s| s.t).collect();
+    assert_eq!(t.len(), 120);
+    // 100 s .. 105.9 s, then 106 s ..: relative to the first sample, 0 .. 5.9 then 6 .. 11.9.
+    for (i, &ti) in t.iter().enumerate() {
+        let expected = if i < 60 {
+            0.1 * i as f64
+        } else {
+            6.0 + 0.1 * (i - 60) as f64
+        };
+        assert!(
+            (ti - expected).abs() < 1e-9,
+            "sample {i}: {ti} vs {expected}"
+        );
+    }
+    assert!(
+        c.notes
+            .iter()
+            .any(|n| n.contains("\"g\": its clock was reset 1 time(s), at sample 60")),
+        "{:?}",
+        c.notes
+    );
+}

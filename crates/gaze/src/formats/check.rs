@@ -14,6 +14,9 @@ pub const MAX_MEDIAN_GAZE_HEAD_DEG: f64 = 40.0;
 /// An eye further than this from the head's reference point is implausible.
 pub const MAX_EYE_HEAD_M: f64 = 0.20;
 
+/// A head pose's exact bits, to find repeats.
+type PoseKey = ([f64; 3], [f64; 4]);
+
 /// Median and 95th percentile.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Spread {
@@ -76,7 +79,7 @@ impl SelfCheck {
         let (mut pairs, mut repeats) = (0u64, 0u64);
         let mut angles = Vec::new();
         let mut distances = Vec::new();
-        let mut previous: Option<(u32, f64, Option<([f64; 3], [f64; 4])>)> = None;
+        let mut previous: Option<(u32, f64, Option<PoseKey>)> = None;
         for (i, s) in rec.samples.iter().enumerate() {
             let head = match &s.gaze {
                 SampleGaze::Head {
@@ -175,14 +178,20 @@ impl SelfCheck {
         if self.samples > 0 && self.usable == 0 {
             w.push("no sample is usable: check the validity condition's values ([gaze] valid) against the log's (see the reasons above)".to_string());
         }
-        if let Some(a) = self.gaze_head_angle_deg.filter(|a| a.median > MAX_MEDIAN_GAZE_HEAD_DEG) {
+        if let Some(a) = self
+            .gaze_head_angle_deg
+            .filter(|a| a.median > MAX_MEDIAN_GAZE_HEAD_DEG)
+        {
             let frame = frame.map_or_else(|| "?".into(), |f| f.name());
             w.push(format!(
                 "the gaze is a median {:.0} deg from the head's forward axis (frame {frame}); people rarely look more than ~25 deg off it. Likely cause: the gaze vectors' frame is not the head's (try [gaze] frame = \"sranipal\", \"unity\" or \"openxr\", or the other handedness), or the head rotation is read wrong (Euler order: Unity's eulerAngles is order = \"ZXY\"; quaternion columns must be listed x, y, z, w)",
                 a.median
             ));
         }
-        if let Some(d) = self.eye_head_distance_m.filter(|d| d.median > MAX_EYE_HEAD_M) {
+        if let Some(d) = self
+            .eye_head_distance_m
+            .filter(|d| d.median > MAX_EYE_HEAD_M)
+        {
             w.push(format!(
                 "the eyes are a median {:.2} m from the head's reference point (at most ~0.1 m is plausible). Likely cause: a unit ([gaze] unit = \"mm\" or \"cm\" for eye origins, [head] unit for the head position), or origins already in the world (space = \"world\")",
                 d.median
@@ -211,10 +220,16 @@ impl SelfCheck {
             s += &format!("  invalid: {} samples: {}\n", r.samples, r.reason);
         }
         if self.invalid.len() > 8 {
-            s += &format!("  invalid: ... {} more reasons (see the JSON)\n", self.invalid.len() - 8);
+            s += &format!(
+                "  invalid: ... {} more reasons (see the JSON)\n",
+                self.invalid.len() - 8
+            );
         }
         if let Some(r) = self.repeated_head_poses {
-            s += &format!("  repeated head poses: {:.1}% of consecutive samples\n", 100.0 * r);
+            s += &format!(
+                "  repeated head poses: {:.1}% of consecutive samples\n",
+                100.0 * r
+            );
         }
         if let Some(a) = self.gaze_head_angle_deg {
             s += &format!(

@@ -3,16 +3,19 @@
 //! and the shared helpers (quoted vectors, quaternions, timestamps, pose-log joins). The
 //! columns, frames and transforms of every format are in docs/formats.md.
 
+pub mod check;
 mod openxr;
 mod pico;
 mod pupil;
 mod quest_pro;
+pub(crate) mod source;
 mod sranipal;
 mod tobii_pro_unity;
 mod tobii_xr;
 mod varjo;
 pub mod xdf;
-pub mod check;
+
+pub use source::LogSource;
 
 pub(crate) use pico::unity_euler_rad;
 
@@ -22,7 +25,7 @@ use std::str::FromStr;
 
 use glam::{DQuat, DVec3};
 
-use crate::{GazeError, GazeSample, Frame, Recording, SampleGaze, Units};
+use crate::{Frame, GazeError, GazeSample, Recording, SampleGaze, Units};
 
 /// A gaze log format that meshgaze reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -370,7 +373,8 @@ pub fn convert(
     }
     let reader: Reader = match format {
         Format::Canonical => {
-            return Recording::load(path).map(|recording| Converted::plain(recording, None, Vec::new()))
+            return Recording::load(path)
+                .map(|recording| Converted::plain(recording, None, Vec::new()))
         }
         Format::TobiiProUnity => |t, o| unity(tobii_pro_unity::read(t, o)),
         Format::TobiiXr => |t, o| unity(tobii_xr::read(t, o)),

@@ -6,7 +6,7 @@
 //! a pose log in the same frame.
 
 use super::{join_with_pose, one_subject, ConvertOptions, EyeFrame, SourceFrame, Table};
-use crate::{GazeError, Frame, Ray, Recording, SampleGaze};
+use crate::{Frame, GazeError, Ray, Recording, SampleGaze};
 
 /// Meta's `OVREyeGaze` drops samples below this confidence.
 pub(super) const DEFAULT_MIN_CONFIDENCE: f64 = 0.5;

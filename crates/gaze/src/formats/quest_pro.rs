@@ -8,12 +8,9 @@
 use glam::DVec3;
 
 use super::{cyclopean, openxr, ConvertOptions, Eye, SourceFrame, Table};
-use crate::{GazeError, GazeSample, Frame, Ray, Recording, SampleGaze};
+use crate::{Frame, GazeError, GazeSample, Ray, Recording, SampleGaze};
 
-pub(super) fn read(
-    table: &Table,
-    o: &ConvertOptions,
-) -> Result<(Recording, Frame), GazeError> {
+pub(super) fn read(table: &Table, o: &ConvertOptions) -> Result<(Recording, Frame), GazeError> {
     if !table.has("ViewIndex") {
         return openxr::read(table, o, SourceFrame::Unity);
     }

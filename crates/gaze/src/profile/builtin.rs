@@ -10,22 +10,35 @@ use crate::GazeError;
 
 /// Every built-in profile: name and TOML text.
 pub const BUILTINS: [(&str, &str); 4] = [
-    ("eyedentify3d-vive", include_str!("../../profiles/eyedentify3d-vive.toml")),
-    ("eyedentify3d-pico", include_str!("../../profiles/eyedentify3d-pico.toml")),
+    (
+        "eyedentify3d-vive",
+        include_str!("../../profiles/eyedentify3d-vive.toml"),
+    ),
+    (
+        "eyedentify3d-pico",
+        include_str!("../../profiles/eyedentify3d-pico.toml"),
+    ),
     ("varjo-base", include_str!("../../profiles/varjo-base.toml")),
-    ("pupil-player", include_str!("../../profiles/pupil-player.toml")),
+    (
+        "pupil-player",
+        include_str!("../../profiles/pupil-player.toml"),
+    ),
 ];
 
 /// The built-in profile `name`, or an error listing them.
 pub fn builtin(name: &str) -> Result<Profile, GazeError> {
-    let (n, text) = BUILTINS
-        .iter()
-        .find(|(n, _)| *n == name)
-        .ok_or_else(|| GazeError::Profile {
-            path: name.to_string(),
-            line: 0,
-            message: format!("no built-in profile {name:?}; built in: {}", names().join(", ")),
-        })?;
+    let (n, text) =
+        BUILTINS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| GazeError::Profile {
+                path: name.to_string(),
+                line: 0,
+                message: format!(
+                    "no built-in profile {name:?}; built in: {}",
+                    names().join(", ")
+                ),
+            })?;
     Profile::parse(n, &format!("built-in profile {n}"), text.to_string())
 }
 
@@ -91,7 +104,10 @@ pub fn detect(path: &Path) -> Result<Profile, GazeError> {
             line: 1,
             message: format!(
                 "several built-in profiles match this header: {}; choose one with --profile",
-                many.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", ")
+                many.iter()
+                    .map(|p| p.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         }),
     }
@@ -107,7 +123,10 @@ mod tests {
             assert!(!p.columns().is_empty(), "{}", p.name);
             assert!(p.spec.description.is_some(), "{}", p.name);
         }
-        assert!(builtin("nope").unwrap_err().to_string().contains("varjo-base"));
+        assert!(builtin("nope")
+            .unwrap_err()
+            .to_string()
+            .contains("varjo-base"));
     }
 
     #[test]
@@ -118,6 +137,9 @@ mod tests {
         assert_eq!(detect(&p).unwrap().name, "pupil-player");
         std::fs::write(&p, "a,b\n1,2\n").unwrap();
         let e = detect(&p).unwrap_err().to_string();
-        assert!(e.contains("no built-in profile") && e.contains("varjo-base (missing"), "{e}");
+        assert!(
+            e.contains("no built-in profile") && e.contains("varjo-base (missing"),
+            "{e}"
+        );
     }
 }

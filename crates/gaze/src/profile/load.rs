@@ -37,15 +37,13 @@ impl Profile {
     /// Parses and checks a profile's text; `source` names it in errors.
     pub fn parse(name: &str, source: &str, text: String) -> Result<Profile, GazeError> {
         let spec: ProfileSpec = toml::from_str(&text).map_err(|e| {
-            let line = e
-                .span()
-                .map_or(0, |s| {
-                    text.as_bytes()[..s.start.min(text.len())]
-                        .iter()
-                        .filter(|&&b| b == b'\n')
-                        .count()
-                        + 1
-                });
+            let line = e.span().map_or(0, |s| {
+                text.as_bytes()[..s.start.min(text.len())]
+                    .iter()
+                    .filter(|&&b| b == b'\n')
+                    .count()
+                    + 1
+            });
             GazeError::Profile {
                 path: source.to_string(),
                 line,
@@ -153,7 +151,11 @@ impl Profile {
         let s = &self.spec;
         let g = &s.gaze;
         if s.xdf.is_none() && s.time.is_none() {
-            return Err(self.error("time", "time", "a delimited log needs [time] column and unit"));
+            return Err(self.error(
+                "time",
+                "time",
+                "a delimited log needs [time] column and unit",
+            ));
         }
         if let Some(t) = &s.time {
             if t.unit == super::spec::TimeUnit::Datetime && t.format.is_none() {
@@ -195,7 +197,11 @@ impl Profile {
             }
             if let Some(j) = &h.join {
                 if j != "interpolate" && j != "nearest" {
-                    return Err(self.error("join", "head", format!("[head] join = {j:?}: use \"interpolate\" or \"nearest\"")));
+                    return Err(self.error(
+                        "join",
+                        "head",
+                        format!("[head] join = {j:?}: use \"interpolate\" or \"nearest\""),
+                    ));
                 }
             }
             if let Some(RotationSpec::Euler(e)) = &h.rotation {
@@ -203,11 +209,19 @@ impl Profile {
                     return Err(self.error(
                         "order",
                         "head",
-                        format!("order = {:?}: three distinct axes, one of {}", e.order, EulerOrder::ALL.join(", ")),
+                        format!(
+                            "order = {:?}: three distinct axes, one of {}",
+                            e.order,
+                            EulerOrder::ALL.join(", ")
+                        ),
                     ));
                 }
                 if e.unit != "deg" && e.unit != "rad" {
-                    return Err(self.error("unit", "head", format!("Euler unit = {:?}: \"deg\" or \"rad\"", e.unit)));
+                    return Err(self.error(
+                        "unit",
+                        "head",
+                        format!("Euler unit = {:?}: \"deg\" or \"rad\"", e.unit),
+                    ));
                 }
                 self.arity(&e.euler, 3, "euler")?;
             }
@@ -215,7 +229,15 @@ impl Profile {
                 let n = match q.w.as_deref() {
                     None => 4,
                     Some("derive") => 3,
-                    Some(w) => return Err(self.error("w", "head", format!("w = {w:?}: the only value is \"derive\" (w dropped by the logger)"))),
+                    Some(w) => {
+                        return Err(self.error(
+                            "w",
+                            "head",
+                            format!(
+                                "w = {w:?}: the only value is \"derive\" (w dropped by the logger)"
+                            ),
+                        ))
+                    }
                 };
                 self.arity(&q.quaternion, n, "quaternion")?;
             }
@@ -237,19 +259,35 @@ impl Profile {
         let eyes = g.left.is_some() || g.right.is_some();
         let own = g.direction.is_some() || g.point.is_some();
         if eyes && own {
-            return Err(self.error("direction", "gaze", "[gaze] has its own ray and [gaze.left]/[gaze.right]: give one or the other"));
+            return Err(self.error(
+                "direction",
+                "gaze",
+                "[gaze] has its own ray and [gaze.left]/[gaze.right]: give one or the other",
+            ));
         }
         if !eyes && !own {
-            return Err(self.error("direction", "gaze", "[gaze] needs direction, point, or [gaze.left] and [gaze.right]"));
+            return Err(self.error(
+                "direction",
+                "gaze",
+                "[gaze] needs direction, point, or [gaze.left] and [gaze.right]",
+            ));
         }
         if !eyes && g.combine.is_some() {
-            return Err(self.error("combine", "gaze", "combine needs [gaze.left] and [gaze.right]"));
+            return Err(self.error(
+                "combine",
+                "gaze",
+                "combine needs [gaze.left] and [gaze.right]",
+            ));
         }
         if eyes {
             let need_both = !matches!(g.combine, Some(Combine::Left | Combine::Right));
             let need = |side: &Option<RaySpec>| side.is_some() || !need_both;
             if !need(&g.left) || !need(&g.right) {
-                return Err(self.error("combine", "gaze", "combine = \"cyclopean\" or \"both\" needs both [gaze.left] and [gaze.right]"));
+                return Err(self.error(
+                    "combine",
+                    "gaze",
+                    "combine = \"cyclopean\" or \"both\" needs both [gaze.left] and [gaze.right]",
+                ));
             }
             for (side, r) in [("gaze.left", &g.left), ("gaze.right", &g.right)] {
                 if let Some(r) = r {
@@ -261,18 +299,34 @@ impl Profile {
         }
         let world_origin = s.head.is_some() || g.origin.is_some() || eyes;
         if g.space == GazeSpace::World && !world_origin {
-            return Err(self.error("origin", "gaze", "world-space gaze needs origin (or a [head] whose position is the origin)"));
+            return Err(self.error(
+                "origin",
+                "gaze",
+                "world-space gaze needs origin (or a [head] whose position is the origin)",
+            ));
         }
         Ok(())
     }
 
     fn check_ray(&self, r: &RaySpec, section: &str) -> Result<(), GazeError> {
         match (&r.direction, &r.point) {
-            (Some(_), Some(_)) => Err(self.error("point", section, format!("[{section}] gives direction and point: one of them"))),
-            (None, None) => Err(self.error("direction", section, format!("[{section}] needs direction or point"))),
+            (Some(_), Some(_)) => Err(self.error(
+                "point",
+                section,
+                format!("[{section}] gives direction and point: one of them"),
+            )),
+            (None, None) => Err(self.error(
+                "direction",
+                section,
+                format!("[{section}] needs direction or point"),
+            )),
             (Some(DirectionSpec::Rotation(q)), None) => {
                 if signed_axis(&q.forward).is_none() {
-                    return Err(self.error("forward", section, format!("forward = {:?}: a signed axis such as \"+z\"", q.forward)));
+                    return Err(self.error(
+                        "forward",
+                        section,
+                        format!("forward = {:?}: a signed axis such as \"+z\"", q.forward),
+                    ));
                 }
                 self.arity(&q.quaternion, 4, "quaternion")
             }
@@ -290,7 +344,10 @@ impl Profile {
             Columns::Split(v) if v.len() != n => Err(self.error(
                 key,
                 "",
-                format!("{key} lists {} columns; it takes {n} (or one packed column)", v.len()),
+                format!(
+                    "{key} lists {} columns; it takes {n} (or one packed column)",
+                    v.len()
+                ),
             )),
             _ => Ok(()),
         }
@@ -320,7 +377,10 @@ mod tests {
     #[test]
     fn errors_name_the_profile_line() {
         let e = err(&OK.replace("space", "spaec"));
-        assert!(e.starts_with("p.toml: line 5:") && e.contains("spaec"), "{e}");
+        assert!(
+            e.starts_with("p.toml: line 5:") && e.contains("spaec"),
+            "{e}"
+        );
         let e = err(&OK.replace("direction = \"dir\"\n", ""));
         assert!(e.contains("line 4") && e.contains("needs direction"), "{e}");
         let e = err(&OK.replace("frame = \"unity\"\n", ""));
@@ -328,7 +388,10 @@ mod tests {
         let e = err(&OK.replace("\"oz\"]", "\"oz\", \"ow\"]"));
         assert!(e.contains("line 7") && e.contains("takes 3"), "{e}");
         let e = err(&format!("{OK}[head]\nframe = \"unity\"\nrotation = {{ euler = [\"a\", \"b\", \"c\"], order = \"ZZY\", unit = \"deg\" }}\n"));
-        assert!(e.contains("line 11") && e.contains("three distinct axes"), "{e}");
+        assert!(
+            e.contains("line 11") && e.contains("three distinct axes"),
+            "{e}"
+        );
         let e = err("[time]\ncolumn = \"t\"\nunit = \"minutes\"\n");
         assert!(e.contains("line 3"), "{e}");
     }

@@ -172,14 +172,18 @@ impl Resolver<'_> {
 
     pub fn ray(&self, r: &RaySpec) -> Result<RaySrc, GazeError> {
         let direction = match (&r.direction, &r.point) {
-            (Some(DirectionSpec::Vector(v)), _) => DirSrc::Vector(self.vector(v, 3, "direction")?),
+            (Some(DirectionSpec::Vector(v)), _) => {
+                DirSrc::Vector(self.vector(v, 3, "direction")?)
+            }
             (Some(DirectionSpec::Rotation(q)), _) => DirSrc::Rotation {
                 quat: self.vector(&q.quaternion, 4, "quaternion")?,
                 forward: signed_axis(&q.forward).unwrap_or(glam::DVec3::Z),
             },
             (None, Some(p)) => DirSrc::Point(self.vector(p, 3, "point")?),
             (None, None) => {
-                return Err(self.profile.error("direction", "gaze", "needs direction or point"))
+                return Err(self
+                    .profile
+                    .error("direction", "gaze", "needs direction or point"))
             }
         };
         Ok(RaySrc {
@@ -203,7 +207,12 @@ impl Resolver<'_> {
 
     fn test(&self, c: &Condition) -> Result<Test, GazeError> {
         let field = self.column(&c.column, "valid")?;
-        let given = [c.equals.is_some(), c.truthy.is_some(), c.min.is_some(), c.all_bits.is_some()];
+        let given = [
+            c.equals.is_some(),
+            c.truthy.is_some(),
+            c.min.is_some(),
+            c.all_bits.is_some(),
+        ];
         if given.iter().filter(|&&g| g).count() != 1 {
             return Err(GazeError::Profile {
                 path: self.profile.source.clone(),
@@ -227,7 +236,9 @@ impl Resolver<'_> {
                         return Err(GazeError::Profile {
                             path: self.profile.source.clone(),
                             line: field.line,
-                            message: format!("equals = [...] holds numbers or strings, not {other}"),
+                            message: format!(
+                                "equals = [...] holds numbers or strings, not {other}"
+                            ),
                         })
                     }
                 }
@@ -333,7 +344,12 @@ impl Resolver<'_> {
     }
 
     /// The first failed test's reason, or `None` when all pass.
-    pub fn failed(&self, rec: &csv::ByteRecord, line: u64, tests: &[Test]) -> Result<Option<String>, Miss> {
+    pub fn failed(
+        &self,
+        rec: &csv::ByteRecord,
+        line: u64,
+        tests: &[Test],
+    ) -> Result<Option<String>, Miss> {
         for t in tests {
             let raw = self.text(rec, t.field)?;
             let text = String::from_utf8_lossy(raw);
@@ -342,8 +358,7 @@ impl Resolver<'_> {
             let ok = match &t.kind {
                 TestKind::Equals(nums, texts) => {
                     texts.iter().any(|s| s == text)
-                        || parse_number(raw, self.decimal_comma)
-                            .is_some_and(|v| nums.contains(&v))
+                        || parse_number(raw, self.decimal_comma).is_some_and(|v| nums.contains(&v))
                 }
                 TestKind::Truthy(words) => words.iter().any(|w| w == text),
                 TestKind::Min(m) => {

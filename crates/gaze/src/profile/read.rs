@@ -19,9 +19,18 @@ use crate::{Frame, GazeError, GazeSample, Ray, Recording, SampleGaze};
 /// Reads `path` through `profile`. XDF files (by their magic, or a profile with `[xdf]`) go to
 /// the XDF reader with the profile's stream selection.
 pub fn read(profile: &Profile, path: &Path, o: &ConvertOptions) -> Result<Converted, GazeError> {
-    if profile.spec.xdf.is_some() || is_xdf(path) {
+    if profile.spec.xdf.is_some() || crate::formats::source::is_xdf(path) {
+        let mut selection = profile.spec.xdf.clone().unwrap_or_default();
+        // The [gaze] frame and space apply to the XDF gaze stream unless [xdf] says otherwise.
+        selection.frame = selection.frame.or(profile.spec.gaze.frame);
+        if selection.space.is_none() {
+            selection.space = Some(match profile.spec.gaze.space {
+                GazeSpace::Head => crate::formats::xdf::Space::Head,
+                GazeSpace::World => crate::formats::xdf::Space::World,
+            });
+        }
         let o = ConvertOptions {
-            xdf: Some(profile.spec.xdf.clone().unwrap_or_default()),
+            xdf: Some(selection),
             ..o.clone()
         };
         return crate::formats::convert(crate::formats::Format::Xdf, path, &o);
@@ -52,7 +61,11 @@ pub fn read(profile: &Profile, path: &Path, o: &ConvertOptions) -> Result<Conver
         profile.name,
         profile.source,
         super::table::delimiter_name(log.layout.delimiter),
-        if log.layout.detected { " (detected)" } else { "" }
+        if log.layout.detected {
+            " (detected)"
+        } else {
+            ""
+        }
     )];
     if let Some(b) = &state.backwards {
         notes.push(b.clone());
@@ -65,16 +78,6 @@ pub fn read(profile: &Profile, path: &Path, o: &ConvertOptions) -> Result<Conver
         time_backwards: state.backwards,
         head_poses: state.head_poses,
     })
-}
-
-/// Whether the file starts with XDF's magic.
-fn is_xdf(path: &Path) -> bool {
-    use std::io::Read;
-    let mut magic = [0u8; 4];
-    std::fs::File::open(path)
-        .and_then(|mut f| f.read_exact(&mut magic))
-        .is_ok()
-        && &magic == crate::formats::xdf::MAGIC
 }
 
 /// A `Miss` outside the ray reads is always a located error.
@@ -122,6 +125,9 @@ impl Clock {
 
 /// A sample of a row: why it is invalid, its gaze, and the head pose of a world-space ray.
 type Emitted = (Option<String>, SampleGaze, Option<(DVec3, DQuat)>);
+
+/// A row's head pose (position, rotation), or why it has none.
+type HeadPose = Result<(DVec3, DQuat), String>;
 
 /// Where the head pose comes from.
 enum HeadSrc {
@@ -199,16 +205,17 @@ impl Plan {
             .time
             .as_ref()
             .ok_or_else(|| p.error("time", "time", "a delimited log needs [time]"))?;
-        let name = |n: &Option<super::spec::NameSource>, key: &str| -> Result<Option<Name>, GazeError> {
-            Ok(match n {
-                Some(n) => match (&n.column, &n.value) {
-                    (Some(c), _) => Some(Name::Column(r.column(c, key)?)),
-                    (None, Some(v)) => Some(Name::Value(v.clone())),
-                    (None, None) => None,
-                },
-                None => None,
-            })
-        };
+        let name =
+            |n: &Option<super::spec::NameSource>, key: &str| -> Result<Option<Name>, GazeError> {
+                Ok(match n {
+                    Some(n) => match (&n.column, &n.value) {
+                        (Some(c), _) => Some(Name::Column(r.column(c, key)?)),
+                        (None, Some(v)) => Some(Name::Value(v.clone())),
+                        (None, None) => None,
+                    },
+                    None => None,
+                })
+            };
         let subject = match (&o.subject, name(&s.subject, "subject")?) {
             (Some(v), _) => Name::Value(v.clone()),
             (None, Some(n)) => n,
@@ -446,7 +453,7 @@ impl Plan {
         rec: &csv::ByteRecord,
         line: u64,
         clock: Option<Clock>,
-    ) -> Result<Option<Result<(DVec3, DQuat), String>>, Miss> {
+    ) -> Result<Option<HeadPose>, Miss> {
         Ok(match &self.head {
             HeadSrc::None => None,
             HeadSrc::Columns {
@@ -472,9 +479,10 @@ impl Plan {
                 tolerance_s,
             } => {
                 let t = clock.map_or(f64::NAN, |c| c.f() * self.scale);
-                Some(log.at(t, *join, *tolerance_s).ok_or_else(|| {
-                    format!("no --pose sample within {} ms", tolerance_s * 1e3)
-                }))
+                Some(
+                    log.at(t, *join, *tolerance_s)
+                        .ok_or_else(|| format!("no --pose sample within {} ms", tolerance_s * 1e3)),
+                )
             }
         })
     }
@@ -517,8 +525,14 @@ impl Plan {
                 combine,
                 one_eye,
             } => {
-                let l = left.as_ref().map(|e| self.eye(r, rec, line, e)).transpose()?;
-                let rt = right.as_ref().map(|e| self.eye(r, rec, line, e)).transpose()?;
+                let l = left
+                    .as_ref()
+                    .map(|e| self.eye(r, rec, line, e))
+                    .transpose()?;
+                let rt = right
+                    .as_ref()
+                    .map(|e| self.eye(r, rec, line, e))
+                    .transpose()?;
                 match (combine, l, rt) {
                     (Combine::Left, Some(l), _) => vec![l],
                     (Combine::Right, _, Some(rt)) => vec![rt],
@@ -567,7 +581,14 @@ impl Plan {
                             HeadSrc::None => None,
                             _ => Some((hp, hq)),
                         };
-                        (why, SampleGaze::World(Ray { origin, direction: f(direction) }), pose)
+                        (
+                            why,
+                            SampleGaze::World(Ray {
+                                origin,
+                                direction: f(direction),
+                            }),
+                            pose,
+                        )
                     }
                 }
             })

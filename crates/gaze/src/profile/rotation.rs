@@ -114,7 +114,8 @@ mod tests {
         let zxy = EulerOrder::parse("ZXY").unwrap();
         assert_eq!(zxy, EulerOrder::UNITY);
         // Unity's fast path equals the generic product y * x * z.
-        let generic = DQuat::from_rotation_y(a.y) * DQuat::from_rotation_x(a.x) * DQuat::from_rotation_z(a.z);
+        let generic =
+            DQuat::from_rotation_y(a.y) * DQuat::from_rotation_x(a.x) * DQuat::from_rotation_z(a.z);
         assert!(zxy.quat(a).dot(generic).abs() > 1.0 - 1e-12);
         // XYZ: x first, so a vector on x is untouched by it and then turned by y and z.
         let xyz = EulerOrder::parse("xyz").unwrap();
@@ -134,8 +135,13 @@ mod tests {
         assert!((d.w - q.w).abs() < 1e-12);
         assert!(derive_w(DVec3::new(0.9, 0.9, 0.0)).is_err());
         assert!(derive_w(DVec3::NAN).unwrap().w.is_nan());
-        assert_eq!(check_unit(DQuat::from_xyzw(0.0, 0.0, 0.0, 0.0)), QuatCheck::Zero);
-        assert!(matches!(check_unit(DQuat::from_xyzw(0.0, 0.0, 0.0, 2.0)), QuatCheck::NotUnit(n) if n == 2.0));
+        assert_eq!(
+            check_unit(DQuat::from_xyzw(0.0, 0.0, 0.0, 0.0)),
+            QuatCheck::Zero
+        );
+        assert!(
+            matches!(check_unit(DQuat::from_xyzw(0.0, 0.0, 0.0, 2.0)), QuatCheck::NotUnit(n) if n == 2.0)
+        );
         assert_eq!(signed_axis("-z"), Some(DVec3::NEG_Z));
         assert_eq!(signed_axis("+q"), None);
     }

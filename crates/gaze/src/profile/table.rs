@@ -52,7 +52,9 @@ fn one_char(key: &str, value: &str) -> Result<u8, String> {
     };
     match v.as_bytes() {
         [b] if b.is_ascii() => Ok(*b),
-        _ => Err(format!("[table] {key} = {value:?} must be one ASCII character")),
+        _ => Err(format!(
+            "[table] {key} = {value:?} must be one ASCII character"
+        )),
     }
 }
 
@@ -118,10 +120,12 @@ impl LogReader {
         let mut line_no = 0u64;
         loop {
             line.clear();
-            let n = buf.read_until(b'\n', &mut line).map_err(|source| GazeError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
+            let n = buf
+                .read_until(b'\n', &mut line)
+                .map_err(|source| GazeError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                })?;
             if n == 0 {
                 return Err(err(
                     line_no,
