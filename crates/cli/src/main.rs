@@ -33,9 +33,11 @@ enum Command {
     /// A dataset manifest to one folder and one training export per item and a dataset
     /// index; resumable, and shards may run at once into one folder.
     Batch(commands::batch::Args),
-    /// Convert an eye-tracker log (Tobii, SRanipal, Varjo, OpenXR, Quest Pro, Pico, Pupil) to
-    /// canonical CSV.
+    /// Convert an eye-tracker log (a vendor format, or a lab's own logger through a log
+    /// profile) to canonical CSV, with a self-check of what was read.
     Convert(commands::convert::Args),
+    /// Look at a log never seen before and draft a log profile for it.
+    Inspect(commands::inspect::Args),
     /// The set-up of a recording at a glance: mesh in the world, eyes, rays and hits as PLY
     /// and PNG, with the alignment report.
     Align(commands::align::Args),
@@ -88,6 +90,7 @@ fn main() -> ExitCode {
         Command::Sample(a) => commands::sample::run(a),
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Convert(a) => commands::convert::run(a),
+        Command::Inspect(a) => commands::inspect::run(a),
         Command::Align(a) => commands::align::run(a),
         Command::Diffuse(a) => commands::diffuse::run(a),
         Command::Eval(a) => commands::eval::run(a),

@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use meshgaze_gaze::formats::check::SelfCheck;
-use meshgaze_gaze::formats::ConvertOptions;
+use meshgaze_gaze::formats::{ConvertOptions, LogSource};
 use meshgaze_gaze::profile::{builtin, read};
 
 fn public(rel: &str) -> Option<PathBuf> {
@@ -23,12 +23,17 @@ fn public(rel: &str) -> Option<PathBuf> {
     }
 }
 
-/// Detects the profile, converts, and returns the self-check.
+/// Converts with the reader detected from the header (as `meshgaze convert --in LOG` does),
+/// which must be the built-in profile `expect_profile`; returns the self-check.
 fn convert(path: &Path, expect_profile: &str, o: &ConvertOptions) -> SelfCheck {
-    let profile = builtin::detect(path).unwrap();
-    assert_eq!(profile.name, expect_profile);
-    let c = read(&profile, path, o).unwrap();
-    let check = SelfCheck::of(&c, &format!("profile {}", profile.name));
+    let (_, check) = LogSource::Detect.read(path, o).unwrap();
+    assert!(
+        check
+            .source
+            .starts_with(&format!("--profile {expect_profile} (detected")),
+        "{}",
+        check.source
+    );
     eprintln!("{}", check.report());
     check
 }

@@ -97,7 +97,7 @@ pub fn run(args: Args) -> Result<()> {
     let caster = Caster::new(mesh);
     let (_, summary, _) = cast(&inputs, &caster, &params);
     println!("{}", sample::describe(&summary));
-    super::alignment::report(&summary, a.strict)?;
+    super::alignment::report(&summary, a.gaze_format.strict)?;
     let diagonal = mesh.aabb_diagonal() as f64;
     let frame_yaw_deg = 0.0;
     let pose = inputs.scene.pose(frame_yaw_deg, diagonal);

@@ -1,14 +1,17 @@
-//! `meshgaze convert`: an eye-tracker log (Tobii, SRanipal, Varjo, OpenXR, Quest Pro, Pico,
-//! Pupil) to canonical CSV, and the `--gaze-format` flags with which `sample` and `run` read
-//! such a log directly. The formats live in `meshgaze_gaze::formats` (docs/formats.md).
+//! `meshgaze convert`: an eye-tracker log (a vendor format, or a lab's own logger described by
+//! a log profile) to canonical CSV with its self-check, and the `--gaze-format` /
+//! `--gaze-profile` flags with which `sample`, `run` and `align` read such a log directly. The
+//! readers live in `meshgaze_gaze::formats` and `meshgaze_gaze::profile` (docs/formats.md).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
+use meshgaze_gaze::formats::check::SelfCheck;
 use meshgaze_gaze::formats::{
-    convert, ConvertOptions, Converted, Eye, EyeFrame, Format, PoseJoin, SourceFrame,
+    ConvertOptions, Converted, Eye, EyeFrame, Format, LogSource, PoseJoin, SourceFrame,
 };
+use meshgaze_gaze::profile::builtin;
 use meshgaze_gaze::{Recording, Scene, Units};
 
 #[derive(ValueEnum, Clone, Copy, Debug)]
@@ -148,13 +151,24 @@ fn parse_format(s: &str) -> Result<Format, String> {
     s.parse()
 }
 
-/// `--gaze-format` and its conversion flags, for commands that read a recording.
+/// `--gaze-format` / `--gaze-profile` and the conversion flags, for commands that read a
+/// recording.
 #[derive(clap::Args, Debug, Clone)]
 pub struct GazeFormatArgs {
     /// Format of the --gaze file: canonical, tobii-pro-unity, tobii-xr, sranipal, varjo, openxr,
     /// quest-pro, pico, pupil or xdf (docs/formats.md).
     #[arg(long, value_name = "FORMAT", default_value = "canonical", value_parser = parse_format)]
     pub gaze_format: Format,
+    /// Read the --gaze file with a log profile (a TOML file, or a built-in name: see `meshgaze
+    /// convert --list-profiles`) instead of --gaze-format.
+    #[arg(long, value_name = "PROFILE", conflicts_with = "gaze_format")]
+    pub gaze_profile: Option<String>,
+    /// Turn warnings into an error, non-zero exit and nothing written: the self-check of a
+    /// converted log (gaze far from the head's forward axis, eyes far from the head, time
+    /// running backwards) and the alignment report (rays missing the mesh, observers inside
+    /// it, ...).
+    #[arg(long)]
+    pub strict: bool,
     /// Cast only the samples of this stimulus (`stimulus` column or XDF trial markers), with
     /// its `[stimuli.NAME]` scene section.
     #[arg(long, value_name = "NAME")]
@@ -164,90 +178,144 @@ pub struct GazeFormatArgs {
 }
 
 impl GazeFormatArgs {
-    /// Reads the recording at `gaze` in its format. A converted log is in metres in its
-    /// engine's frame; a scene that declares another handedness or millimetres is an error.
+    /// Reads the recording at `gaze` in its format or profile, printing the self-check of a
+    /// conversion to stderr. A converted log is in metres in its engine's frame; a scene that
+    /// declares another frame or millimetres is an error.
     pub fn load(&self, gaze: &Path, scene: &Scene) -> Result<Recording> {
-        if self.gaze_format == Format::Canonical {
-            return Ok(Recording::load(gaze)?);
-        }
-        let converted = convert(self.gaze_format, gaze, &self.convert.options()?)?;
-        check_scene(self.gaze_format, &converted, scene)?;
+        let source = match (&self.gaze_profile, self.gaze_format) {
+            (None, Format::Canonical) => return Ok(Recording::load(gaze)?),
+            (Some(p), _) => LogSource::choose(None, Some(p))?,
+            (None, f) => LogSource::Format(f),
+        };
+        let (converted, check) =
+            source.read_checked(gaze, &self.convert.options()?, self.strict)?;
+        eprint!("{}", check.report());
+        check_scene(&check.source, &converted, scene)?;
         Ok(converted.recording)
     }
 }
 
 /// A converted log's frame against the scene's: they must agree, or every ray is mirrored.
-fn check_scene(format: Format, converted: &Converted, scene: &Scene) -> Result<()> {
-    meshgaze_gaze::formats::check_frame(
-        converted.handedness,
-        scene,
-        &format!("--gaze-format {format}"),
-    )
-    .map_err(anyhow::Error::msg)
+fn check_scene(source: &str, converted: &Converted, scene: &Scene) -> Result<()> {
+    meshgaze_gaze::formats::check_frame(converted.handedness, scene, source)
+        .map_err(anyhow::Error::msg)
 }
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Format of the log.
+    /// Format of the log (a code adapter); without it and --profile, the built-in profile or
+    /// format whose columns the header holds is used.
     #[arg(long, value_name = "FORMAT", value_parser = parse_format)]
-    pub from: Format,
+    pub from: Option<Format>,
+    /// A log profile: a TOML file describing a lab's own logger, or a built-in name
+    /// (docs/formats.md, "Log profiles").
+    #[arg(long, value_name = "PROFILE", conflicts_with = "from")]
+    pub profile: Option<String>,
+    /// List the built-in profiles and exit.
+    #[arg(long, exclusive = true)]
+    pub list_profiles: bool,
+    /// Print a built-in profile's TOML (a start for your own) and exit.
+    #[arg(long, value_name = "NAME", exclusive = true)]
+    pub show_profile: Option<String>,
+    /// Make the self-check's warnings (gaze far from the head's forward axis, eyes far from the
+    /// head, time running backwards) an error that writes nothing.
+    #[arg(long)]
+    pub strict: bool,
     /// The log(s) to convert; several logs (one per participant, each named by its file stem
     /// unless --subject is given for a single log) become one canonical CSV.
-    #[arg(long = "in", value_name = "LOG", num_args = 1.., required = true)]
+    #[arg(long = "in", value_name = "LOG", num_args = 1.., required_unless_present_any = ["list_profiles", "show_profile"])]
     pub input: Vec<PathBuf>,
     #[command(flatten)]
     pub convert: ConvertArgs,
-    /// Canonical CSV to write (atomically: a temporary file renamed into place).
-    #[arg(long)]
-    pub out: PathBuf,
+    /// Canonical CSV to write (atomically: a temporary file renamed into place), with its
+    /// self-check beside it as OUT.check.json.
+    #[arg(long, required_unless_present_any = ["list_profiles", "show_profile"])]
+    pub out: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<()> {
+    if args.list_profiles {
+        for p in builtin::all()? {
+            println!("{:<20} {}", p.name, p.spec.description.unwrap_or_default());
+        }
+        return Ok(());
+    }
+    if let Some(name) = &args.show_profile {
+        print!("{}", builtin::builtin(name)?.text);
+        return Ok(());
+    }
+    let out = args.out.clone().context("--out is required")?;
     if args.input.len() > 1 && args.convert.subject.is_some() {
         bail!("--subject names the subject of one log; with several --in logs each is named by its file stem");
     }
     let options = args.convert.options()?;
-    let mut logs = args.input.iter();
-    let first = logs.next().context("--in needs a log")?;
-    let mut converted = convert(args.from, first, &options)?;
-    for log in logs {
-        let next = convert(args.from, log, &options)?;
-        if next.handedness != converted.handedness {
-            bail!(
-                "{}: its rays are in another frame than {}'s; convert them separately",
-                log.display(),
-                first.display()
-            );
+    let source = LogSource::choose(args.from, args.profile.as_deref())?;
+    // === Read and check every log; nothing is written unless all pass
+    let mut converted: Option<Converted> = None;
+    let mut checks: Vec<(PathBuf, SelfCheck)> = Vec::new();
+    for log in &args.input {
+        let (next, check) = source.read_checked(log, &options, args.strict)?;
+        print!("{}: {}", log.display(), check.report());
+        match &mut converted {
+            None => converted = Some(next),
+            Some(c) => {
+                if next.handedness != c.handedness {
+                    bail!(
+                        "{}: its rays are in another frame than {}'s; convert them separately",
+                        log.display(),
+                        args.input[0].display()
+                    );
+                }
+                c.recording.append(next.recording);
+            }
         }
-        converted.recording.append(next.recording);
+        checks.push((log.clone(), check));
     }
+    let converted = converted.context("--in needs a log")?;
+    // === Write the canonical CSV and its self-check
     let mut text = Vec::new();
     if let Some(h) = converted.handedness {
         use std::io::Write;
         writeln!(
             text,
-            "# meshgaze convert --from {}: {} frame, metres; use handedness = \"{}\" and units = \"m\" in the scene",
-            args.from,
+            "# meshgaze convert {}: {} frame, metres; use handedness = {} and units = \"m\" in the scene",
+            checks[0].1.source.split(" (").next().unwrap_or_default(),
             h.name(),
-            h.name()
+            toml_frame(h)
         )?;
     }
     converted.recording.write_csv(&mut text)?;
-    meshgaze_export::write_atomic(&args.out, &text)?;
+    let report = serde_json::json!({
+        "logs": checks
+            .iter()
+            .map(|(log, check)| serde_json::json!({ "log": log, "check": check }))
+            .collect::<Vec<_>>(),
+    });
+    let check_path = PathBuf::from(format!("{}.check.json", out.display()));
+    meshgaze_export::write_atomic(
+        &check_path,
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    meshgaze_export::write_atomic(&out, &text)?;
     let skipped = converted.recording.skip_counts();
-    let from = match args.input.len() {
-        1 => first.display().to_string(),
-        n => format!("{n} logs"),
-    };
     println!(
-        "{from}: {} samples of {} subject(s) ({} to be skipped: {} invalid, {} NaN, {} zero-direction); wrote {}",
+        "{} samples of {} subject(s) ({} to be skipped: {} invalid, {} NaN, {} zero-direction); wrote {} and {}",
         converted.recording.samples.len(),
         converted.recording.subjects.len(),
         skipped.total(),
         skipped.flagged_invalid,
         skipped.non_finite,
         skipped.zero_direction,
-        args.out.display()
+        out.display(),
+        check_path.display()
     );
     Ok(())
+}
+
+/// A frame as a scene file's `handedness` value: a preset name, or its inline table.
+fn toml_frame(f: meshgaze_gaze::Frame) -> String {
+    match f.preset_name() {
+        Some(n) => format!("\"{n}\""),
+        None => f.name(),
+    }
 }

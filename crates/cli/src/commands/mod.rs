@@ -11,6 +11,7 @@ pub mod diffuse;
 pub mod eval;
 pub mod gt;
 pub mod info;
+pub mod inspect;
 pub mod live;
 pub mod reach;
 pub mod records;

@@ -192,7 +192,7 @@ pub fn run(args: Args) -> Result<()> {
         &a.sampling,
         &strategies,
         &sources,
-        a.strict,
+        a.gaze_format.strict,
     )?;
     stages.add("load", inputs.load_s);
     stages.add("BVH", sampled[0].bvh_s);

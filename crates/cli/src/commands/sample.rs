@@ -38,10 +38,6 @@ pub struct Args {
     pub sampling: SamplingArgs,
     #[command(flatten)]
     pub fixations: FixationArgs,
-    /// Turn alignment warnings (rays missing the mesh, observers inside it, ...) into an
-    /// error: non-zero exit, nothing written.
-    #[arg(long)]
-    pub strict: bool,
     #[command(flatten)]
     pub out: OutArgs,
 }
@@ -181,7 +177,12 @@ fn sample_part(
     let mut inputs = part.open(load_s)?;
     apply_fixations(&mut inputs, &args.fixations)?;
     // === Cast
-    let (bvh_s, acquired) = acquire_strategies(&inputs, vec![params.clone()], params, args.strict)?;
+    let (bvh_s, acquired) = acquire_strategies(
+        &inputs,
+        vec![params.clone()],
+        params,
+        args.gaze_format.strict,
+    )?;
     let Some(a) = acquired.into_iter().next() else {
         anyhow::bail!("nothing was cast");
     };

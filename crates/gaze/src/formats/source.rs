@@ -41,7 +41,7 @@ impl LogSource {
     pub fn resolve(&self, path: &Path) -> Result<(LogSource, String), GazeError> {
         match self {
             LogSource::Format(f) => Ok((self.clone(), format!("--from {f}"))),
-            LogSource::Profile(p) => Ok((self.clone(), format!("profile {}", p.name))),
+            LogSource::Profile(p) => Ok((self.clone(), format!("--profile {}", p.name))),
             LogSource::Detect => detect(path),
         }
     }
@@ -90,31 +90,33 @@ fn detect(path: &Path) -> Result<(LogSource, String), GazeError> {
         .into_iter()
         .filter(|p| p.columns().iter().all(|c| headers.contains(c)))
         .collect();
-    let format = Format::detect(&headers);
-    match (profiles.as_slice(), format) {
-        ([one], None) => Ok((
+    // Built-in profiles first: the format adapters' columns overlap some of theirs (a Pupil
+    // Player export is also what `--from pupil` reads).
+    match profiles.as_slice() {
+        [one] => Ok((
             LogSource::Profile(Box::new(one.clone())),
-            format!("profile {} (detected from the header)", one.name),
+            format!("--profile {} (detected from the header)", one.name),
         )),
-        ([], Some(f)) => Ok((
-            LogSource::Format(f),
-            format!("--from {f} (detected from the header)"),
-        )),
-        ([], None) => profile::builtin::detect(path).map(|p| {
-            let label = format!("profile {}", p.name);
-            (LogSource::Profile(Box::new(p)), label)
-        }),
-        (many, f) => {
-            let mut names: Vec<String> = many
+        [] => match Format::detect(&headers) {
+            Some(f) => Ok((
+                LogSource::Format(f),
+                format!("--from {f} (detected from the header)"),
+            )),
+            None => profile::builtin::detect(path).map(|p| {
+                let label = format!("--profile {}", p.name);
+                (LogSource::Profile(Box::new(p)), label)
+            }),
+        },
+        many => {
+            let names: Vec<String> = many
                 .iter()
                 .map(|p| format!("--profile {}", p.name))
                 .collect();
-            names.extend(f.map(|f| format!("--from {f}")));
             Err(GazeError::Csv {
                 path: path.to_path_buf(),
                 line: 1,
                 message: format!(
-                    "the header matches several readers: {}; choose one",
+                    "the header matches several built-in profiles: {}; choose one",
                     names.join(", ")
                 ),
             })

@@ -279,7 +279,41 @@ impl Profile {
                 "combine needs [gaze.left] and [gaze.right]",
             ));
         }
+        if s.head.is_none() && g.space == GazeSpace::Head {
+            return Err(self.error("space", "gaze", "space = \"head\" needs a [head] pose (columns, or from = \"pose-log\"); rays already in the world are space = \"world\""));
+        }
+        if eyes && g.origin.is_some() {
+            return Err(self.error(
+                "origin",
+                "gaze",
+                "with [gaze.left]/[gaze.right] each eye gives its own origin: move origin there",
+            ));
+        }
+        if g.one_eye.is_some() && !matches!(g.combine, None | Some(Combine::Cyclopean)) {
+            return Err(self.error(
+                "one_eye",
+                "gaze",
+                "one_eye applies to combine = \"cyclopean\" only",
+            ));
+        }
+        if let Some(h) = &s.head {
+            if h.from == HeadSource::PoseLog && h.valid.is_some() {
+                return Err(self.error("valid", "head", "[head] valid tests this log's columns; with from = \"pose-log\" the pose log's own `valid` column is used"));
+            }
+        }
         if eyes {
+            let missing = match g.combine {
+                Some(Combine::Left) => g.left.is_none().then_some("left"),
+                Some(Combine::Right) => g.right.is_none().then_some("right"),
+                _ => None,
+            };
+            if let Some(side) = missing {
+                return Err(self.error(
+                    "combine",
+                    "gaze",
+                    format!("combine = \"{side}\" needs [gaze.{side}]"),
+                ));
+            }
             let need_both = !matches!(g.combine, Some(Combine::Left | Combine::Right));
             let need = |side: &Option<RaySpec>| side.is_some() || !need_both;
             if !need(&g.left) || !need(&g.right) {

@@ -35,7 +35,17 @@ pub fn read(profile: &Profile, path: &Path, o: &ConvertOptions) -> Result<Conver
         };
         return crate::formats::convert(crate::formats::Format::Xdf, path, &o);
     }
-    let mut log = LogReader::open(path, &profile.spec.table)?;
+    let mut log = LogReader::open(path, &profile.spec.table).map_err(|e| match e {
+        // A `[table]` key the reader refused: the profile's fault, at its line.
+        GazeError::Csv {
+            line: 0, message, ..
+        } => GazeError::Profile {
+            path: profile.source.clone(),
+            line: profile.line_of_section("table"),
+            message,
+        },
+        e => e,
+    })?;
     let headers = log.headers.clone();
     let r = Resolver {
         profile,
@@ -48,6 +58,20 @@ pub fn read(profile: &Profile, path: &Path, o: &ConvertOptions) -> Result<Conver
     let mut state = State::default();
     while let Some((rec, line)) = log.next_row()? {
         plan.row(&r, rec, line, &mut state)?;
+    }
+    if let HeadSrc::PoseLog { .. } = plan.head {
+        if !state.recording.samples.is_empty() && state.posed == 0 {
+            return Err(GazeError::Csv {
+                path: path.to_path_buf(),
+                line: log.header_line + 1,
+                message: format!(
+                    "no gaze sample has a --pose sample within {} ms: the pose log must share this log's clock (column `{}`, unit {:?})",
+                    plan.tolerance_ms(),
+                    headers[plan.time.index],
+                    plan.unit
+                ),
+            });
+        }
     }
     if state.recording.samples.is_empty() {
         return Err(GazeError::Csv {
@@ -188,6 +212,8 @@ struct State {
     reasons: BTreeMap<String, u64>,
     backwards: Option<String>,
     head_poses: Vec<(DVec3, DQuat)>,
+    /// Rows that found a head pose in the pose log.
+    posed: u64,
 }
 
 struct Subject {
@@ -240,7 +266,8 @@ impl Plan {
                     log: PoseLog::load(pose, t.unit.seconds(), h.unit)?,
                     join: match h.join.as_deref() {
                         Some("nearest") => PoseJoin::Nearest,
-                        _ => PoseJoin::Interpolate,
+                        Some(_) => PoseJoin::Interpolate,
+                        None => o.pose_join,
                     },
                     tolerance_s: h.tolerance_ms.unwrap_or(o.pose_tolerance_ms) * 1e-3,
                 }
@@ -317,7 +344,7 @@ impl Plan {
         };
         let stimulus = self.stimulus(r, rec, line, st).map_err(located)?;
         let mut reason: Option<String> = None;
-        let sample = match self.rays(r, rec, line, clock) {
+        let sample = match self.rays(r, rec, line, clock, &mut st.posed) {
             Ok(s) => s,
             Err(Miss::Short) => {
                 reason = Some("row shorter than the header".into());
@@ -514,6 +541,7 @@ impl Plan {
         rec: &csv::ByteRecord,
         line: u64,
         clock: Option<Clock>,
+        posed: &mut u64,
     ) -> Result<Vec<Emitted>, Miss> {
         let head = self.head(r, rec, line, clock)?;
         let common = r.failed(rec, line, &self.common)?;
@@ -555,6 +583,9 @@ impl Plan {
             Some(Ok(p)) => (Some(p), None),
             Some(Err(why)) => (None, Some(why)),
         };
+        if head_pose.is_some() {
+            *posed += 1;
+        }
         let f = |v: DVec3| self.out_frame.from_frame(self.gaze_frame, v);
         Ok(rays
             .into_iter()
@@ -593,6 +624,13 @@ impl Plan {
                 }
             })
             .collect())
+    }
+
+    fn tolerance_ms(&self) -> f64 {
+        match &self.head {
+            HeadSrc::PoseLog { tolerance_s, .. } => tolerance_s * 1e3,
+            _ => 0.0,
+        }
     }
 
     fn has_origin(&self) -> bool {
