@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use meshgaze_gaze::formats::{
-    convert, ConvertOptions, Eye, EyeFrame, Format, PoseJoin, SourceFrame,
+    ConvertOptions, Eye, EyeFrame, Format, LogSource, PoseJoin, SourceFrame,
 };
 use meshgaze_gaze::{Frame, Recording, Scene, Units};
 use numpy::{PyArray1, PyArray2};
@@ -189,11 +189,13 @@ fn choice<T: Copy>(what: &str, name: Option<&str>, choices: &[(&str, T)]) -> PyR
     }
 }
 
-/// Reads a recording as `meshgaze sample --gaze PATH --gaze-format FORMAT` does: canonical CSV,
-/// or a headset log converted with the `convert` options (docs/formats.md).
+/// Reads a recording as `meshgaze sample --gaze PATH --gaze-format FORMAT` (or
+/// `--gaze-profile PROFILE`) does: canonical CSV, or a headset log converted with the `convert`
+/// options or a log profile (docs/formats.md). A conversion's self-check warnings become Python
+/// warnings (errors with `strict`).
 #[pyfunction]
-#[pyo3(signature = (path, format = "canonical", *, subject = None, pose = None, eye = None,
-    eye_frame = None, source_frame = None, mirror_x = false, units = "m",
+#[pyo3(signature = (path, format = "canonical", *, profile = None, strict = false, subject = None,
+    pose = None, eye = None, eye_frame = None, source_frame = None, mirror_x = false, units = "m",
     pose_join = "interpolate", pose_tolerance_ms = 20.0, min_confidence = None,
     combine_eyes = false, gaze_stream = None, pose_stream = None, marker_start = "start".to_string(),
     marker_end = "end".to_string()))]
@@ -202,6 +204,8 @@ pub fn read_recording(
     py: Python<'_>,
     path: PathBuf,
     format: &str,
+    profile: Option<String>,
+    strict: bool,
     subject: Option<String>,
     pose: Option<PathBuf>,
     eye: Option<&str>,
@@ -219,6 +223,16 @@ pub fn read_recording(
     marker_end: String,
 ) -> PyResult<PyRecording> {
     let format: Format = format.parse().map_err(errors::param)?;
+    let source = match (format, profile.as_deref()) {
+        (Format::Canonical, None) => LogSource::Format(Format::Canonical),
+        (Format::Canonical, Some(p)) => LogSource::choose(None, Some(p)).map_err(errors::gaze)?,
+        (f, Some(_)) => {
+            return Err(errors::param(format!(
+                "give format ({f}) or profile, not both"
+            )))
+        }
+        (f, None) => LogSource::Format(f),
+    };
     if !(pose_tolerance_ms.is_finite() && pose_tolerance_ms >= 0.0) {
         return Err(errors::param(format!(
             "pose_tolerance_ms must be a non-negative number, not {pose_tolerance_ms}"
@@ -270,9 +284,20 @@ pub fn read_recording(
         marker_end,
         xdf: None,
     };
-    let converted = py
-        .detach(|| convert(format, &path, &options))
+    let (converted, check) = py
+        .detach(|| source.read_checked(&path, &options, strict))
         .map_err(errors::gaze)?;
+    if format != Format::Canonical || profile.is_some() {
+        for w in &check.warnings {
+            let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+            PyErr::warn(
+                py,
+                &category,
+                &std::ffi::CString::new(w.as_str()).unwrap_or_default(),
+                1,
+            )?;
+        }
+    }
     Ok(PyRecording::new(converted.recording, converted.handedness))
 }
 

@@ -9,7 +9,7 @@ use super::table::LogReader;
 use crate::GazeError;
 
 /// Every built-in profile: name and TOML text.
-pub const BUILTINS: [(&str, &str); 4] = [
+pub const BUILTINS: [(&str, &str); 6] = [
     (
         "eyedentify3d-vive",
         include_str!("../../profiles/eyedentify3d-vive.toml"),
@@ -23,6 +23,11 @@ pub const BUILTINS: [(&str, &str); 4] = [
         "pupil-player",
         include_str!("../../profiles/pupil-player.toml"),
     ),
+    (
+        "tobii-pro-unity",
+        include_str!("../../profiles/tobii-pro-unity.toml"),
+    ),
+    ("varjo", include_str!("../../profiles/varjo.toml")),
 ];
 
 /// The built-in profile `name`, or an error listing them.

@@ -141,6 +141,12 @@ impl Clock {
     /// Seconds from `origin` at `scale` seconds per unit.
     fn since(self, origin: Clock, scale: f64) -> f64 {
         match (self, origin) {
+            // Exact in f64 (below 2^53): the same arithmetic as the format adapters, so their
+            // profiles write the same bytes.
+            (Clock::Int(a), Clock::Int(b)) if a.abs() < 1 << 53 && b.abs() < 1 << 53 => {
+                a as f64 * scale - b as f64 * scale
+            }
+            // Larger clocks (1e18 ns) subtract exactly first.
             (Clock::Int(a), Clock::Int(b)) => (a - b) as f64 * scale,
             (a, b) => a.f() * scale - b.f() * scale,
         }

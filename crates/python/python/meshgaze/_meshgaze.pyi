@@ -114,6 +114,8 @@ def read_recording(
     path: _Path,
     format: str = "canonical",
     *,
+    profile: Optional[str] = None,
+    strict: bool = False,
     subject: Optional[str] = None,
     pose: Optional[_Path] = None,
     eye: Optional[str] = None,
