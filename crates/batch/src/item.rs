@@ -10,6 +10,7 @@ use meshgaze_diffusion::PreparedDiffusion;
 use meshgaze_export::{
     read_array, read_npz_arrays, write_json, write_mesh_ply, write_npy, write_npz,
 };
+use meshgaze_gaze::formats::{Format, LogSource};
 use meshgaze_gaze::{Recording, Scene};
 use meshgaze_map::{build_map, SaliencyMap};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
@@ -195,9 +196,16 @@ pub fn param_hash(manifest: &Manifest, index: usize) -> Result<String, String> {
     );
     let mut files = vec![resolved.mesh.clone()];
     match &resolved.source {
-        Source::Recording { gaze, scene, .. } => {
+        Source::Recording {
+            gaze,
+            scene,
+            profile,
+            ..
+        } => {
             files.push(gaze.clone());
             files.extend(scene.clone());
+            // A profile file is an input: editing it makes the item stale.
+            files.extend(profile.as_ref().map(PathBuf::from).filter(|p| p.is_file()));
         }
         Source::Hits(h) => files.push(h.clone()),
     }
@@ -295,33 +303,44 @@ fn read_hits(path: &Path, faces: usize) -> Result<ItemHits, String> {
     })
 }
 
+/// A recording item's gaze log, scene, (format, profile) and stimulus.
+type RecordingSource<'a> = (
+    &'a Path,
+    Option<&'a Path>,
+    (Option<&'a str>, Option<&'a str>),
+    Option<&'a str>,
+);
+
 /// A recording item's casting inputs: the recording (its stimulus's samples) and the scene.
 fn read_recording(
     gaze: &Path,
     scene: Option<&Path>,
-    format: Option<&str>,
+    reader: (Option<&str>, Option<&str>),
     stimulus: Option<&str>,
 ) -> Result<(Recording, Scene), String> {
+    let (format, profile) = reader;
     let mut scene = match scene {
         Some(p) => Scene::load(p).map_err(|e| e.to_string())?,
         None => Scene::default(),
     };
-    let format = match format {
-        Some(f) => f.parse::<meshgaze_gaze::formats::Format>()?,
-        None => meshgaze_gaze::formats::Format::Canonical,
+    let source = match (format, profile) {
+        (None, None) => LogSource::Format(Format::Canonical),
+        (f, p) => {
+            LogSource::choose(f.map(str::parse).transpose()?, p).map_err(|e| e.to_string())?
+        }
     };
-    let mut recording = if format == meshgaze_gaze::formats::Format::Canonical {
-        Recording::load(gaze).map_err(|e| e.to_string())?
-    } else {
-        let options = meshgaze_gaze::formats::ConvertOptions::default();
-        let converted =
-            meshgaze_gaze::formats::convert(format, gaze, &options).map_err(|e| e.to_string())?;
-        meshgaze_gaze::formats::check_frame(
-            converted.handedness,
-            &scene,
-            &format!("{}: format {format}", gaze.display()),
-        )?;
-        converted.recording
+    let mut recording = match source {
+        LogSource::Format(Format::Canonical) => Recording::load(gaze).map_err(|e| e.to_string())?,
+        source => {
+            let options = meshgaze_gaze::formats::ConvertOptions::default();
+            let (converted, check) = source.read(gaze, &options).map_err(|e| e.to_string())?;
+            meshgaze_gaze::formats::check_frame(
+                converted.handedness,
+                &scene,
+                &format!("{}: {}", gaze.display(), check.source),
+            )?;
+            converted.recording
+        }
     };
     if let Some(name) = stimulus {
         if !recording.stimuli.iter().any(|s| s == name) {
@@ -441,7 +460,7 @@ struct HitSources {
 fn cast_item(
     ctx: &MeshContext,
     manifest: &Manifest,
-    source: (&Path, Option<&Path>, Option<&str>, Option<&str>),
+    source: RecordingSource<'_>,
     stage: &Path,
     timings: &mut Timings,
 ) -> Result<HitSources, String> {
@@ -686,6 +705,7 @@ fn build_item(
             gaze,
             scene,
             format,
+            profile,
             stimulus,
         } => cast_item(
             ctx,
@@ -693,7 +713,7 @@ fn build_item(
             (
                 gaze,
                 scene.as_deref(),
-                format.as_deref(),
+                (format.as_deref(), profile.as_deref()),
                 stimulus.as_deref(),
             ),
             &stage.path,

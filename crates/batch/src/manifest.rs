@@ -34,6 +34,7 @@ pub struct Manifest {
 pub struct ItemDefaults {
     pub scene: Option<PathBuf>,
     pub format: Option<String>,
+    pub gaze_profile: Option<String>,
     pub per_subject_maps: Option<bool>,
     pub keep_orientation: Option<bool>,
     pub weld: Option<f32>,
@@ -59,6 +60,10 @@ pub struct Item {
     /// The log's format (`meshgaze convert --from` names); default canonical.
     #[serde(default)]
     pub format: Option<String>,
+    /// A log profile for a lab's own logger instead of `format`: a TOML file (relative to the
+    /// manifest) or a built-in name (`meshgaze convert --list-profiles`).
+    #[serde(default)]
+    pub gaze_profile: Option<String>,
     /// Pre-computed face hits instead of a recording: a 1-D `.npy`, or a
     /// `face_hits_by_subject.npz` (one array per subject, the item's hits their sum).
     #[serde(default)]
@@ -119,6 +124,8 @@ pub enum Source {
         gaze: PathBuf,
         scene: Option<PathBuf>,
         format: Option<String>,
+        /// A profile file (resolved) or a built-in profile name.
+        profile: Option<String>,
         stimulus: Option<String>,
     },
     Hits(PathBuf),
@@ -193,7 +200,11 @@ impl Manifest {
                     return Err(format!("item {name}: give gaze or hits, not both"))
                 }
                 (None, None) => return Err(format!("item {name}: give gaze or hits")),
-                (None, Some(_)) if item.stimulus.is_some() || item.format.is_some() => {
+                (None, Some(_))
+                    if item.stimulus.is_some()
+                        || item.format.is_some()
+                        || item.gaze_profile.is_some() =>
+                {
                     return Err(format!(
                         "item {name}: stimulus and format apply to gaze, and the item gives hits"
                     ))
@@ -203,6 +214,15 @@ impl Manifest {
             if let Some(f) = self.format_of(item) {
                 f.parse::<meshgaze_gaze::formats::Format>()
                     .map_err(|m| format!("item {name}: format: {m}"))?;
+            }
+            if let Some(p) = self.profile_of(item) {
+                if self.format_of(item).is_some() {
+                    return Err(format!(
+                        "item {name}: give format or gaze_profile, not both"
+                    ));
+                }
+                meshgaze_gaze::profile::builtin::resolve(&p)
+                    .map_err(|m| format!("item {name}: gaze_profile: {m}"))?;
             }
             if let Some(s) = &item.stimulus {
                 meshgaze_gaze::check_stimulus_name(s)
@@ -214,6 +234,20 @@ impl Manifest {
 
     fn format_of<'a>(&'a self, item: &'a Item) -> Option<&'a String> {
         item.format.as_ref().or(self.defaults.format.as_ref())
+    }
+
+    /// The item's profile: a file resolved against the manifest's folder, or a built-in name.
+    fn profile_of(&self, item: &Item) -> Option<String> {
+        let p = item
+            .gaze_profile
+            .as_ref()
+            .or(self.defaults.gaze_profile.as_ref())?;
+        let is_file = p.ends_with(".toml") || p.contains(['/', '\\']);
+        Some(if is_file {
+            self.resolve_path(Path::new(p)).display().to_string()
+        } else {
+            p.clone()
+        })
     }
 
     fn resolve_path(&self, p: &Path) -> PathBuf {
@@ -238,6 +272,7 @@ impl Manifest {
                     .or(d.scene.as_ref())
                     .map(|s| self.resolve_path(s)),
                 format: self.format_of(item).cloned(),
+                profile: self.profile_of(item),
                 stimulus: item.stimulus.clone(),
             },
             (None, None) => return None,
@@ -290,6 +325,40 @@ mod tests {
     const ITEM: &str = "[[item]]\nname = \"a\"\nmesh = \"m.ply\"\nhits = \"h.npy\"\n";
 
     #[test]
+    fn a_gaze_profile_is_a_built_in_name_or_a_file_beside_the_manifest() {
+        let m = parse("[[pipeline]]\n[defaults]\ngaze_profile = \"varjo\"\n[[item]]\nname = \"a\"\nmesh = \"m\"\ngaze = \"g.csv\"\n").unwrap();
+        let Some(ResolvedItem {
+            source: Source::Recording { profile, .. },
+            ..
+        }) = m.resolve(0)
+        else {
+            panic!("a recording item");
+        };
+        assert_eq!(profile.as_deref(), Some("varjo"));
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("lab")).unwrap();
+        std::fs::write(
+            dir.path().join("lab/p.toml"),
+            meshgaze_gaze::profile::builtin::builtin("varjo")
+                .unwrap()
+                .text,
+        )
+        .unwrap();
+        let m = Manifest::parse("[[pipeline]]\n[[item]]\nname = \"a\"\nmesh = \"m\"\ngaze = \"g.csv\"\ngaze_profile = \"lab/p.toml\"\n", Path::new("d.toml"), dir.path()).unwrap();
+        let Some(ResolvedItem {
+            source: Source::Recording { profile, .. },
+            ..
+        }) = m.resolve(0)
+        else {
+            panic!("a recording item");
+        };
+        assert_eq!(
+            profile,
+            Some(dir.path().join("lab/p.toml").display().to_string())
+        );
+    }
+
+    #[test]
     fn defaults_apply_and_relative_paths_start_at_the_manifest() {
         let m = parse(&format!(
             "[defaults]\nscene = \"s.toml\"\nper_subject_maps = true\n[[pipeline]]\n{ITEM}\
@@ -311,6 +380,7 @@ mod tests {
                 gaze: PathBuf::from("/data/g.csv"),
                 scene: Some(PathBuf::from("/data/s.toml")),
                 format: None,
+                profile: None,
                 stimulus: None,
             }
         );
@@ -368,6 +438,21 @@ mod tests {
                 "[[pipeline]]\n[[item]]\nname = \"x\"\nmesh = \"m\"\ngaze = \"g\"\nformat = \"nope\"\n"
                     .into(),
                 "unknown gaze format",
+            ),
+            (
+                "[[pipeline]]\n[[item]]\nname = \"x\"\nmesh = \"m\"\ngaze = \"g\"\nformat = \"varjo\"\ngaze_profile = \"varjo\"\n"
+                    .into(),
+                "give format or gaze_profile, not both",
+            ),
+            (
+                "[[pipeline]]\n[[item]]\nname = \"x\"\nmesh = \"m\"\ngaze = \"g\"\ngaze_profile = \"nope\"\n"
+                    .into(),
+                "gaze_profile: nope: line 0: no built-in profile \"nope\"",
+            ),
+            (
+                "[[pipeline]]\n[[item]]\nname = \"x\"\nmesh = \"m\"\ngaze = \"g\"\ngaze_profile = \"lab/absent.toml\"\n"
+                    .into(),
+                "gaze_profile: /data/lab/absent.toml",
             ),
         ] {
             let e = parse(&text).expect_err(expected).to_string();
