@@ -500,53 +500,91 @@ impl Recording {
             write!(w, ",stimulus")?;
         }
         writeln!(w)?;
-        for s in &self.samples {
-            let name = self
-                .subjects
-                .get(s.subject as usize)
-                .map_or("", String::as_str);
-            write!(w, "{},{:.6}", name, s.t)?;
-            let values: Vec<f64> = match s.gaze {
-                SampleGaze::Head {
-                    head_position: p,
-                    head_rotation: q,
-                    eye_offset: e,
-                    gaze: g,
-                } if head => vec![
-                    p.x, p.y, p.z, q.x, q.y, q.z, q.w, e.x, e.y, e.z, g.x, g.y, g.z,
-                ],
-                other => {
-                    let r = other.world_ray().unwrap_or(Ray {
-                        origin: DVec3::NAN,
-                        direction: DVec3::NAN,
-                    });
-                    if head {
-                        vec![f64::NAN; 13]
-                    } else {
-                        let (o, d) = (r.origin, r.direction);
-                        vec![o.x, o.y, o.z, d.x, d.y, d.z]
-                    }
-                }
-            };
-            for v in values {
-                if v.is_finite() {
-                    write!(w, ",{v:.7}")?;
-                } else {
-                    write!(w, ",NaN")?;
-                }
+        // Rows are formatted in parallel, a block at a time, and written in order.
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        const BLOCK: usize = 16_384;
+        for batch in self.samples.chunks(BLOCK * threads) {
+            let texts: Vec<std::io::Result<Vec<u8>>> = std::thread::scope(|scope| {
+                let jobs: Vec<_> = batch
+                    .chunks(BLOCK)
+                    .map(|rows| {
+                        scope.spawn(move || {
+                            let mut text = Vec::with_capacity(rows.len() * 128);
+                            for s in rows {
+                                self.write_row(&mut text, s, head, yaw, stimulus)?;
+                            }
+                            Ok(text)
+                        })
+                    })
+                    .collect();
+                jobs.into_iter()
+                    .map(|j| {
+                        j.join()
+                            .unwrap_or_else(|_| Err(std::io::Error::other("a row writer panicked")))
+                    })
+                    .collect()
+            });
+            for text in texts {
+                w.write_all(&text?)?;
             }
-            write!(w, ",{}", s.valid as u8)?;
-            if yaw {
-                match s.model_yaw_deg {
-                    Some(y) => write!(w, ",{y:.6}")?,
-                    None => write!(w, ",")?,
-                }
-            }
-            if stimulus {
-                write!(w, ",{}", self.stimulus_of(s).unwrap_or(""))?;
-            }
-            writeln!(w)?;
         }
+        Ok(())
+    }
+
+    /// One canonical CSV row of sample `s`.
+    fn write_row(
+        &self,
+        w: &mut Vec<u8>,
+        s: &GazeSample,
+        head: bool,
+        yaw: bool,
+        stimulus: bool,
+    ) -> std::io::Result<()> {
+        let name = self
+            .subjects
+            .get(s.subject as usize)
+            .map_or("", String::as_str);
+        write!(w, "{},{:.6}", name, s.t)?;
+        let values: Vec<f64> = match s.gaze {
+            SampleGaze::Head {
+                head_position: p,
+                head_rotation: q,
+                eye_offset: e,
+                gaze: g,
+            } if head => vec![
+                p.x, p.y, p.z, q.x, q.y, q.z, q.w, e.x, e.y, e.z, g.x, g.y, g.z,
+            ],
+            other => {
+                let r = other.world_ray().unwrap_or(Ray {
+                    origin: DVec3::NAN,
+                    direction: DVec3::NAN,
+                });
+                if head {
+                    vec![f64::NAN; 13]
+                } else {
+                    let (o, d) = (r.origin, r.direction);
+                    vec![o.x, o.y, o.z, d.x, d.y, d.z]
+                }
+            }
+        };
+        for v in values {
+            if v.is_finite() {
+                write!(w, ",{v:.7}")?;
+            } else {
+                write!(w, ",NaN")?;
+            }
+        }
+        write!(w, ",{}", s.valid as u8)?;
+        if yaw {
+            match s.model_yaw_deg {
+                Some(y) => write!(w, ",{y:.6}")?,
+                None => write!(w, ",")?,
+            }
+        }
+        if stimulus {
+            write!(w, ",{}", self.stimulus_of(s).unwrap_or(""))?;
+        }
+        writeln!(w)?;
         Ok(())
     }
 }

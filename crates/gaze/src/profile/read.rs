@@ -213,7 +213,10 @@ struct Plan {
 #[derive(Default)]
 struct State {
     recording: Recording,
-    subjects: HashMap<String, Subject>,
+    subjects: Vec<Subject>,
+    subject_ids: HashMap<String, usize>,
+    /// The last row's subject name and index.
+    last: Option<(String, usize)>,
     stimuli: HashMap<String, u32>,
     reasons: BTreeMap<String, u64>,
     backwards: Option<String>,
@@ -341,12 +344,15 @@ impl Plan {
             Ok(text) => Some(self.clock(r, text, line).map_err(located)?),
             Err(_) => None,
         };
-        let subject = match &self.subject {
-            Name::Value(v) => v.clone(),
-            Name::Column(f) => match r.text(rec, *f) {
-                Ok(t) => String::from_utf8_lossy(t).trim().to_string(),
-                Err(_) => String::new(),
-            },
+        let sid = match &self.subject {
+            Name::Value(v) => st.subject(v, clock, line),
+            Name::Column(f) => {
+                let name = r
+                    .text(rec, *f)
+                    .map(String::from_utf8_lossy)
+                    .unwrap_or_default();
+                st.subject(name.trim(), clock, line)
+            }
         };
         let stimulus = self.stimulus(r, rec, line, st).map_err(located)?;
         let mut reason: Option<String> = None;
@@ -358,7 +364,7 @@ impl Plan {
             }
             Err(Miss::Bad(e)) => return Err(e),
         };
-        let sub = st.subject(&subject, clock, line);
+        let sub = &st.subjects[sid];
         let t = match clock {
             Some(c) => c.since(sub.first, self.scale),
             None => f64::NAN,
@@ -371,9 +377,9 @@ impl Plan {
                     r.headers[self.time.index]
                 ));
             }
-            st.subject_mut(&subject).previous = (c, line);
+            st.subjects[sid].previous = (c, line);
         }
-        let id = st.subject_mut(&subject).id;
+        let id = st.subjects[sid].id;
         let emit: Vec<Emitted> = if sample.is_empty() {
             let nan = SampleGaze::World(Ray {
                 origin: DVec3::NAN,
@@ -388,7 +394,7 @@ impl Plan {
             if let Some(w) = &why {
                 *st.reasons.entry(w.clone()).or_insert(0) += 1;
             }
-            let sub = st.subject_mut(&subject);
+            let sub = &mut st.subjects[sid];
             let index = sub.next;
             sub.next += 1;
             st.recording.samples.push(GazeSample {
@@ -648,35 +654,40 @@ impl Plan {
 }
 
 impl State {
-    /// The subject named `name`, created on its first row.
-    fn subject(&mut self, name: &str, clock: Option<Clock>, line: u64) -> &Subject {
-        if let (Some(c), Some(s)) = (clock, self.subjects.get_mut(name)) {
-            // A subject whose first rows had no time starts at its first time.
+    /// The index of the subject named `name`, created on its first row (the last row's subject
+    /// is found without a lookup).
+    fn subject(&mut self, name: &str, clock: Option<Clock>, line: u64) -> usize {
+        let i = match &self.last {
+            Some((last, i)) if last == name => *i,
+            _ => {
+                let i = match self.subject_ids.get(name) {
+                    Some(&i) => i,
+                    None => {
+                        let id = self.recording.subjects.len() as u32;
+                        self.recording.subjects.push(name.to_string());
+                        let c = clock.unwrap_or(Clock::Float(f64::NAN));
+                        self.subjects.push(Subject {
+                            id,
+                            next: 0,
+                            first: c,
+                            previous: (c, line),
+                        });
+                        self.subject_ids
+                            .insert(name.to_string(), self.subjects.len() - 1);
+                        self.subjects.len() - 1
+                    }
+                };
+                self.last = Some((name.to_string(), i));
+                i
+            }
+        };
+        // A subject whose first rows had no time starts at its first time.
+        if let (Some(c), s) = (clock, &mut self.subjects[i]) {
             if matches!(s.first, Clock::Float(f) if f.is_nan()) {
                 s.first = c;
                 s.previous = (c, line);
             }
         }
-        if !self.subjects.contains_key(name) {
-            let id = self.recording.subjects.len() as u32;
-            self.recording.subjects.push(name.to_string());
-            let c = clock.unwrap_or(Clock::Float(f64::NAN));
-            self.subjects.insert(
-                name.to_string(),
-                Subject {
-                    id,
-                    next: 0,
-                    first: c,
-                    previous: (c, line),
-                },
-            );
-        }
-        &self.subjects[name]
-    }
-
-    fn subject_mut(&mut self, name: &str) -> &mut Subject {
-        self.subjects
-            .get_mut(name)
-            .unwrap_or_else(|| unreachable!("subjects are created before use"))
+        i
     }
 }
