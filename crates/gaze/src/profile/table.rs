@@ -176,7 +176,6 @@ impl LogReader {
             .has_headers(false)
             .flexible(true)
             .delimiter(delimiter)
-            .trim(csv::Trim::All)
             .buffer_capacity(1 << 20)
             .from_reader(rest);
         let mut record = csv::ByteRecord::new();
