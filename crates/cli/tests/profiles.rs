@@ -223,3 +223,24 @@ fn built_in_profiles_are_listed_and_shown() {
     let o = meshgaze(&["convert", "--show-profile", "nope"]);
     assert!(!o.status.success() && stderr(&o).contains("varjo-base"));
 }
+
+#[test]
+fn inspect_lists_an_xdf_files_streams_and_their_measured_rates() {
+    let Some(log) = public("xdf-piconeo2eye/test_pico_lsl.xdf") else {
+        return;
+    };
+    let report = ok(&meshgaze(&["inspect", s(&log)]));
+    assert!(
+        report.contains("\"Unity.TobiiGaze\"") && report.contains("GazeRayDirectionX"),
+        "{report}"
+    );
+    assert!(report.contains("the declared rate is wrong"), "{report}");
+    let d = tempfile::tempdir().unwrap();
+    let o = meshgaze(&["inspect", s(&log), "--out", s(&d.path().join("draft.toml"))]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("[xdf]"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.path().join("draft.toml").exists());
+}

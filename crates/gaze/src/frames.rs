@@ -56,6 +56,17 @@ impl Axis {
     }
 }
 
+/// A signed unit axis vector's name, `+x` ... `-z`.
+fn axis_name(v: DVec3) -> String {
+    let a = v.to_array();
+    let i = (0..3).find(|&i| a[i] != 0.0).unwrap_or(0);
+    Axis {
+        index: i,
+        sign: if a[i] < 0.0 { -1 } else { 1 },
+    }
+    .name()
+}
+
 fn cross(a: [i8; 3], b: [i8; 3]) -> [i8; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
@@ -251,15 +262,7 @@ impl Frame {
             Some(n) => n.to_string(),
             None => {
                 let (up, fwd) = (self.up(), self.forward());
-                let axis = |v: DVec3| {
-                    let a = v.to_array();
-                    let i = (0..3).find(|&i| a[i] != 0.0).unwrap_or(0);
-                    Axis {
-                        index: i,
-                        sign: if a[i] < 0.0 { -1 } else { 1 },
-                    }
-                    .name()
-                };
+                let axis = axis_name;
                 format!(
                     "{{ handedness = \"{}\", up = \"{}\", forward = \"{}\" }}",
                     if self.is_left_handed() {
@@ -323,15 +326,7 @@ impl Serialize for Frame {
         match self.preset_name() {
             Some(n) => FrameDoc::Preset(n.to_string()).serialize(s),
             None => {
-                let axis = |v: DVec3| {
-                    let a = v.to_array();
-                    let i = (0..3).find(|&i| a[i] != 0.0).unwrap_or(0);
-                    Axis {
-                        index: i,
-                        sign: if a[i] < 0.0 { -1 } else { 1 },
-                    }
-                    .name()
-                };
+                let axis = axis_name;
                 FrameDoc::Axes(AxesDoc {
                     handedness: if self.is_left_handed() {
                         "left"

@@ -68,3 +68,26 @@ def test_bad_convert_options(varjo):
         mg.read_recording(varjo, format="varjo", pose_tolerance_ms=-1.0)
     with pytest.raises(mg.RecordingError, match="P07.csv: line 2"):
         mg.read_recording(varjo, format="pupil")
+
+
+def test_profile_reads_as_the_format_does(varjo, tmp_path):
+    """The built-in `varjo` profile is the `varjo` adapter written as a profile: the same rays;
+    a profile file works the same way, and a log the profile does not fit is a located error."""
+    by_format = mg.read_recording(varjo, format="varjo")
+    by_profile = mg.read_recording(varjo, profile="varjo")
+    assert np.array_equal(by_format.world_rays, by_profile.world_rays, equal_nan=True)
+    assert np.array_equal(by_format.t, by_profile.t)
+    lab = tmp_path / "lab.toml"
+    lab.write_text(
+        '[table]\ndelimiter = ";"\n[time]\ncolumn = "CaptureTime"\nunit = "ns"\n'
+        '[head]\nframe = "unity"\nposition = "HMDPosition"\nrotation = { quaternion = "HMDRotation" }\n'
+        '[gaze]\nspace = "head"\norigin = "CombinedGazePosition"\ndirection = "CombinedGazeForward"\n'
+        'valid = { column = "GazeStatus", equals = ["VALID", "ADJUST"] }\n'
+    )
+    from_file = mg.read_recording(varjo, profile=str(lab))
+    assert np.array_equal(from_file.world_rays, by_format.world_rays, equal_nan=True)
+    lab.write_text(lab.read_text().replace('"CombinedGazeForward"', '"GazeForward"'))
+    with pytest.raises(mg.RecordingError, match=r"line 1, column `GazeForward`.*lab.toml, line 13"):
+        mg.read_recording(varjo, profile=str(lab))
+    with pytest.raises(mg.ParameterError, match="not both"):
+        mg.read_recording(varjo, format="varjo", profile="varjo")

@@ -1061,15 +1061,7 @@ impl Inspection {
             "rows: {} (statistics from the first {})",
             self.rows, self.sampled
         );
-        let _ = writeln!(
-            s,
-            "time columns:{}",
-            if self.times.is_empty() {
-                " none found"
-            } else {
-                ""
-            }
-        );
+        heading(&mut s, "time columns", self.times.is_empty());
         for t in &self.times {
             let _ = writeln!(
                 s,
@@ -1081,15 +1073,7 @@ impl Inspection {
                 t.why
             );
         }
-        let _ = writeln!(
-            s,
-            "vectors:{}",
-            if self.vectors.is_empty() {
-                " none found"
-            } else {
-                ""
-            }
-        );
+        heading(&mut s, "vectors", self.vectors.is_empty());
         for v in &self.vectors {
             let side = match v.side {
                 Some(Side::Left) => ", left",
@@ -1110,15 +1094,7 @@ impl Inspection {
                 v.why
             );
         }
-        let _ = writeln!(
-            s,
-            "validity-like columns:{}",
-            if self.validity.is_empty() {
-                " none found"
-            } else {
-                ""
-            }
-        );
+        heading(&mut s, "validity-like columns", self.validity.is_empty());
         for c in &self.validity {
             let values: Vec<String> = c
                 .counts
@@ -1458,6 +1434,11 @@ fn condition(c: &Validity) -> String {
         }
         ValidityKind::Confidence => format!("{{ column = {col}, min = 0.6 }}"),
     }
+}
+
+/// A report section's title line, `none found` when it is empty.
+fn heading(s: &mut String, title: &str, empty: bool) {
+    let _ = writeln!(s, "{title}:{}", if empty { " none found" } else { "" });
 }
 
 #[cfg(test)]

@@ -47,7 +47,7 @@ impl Profile {
             GazeError::Profile {
                 path: source.to_string(),
                 line,
-                message: e.message().trim().to_string(),
+                message: explain(e.message().trim()),
             }
         })?;
         let profile = Profile {
@@ -388,6 +388,25 @@ impl Profile {
     }
 }
 
+/// serde's message for an inline table of none of a key's forms, said with the forms.
+fn explain(message: &str) -> String {
+    let forms = [
+        ("RotationSpec", "rotation = { quaternion = [x, y, z, w columns] }, { quaternion = [x, y, z], w = \"derive\" } or { euler = [3 columns], order = \"ZXY\", unit = \"deg\" }"),
+        ("DirectionSpec", "direction = [3 columns], \"one packed column\" or { quaternion = [4 columns], forward = \"+z\" }"),
+        ("Conditions", "valid = { column = \"...\", equals = [...] | true = [...] | min = 0.6 | all_bits = 3 } or a list of them"),
+        ("Columns", "[x, y, z] column names or one packed column name"),
+    ];
+    match forms
+        .iter()
+        .find(|(name, _)| message.contains(&format!("untagged enum {name}")))
+    {
+        Some((_, form)) => format!(
+            "{message}: the forms are {form} (a misspelt key inside the braces also gives this)"
+        ),
+        None => message.to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -424,6 +443,14 @@ mod tests {
         let e = err(&format!("{OK}[head]\nframe = \"unity\"\nrotation = {{ euler = [\"a\", \"b\", \"c\"], order = \"ZZY\", unit = \"deg\" }}\n"));
         assert!(
             e.contains("line 11") && e.contains("three distinct axes"),
+            "{e}"
+        );
+        let e = err(&OK.replace(
+            "direction = \"dir\"",
+            "direction = { quat = [\"a\", \"b\", \"c\", \"d\"], forward = \"+z\" }",
+        ));
+        assert!(
+            e.contains("line 8") && e.contains("forward = \"+z\" }"),
             "{e}"
         );
         let e = err("[time]\ncolumn = \"t\"\nunit = \"minutes\"\n");
