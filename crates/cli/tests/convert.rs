@@ -104,6 +104,26 @@ fn the_real_tobii_log_is_cast_against_a_mesh_in_front_of_the_wearer() {
             "{f}"
         );
     }
+    // The same log read with the adapter's profile: the same hits, and its self-check on stderr.
+    let (o, profiled) = sample(
+        &log,
+        &scene,
+        "profiled",
+        &["--gaze-profile", "tobii-pro-unity", "--strategy", "srs"],
+    );
+    ok(&o);
+    assert!(
+        stderr(&o).contains("self-check (--profile tobii-pro-unity)"),
+        "{}",
+        stderr(&o)
+    );
+    for f in ["face_hits.npy", "face_hits_odd.npy", "face_hits_even.npy"] {
+        assert_eq!(
+            std::fs::read(direct.join(f)).unwrap(),
+            std::fs::read(profiled.join(f)).unwrap(),
+            "{f}"
+        );
+    }
     // VCS over the head form: the bundles land on the sphere too.
     let (o, head) = sample(
         &log,
