@@ -21,6 +21,8 @@ pub struct PyRecording {
     /// The world frame of a converted headset log, which the scene must share; `None` for
     /// canonical CSV, whose frame the scene declares.
     pub handedness: Option<Frame>,
+    /// The self-check of a converted log, as JSON (docs/formats.md, "The self-check").
+    pub self_check: Option<String>,
 }
 
 impl PyRecording {
@@ -28,12 +30,21 @@ impl PyRecording {
         PyRecording {
             recording: Arc::new(recording),
             handedness,
+            self_check: None,
         }
     }
 }
 
 #[pymethods]
 impl PyRecording {
+    /// The self-check of a converted headset log as JSON (samples, usable share, invalid
+    /// reasons, rate, gaze-to-head angle, eye-to-head distance, warnings); `None` for canonical
+    /// CSV and simulations.
+    #[getter]
+    fn self_check_json(&self) -> Option<String> {
+        self.self_check.clone()
+    }
+
     /// Subject names in subject order (the order of `Hits.by_subject`).
     #[getter]
     fn subjects(&self) -> Vec<String> {
@@ -298,7 +309,11 @@ pub fn read_recording(
             )?;
         }
     }
-    Ok(PyRecording::new(converted.recording, converted.handedness))
+    let mut recording = PyRecording::new(converted.recording, converted.handedness);
+    if format != Format::Canonical || profile.is_some() {
+        recording.self_check = serde_json::to_string(&check).ok();
+    }
+    Ok(recording)
 }
 
 /// A converted log's frame against the scene's, as `--gaze-format` checks them: they must

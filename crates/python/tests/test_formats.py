@@ -1,6 +1,8 @@
 """Headset logs through read_recording: the rays of a Varjo log (values worked out in
 crates/gaze/tests/formats.rs), the CLI's conversion of the same log, and the frame check."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -77,6 +79,9 @@ def test_profile_reads_as_the_format_does(varjo, tmp_path):
     by_profile = mg.read_recording(varjo, profile="varjo")
     assert np.array_equal(by_format.world_rays, by_profile.world_rays, equal_nan=True)
     assert np.array_equal(by_format.t, by_profile.t)
+    check = json.loads(by_profile.self_check_json)
+    assert check["samples"] == 3 and check["usable"] == 2
+    assert check["source"] == "--profile varjo"
     lab = tmp_path / "lab.toml"
     lab.write_text(
         '[table]\ndelimiter = ";"\n[time]\ncolumn = "CaptureTime"\nunit = "ns"\n'

@@ -347,11 +347,12 @@ impl Plan {
         let sid = match &self.subject {
             Name::Value(v) => st.subject(v, clock, line),
             Name::Column(f) => {
-                let name = r
-                    .text(rec, *f)
-                    .map(String::from_utf8_lossy)
-                    .unwrap_or_default();
-                st.subject(name.trim(), clock, line)
+                // A row too short to name its subject belongs to the previous row's.
+                let name = match r.text(rec, *f) {
+                    Ok(t) => String::from_utf8_lossy(t).trim().to_string(),
+                    Err(_) => st.last.as_ref().map(|(n, _)| n.clone()).unwrap_or_default(),
+                };
+                st.subject(&name, clock, line)
             }
         };
         let stimulus = self.stimulus(r, rec, line, st).map_err(located)?;

@@ -34,7 +34,8 @@ pub struct ProfileSpec {
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableSpec {
-    /// One character among `,` `;` TAB `|` (`"\t"`); detected from the header line when absent.
+    /// One ASCII character (`"\t"` or `"tab"` for TAB); detected among `,` `;` TAB `|` from the
+    /// header line when absent.
     pub delimiter: Option<String>,
     /// Decimal mark of the numbers: `.` (default) or `,`.
     pub decimal: Option<String>,
