@@ -6,6 +6,7 @@ use std::time::Instant;
 use anyhow::{bail, Result};
 use clap::ValueEnum;
 use meshgaze_export::{write_json, Existing, ExportError, OutputDir};
+use meshgaze_gaze::formats::check::SelfCheck;
 use meshgaze_gaze::{Recording, Scene};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_sampling::{SamplingParams, SamplingSummary, Spread, Strategy};
@@ -210,6 +211,8 @@ pub struct Inputs {
     pub fixations: Option<FixationRecord>,
     /// With duration weighting: the weight of each sample of `recording`.
     pub weights: Option<Vec<f64>>,
+    /// The self-check of a converted headset log (`--gaze-format` / `--gaze-profile`).
+    pub gaze_check: Option<SelfCheck>,
 }
 
 /// One sampling run's share of a recording: its stimulus (when the recording names one), its
@@ -221,6 +224,7 @@ pub struct Part {
     pub recording: Recording,
     /// Samples of the whole recording that show no stimulus.
     pub without_stimulus: usize,
+    pub gaze_check: Option<SelfCheck>,
 }
 
 impl Part {
@@ -235,6 +239,7 @@ impl Part {
             load_s: load_s + secs(start),
             fixations: None,
             weights: None,
+            gaze_check: self.gaze_check,
         })
     }
 }
@@ -264,7 +269,7 @@ pub fn load_parts(
         Some(p) => Scene::load(p)?,
         None => Scene::default(),
     };
-    let recording = format.load(gaze, &scene)?;
+    let (recording, gaze_check) = format.load(gaze, &scene)?;
     let without_stimulus = recording.stimulus_counts().1;
     let listed = stimulus_list(&recording.stimuli);
     let names: Vec<String> = match (&format.stimulus, &mesh.mesh) {
@@ -294,6 +299,7 @@ pub fn load_parts(
                 scene,
                 recording,
                 without_stimulus,
+                gaze_check: gaze_check.clone(),
             };
             return Ok((vec![part], secs(start)));
         }
@@ -333,6 +339,7 @@ pub fn load_parts(
             },
             scene,
             without_stimulus,
+            gaze_check: gaze_check.clone(),
         });
     }
     if session {
@@ -427,6 +434,7 @@ impl SamplingSources<'_> {
             },
             fixations: inputs.fixations.as_ref(),
             visibility,
+            gaze_check: inputs.gaze_check.as_ref(),
         }
     }
 }

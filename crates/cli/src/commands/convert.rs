@@ -179,11 +179,11 @@ pub struct GazeFormatArgs {
 
 impl GazeFormatArgs {
     /// Reads the recording at `gaze` in its format or profile, printing the self-check of a
-    /// conversion to stderr. A converted log is in metres in its engine's frame; a scene that
-    /// declares another frame or millimetres is an error.
-    pub fn load(&self, gaze: &Path, scene: &Scene) -> Result<Recording> {
+    /// conversion to stderr and returning it (for `summary.json`). A converted log is in metres
+    /// in its engine's frame; a scene that declares another frame or millimetres is an error.
+    pub fn load(&self, gaze: &Path, scene: &Scene) -> Result<(Recording, Option<SelfCheck>)> {
         let source = match (&self.gaze_profile, self.gaze_format) {
-            (None, Format::Canonical) => return Ok(Recording::load(gaze)?),
+            (None, Format::Canonical) => return Ok((Recording::load(gaze)?, None)),
             (Some(p), _) => LogSource::choose(None, Some(p))?,
             (None, f) => LogSource::Format(f),
         };
@@ -191,7 +191,7 @@ impl GazeFormatArgs {
             source.read_checked(gaze, &self.convert.options()?, self.strict)?;
         eprint!("{}", check.report());
         check_scene(&check.source, &converted, scene)?;
-        Ok(converted.recording)
+        Ok((converted.recording, Some(check)))
     }
 }
 

@@ -87,6 +87,7 @@ pub fn run(args: Args) -> Result<()> {
         load_s: 0.0,
         fixations: None,
         weights: None,
+        gaze_check: None,
     };
     let t_cast = Instant::now();
     let sampled = sample_strategies(

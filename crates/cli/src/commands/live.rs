@@ -169,6 +169,7 @@ impl meshgaze_live::SnapshotWriter for SampleFiles {
             },
             fixations: None,
             visibility: visibility_record,
+            gaze_check: None,
         };
         write_hits(dir, &Hits::Counts(hits.clone()), &record)?;
         write_visibility(dir, &visibility)?;

@@ -85,6 +85,9 @@ pub struct SamplingRecord<'a> {
     pub fixations: Option<&'a FixationRecord>,
     /// Counts of `visible_faces.npy` / `visible_vertices.npy`.
     pub visibility: VisibilityRecord,
+    /// The self-check of a converted headset log (docs/formats.md, "The self-check").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gaze_check: Option<&'a meshgaze_gaze::formats::check::SelfCheck>,
 }
 
 /// `summary.json` of a ground truth (`meshgaze diffuse`, `run`, and each pipeline folder of
