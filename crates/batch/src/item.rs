@@ -323,24 +323,19 @@ fn read_recording(
         Some(p) => Scene::load(p).map_err(|e| e.to_string())?,
         None => Scene::default(),
     };
-    let source = match (format, profile) {
-        (None, None) => LogSource::Format(Format::Canonical),
-        (f, p) => {
-            LogSource::choose(f.map(str::parse).transpose()?, p).map_err(|e| e.to_string())?
-        }
-    };
-    let mut recording = match source {
-        LogSource::Format(Format::Canonical) => Recording::load(gaze).map_err(|e| e.to_string())?,
-        source => {
-            let options = meshgaze_gaze::formats::ConvertOptions::default();
-            let (converted, check) = source.read(gaze, &options).map_err(|e| e.to_string())?;
-            meshgaze_gaze::formats::check_frame(
-                converted.handedness,
-                &scene,
-                &format!("{}: {}", gaze.display(), check.source),
-            )?;
-            converted.recording
-        }
+    let mut recording = if format.is_none() && profile.is_none() {
+        Recording::load(gaze).map_err(|e| e.to_string())?
+    } else {
+        let format = format.map(str::parse::<Format>).transpose()?;
+        let source = LogSource::choose(format, profile).map_err(|e| e.to_string())?;
+        let options = meshgaze_gaze::formats::ConvertOptions::default();
+        let (converted, check) = source.read(gaze, &options).map_err(|e| e.to_string())?;
+        meshgaze_gaze::formats::check_frame(
+            converted.handedness,
+            &scene,
+            &format!("{}: {}", gaze.display(), check.source),
+        )?;
+        converted.recording
     };
     if let Some(name) = stimulus {
         if !recording.stimuli.iter().any(|s| s == name) {

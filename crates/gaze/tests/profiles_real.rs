@@ -8,7 +8,6 @@ use std::path::{Path, PathBuf};
 
 use meshgaze_gaze::formats::check::SelfCheck;
 use meshgaze_gaze::formats::{ConvertOptions, LogSource};
-use meshgaze_gaze::profile::{builtin, read};
 
 fn public(rel: &str) -> Option<PathBuf> {
     let root = std::env::var_os("MESHGAZE_SHARED")
@@ -87,8 +86,8 @@ fn header_only_sranipal_file_is_a_clear_error() {
     let Some(p) = public("sranipal-eyedentify3d/TESTVA03_2D_Spread9_HEADER_ONLY.csv") else {
         return;
     };
-    let profile = builtin::detect(&p).unwrap();
-    let e = read(&profile, &p, &ConvertOptions::default())
+    let e = LogSource::Detect
+        .read(&p, &ConvertOptions::default())
         .unwrap_err()
         .to_string();
     assert!(e.contains("header but no rows"), "{e}");
@@ -107,6 +106,23 @@ fn pico_neo_3_logger() {
     assert!(c.warnings.is_empty(), "{:?}", c.warnings);
 }
 
+/// A log with no head pose: detected as `profile`, an error naming `--pose` without one, and
+/// converted with an identity pose log on the clock of its `clock` column.
+fn with_identity_pose(p: &Path, profile: &str, clock: &str) -> SelfCheck {
+    let e = LogSource::Detect
+        .read(p, &ConvertOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--pose"), "{e}");
+    let dir = tempfile::tempdir().unwrap();
+    let pose = identity_pose_log(p, ',', clock, dir.path());
+    let o = ConvertOptions {
+        pose: Some(pose),
+        ..ConvertOptions::default()
+    };
+    convert(p, profile, &o)
+}
+
 #[test]
 fn varjo_base_export_needs_a_pose_log() {
     let Some(p) =
@@ -114,19 +130,7 @@ fn varjo_base_export_needs_a_pose_log() {
     else {
         return;
     };
-    let profile = builtin::detect(&p).unwrap();
-    assert_eq!(profile.name, "varjo-base");
-    let e = read(&profile, &p, &ConvertOptions::default())
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("--pose"), "{e}");
-    let dir = tempfile::tempdir().unwrap();
-    let pose = identity_pose_log(&p, ',', "raw_timestamp", dir.path());
-    let o = ConvertOptions {
-        pose: Some(pose),
-        ..ConvertOptions::default()
-    };
-    let c = convert(&p, "varjo-base", &o);
+    let c = with_identity_pose(&p, "varjo-base", "raw_timestamp");
     assert_eq!(c.samples, 4299);
     assert!(c.gaze_head_angle_deg.unwrap().median < 25.0);
 }
@@ -136,19 +140,7 @@ fn pupil_player_export_needs_a_pose_log() {
     let Some(p) = public("pupil-core-player/core_gaze_positions_tutorial10.csv") else {
         return;
     };
-    let profile = builtin::detect(&p).unwrap();
-    assert_eq!(profile.name, "pupil-player");
-    let e = read(&profile, &p, &ConvertOptions::default())
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("--pose"), "{e}");
-    let dir = tempfile::tempdir().unwrap();
-    let pose = identity_pose_log(&p, ',', "gaze_timestamp", dir.path());
-    let o = ConvertOptions {
-        pose: Some(pose),
-        ..ConvertOptions::default()
-    };
-    let c = convert(&p, "pupil-player", &o);
+    let c = with_identity_pose(&p, "pupil-player", "gaze_timestamp");
     assert_eq!(c.samples, 2054);
     assert!(c.usable > 1500, "{}", c.usable);
 }

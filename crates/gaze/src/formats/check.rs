@@ -30,12 +30,16 @@ impl Spread {
             return None;
         }
         v.sort_unstable_by(f64::total_cmp);
-        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
         Some(Spread {
-            median: at(0.5),
-            p95: at(0.95),
+            median: quantile(&v, 0.5),
+            p95: quantile(&v, 0.95),
         })
     }
+}
+
+/// The `q` quantile of sorted, non-empty values: the nearest rank (the upper of two middles).
+pub(crate) fn quantile(sorted: &[f64], q: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
 /// Invalid samples of one reason.

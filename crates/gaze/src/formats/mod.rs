@@ -580,7 +580,9 @@ impl Row<'_> {
 
     /// A number; empty is NaN (loggers leave invalid fields empty).
     pub fn num(&self, i: usize) -> Result<f64, GazeError> {
-        parse_number(self.field(i)).ok_or_else(|| self.field_error(i, "a number"))
+        // Empty is NaN: loggers leave invalid fields empty.
+        crate::profile::table::parse_number(self.field(i).as_bytes(), false)
+            .ok_or_else(|| self.field_error(i, "a number"))
     }
 
     /// A flag: `True/False`, `Valid/Invalid`, `1/0`, `yes/no`.
@@ -623,34 +625,11 @@ impl Row<'_> {
     }
 }
 
-/// A number as loggers write it: trimmed, `NaN` accepted, empty read as NaN.
-fn parse_number(field: &str) -> Option<f64> {
-    let f = field.trim();
-    if f.is_empty() {
-        return Some(f64::NAN);
-    }
-    f.parse::<f64>().ok()
-}
-
 /// A vector printed by Unity or a logger: `(x, y, z)`, `[x, y, z]` or bare `x, y, z` (also
 /// space-separated); exactly `N` parts. An empty field is all NaN.
 pub(crate) fn parse_vector<const N: usize>(field: &str) -> Option<[f64; N]> {
-    let inner = field
-        .trim()
-        .trim_start_matches(['(', '['])
-        .trim_end_matches([')', ']'])
-        .trim();
-    if inner.is_empty() {
-        return Some([f64::NAN; N]);
-    }
     let mut out = [0.0; N];
-    let mut parts = inner
-        .split(|c: char| c == ',' || c.is_whitespace())
-        .filter(|s| !s.is_empty());
-    for o in out.iter_mut() {
-        *o = parts.next()?.parse::<f64>().ok()?;
-    }
-    parts.next().is_none().then_some(out)
+    crate::profile::table::parse_parts(field, &[','], &mut out).then_some(out)
 }
 
 /// The cyclopean ray of two eye rays: the mean origin and the normalized sum of the unit

@@ -86,10 +86,7 @@ fn detect(path: &Path) -> Result<(LogSource, String), GazeError> {
         ));
     }
     let headers = profile::table::LogReader::open(path, &Default::default())?.headers;
-    let profiles: Vec<Profile> = profile::builtin::all()?
-        .into_iter()
-        .filter(|p| p.columns().iter().all(|c| headers.contains(c)))
-        .collect();
+    let profiles = profile::builtin::matching(&headers)?;
     // Built-in profiles first: the format adapters' columns overlap some of theirs (a Pupil
     // Player export is also what `--from pupil` reads).
     match profiles.as_slice() {
@@ -102,10 +99,7 @@ fn detect(path: &Path) -> Result<(LogSource, String), GazeError> {
                 LogSource::Format(f),
                 format!("--from {f} (detected from the header)"),
             )),
-            None => profile::builtin::detect(path).map(|p| {
-                let label = format!("--profile {}", p.name);
-                (LogSource::Profile(Box::new(p)), label)
-            }),
+            None => Err(profile::builtin::no_match(path, &headers)),
         },
         many => {
             let names: Vec<String> = many

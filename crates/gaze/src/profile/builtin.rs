@@ -4,8 +4,6 @@
 use std::path::Path;
 
 use super::load::Profile;
-use super::spec::TableSpec;
-use super::table::LogReader;
 use crate::GazeError;
 
 /// Every built-in profile: name and TOML text.
@@ -67,54 +65,43 @@ pub fn resolve(name_or_path: &str) -> Result<Profile, GazeError> {
     }
 }
 
-/// The one built-in profile whose columns are all in the log's header; none or several is an
-/// error listing the candidates.
-pub fn detect(path: &Path) -> Result<Profile, GazeError> {
-    let headers = LogReader::open(path, &TableSpec::default())?.headers;
-    let profiles = all()?;
-    let fits: Vec<&Profile> = profiles
-        .iter()
+/// The built-in profiles whose columns are all in a log's `headers` (header detection).
+pub fn matching(headers: &[String]) -> Result<Vec<Profile>, GazeError> {
+    Ok(all()?
+        .into_iter()
         .filter(|p| p.columns().iter().all(|c| headers.contains(c)))
+        .collect())
+}
+
+/// The error for a header that no built-in profile fits: each one with how many of its
+/// columns the header lacks.
+pub fn no_match(path: &Path, headers: &[String]) -> GazeError {
+    let profiles = match all() {
+        Ok(p) => p,
+        Err(e) => return e,
+    };
+    let near: Vec<String> = profiles
+        .iter()
+        .map(|p| {
+            let cols = p.columns();
+            let missing: Vec<&String> = cols.iter().filter(|c| !headers.contains(c)).collect();
+            format!(
+                "{} (missing {} of {} columns, e.g. `{}`)",
+                p.name,
+                missing.len(),
+                cols.len(),
+                missing.first().map_or("", |c| c.as_str())
+            )
+        })
         .collect();
-    match fits.as_slice() {
-        [one] => Ok((*one).clone()),
-        [] => {
-            let near: Vec<String> = profiles
-                .iter()
-                .map(|p| {
-                    let cols = p.columns();
-                    let missing: Vec<&String> =
-                        cols.iter().filter(|c| !headers.contains(c)).collect();
-                    format!(
-                        "{} (missing {} of {} columns, e.g. `{}`)",
-                        p.name,
-                        missing.len(),
-                        cols.len(),
-                        missing.first().map_or("", |c| c.as_str())
-                    )
-                })
-                .collect();
-            Err(GazeError::Csv {
-                path: path.to_path_buf(),
-                line: 1,
-                message: format!(
-                    "no built-in profile matches this header; candidates: {}. Write a profile (meshgaze inspect {} --out draft.toml) or name a format with --from",
-                    near.join("; "),
-                    path.display()
-                ),
-            })
-        }
-        many => Err(GazeError::Csv {
-            path: path.to_path_buf(),
-            line: 1,
-            message: format!(
-                "several built-in profiles match this header: {}; choose one with --profile",
-                many.iter()
-                    .map(|p| p.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-        }),
+    GazeError::Csv {
+        path: path.to_path_buf(),
+        line: 1,
+        message: format!(
+            "no built-in profile matches this header; candidates: {}. Write a profile (meshgaze inspect {} --out draft.toml) or name a format with --from",
+            near.join("; "),
+            path.display()
+        ),
     }
 }
 
@@ -139,9 +126,28 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("g.csv");
         std::fs::write(&p, "gaze_timestamp,confidence,gaze_point_3d_x,gaze_point_3d_y,gaze_point_3d_z\n1,1,0,0,1\n").unwrap();
-        assert_eq!(detect(&p).unwrap().name, "pupil-player");
+        let headers: Vec<String> = [
+            "gaze_timestamp",
+            "confidence",
+            "gaze_point_3d_x",
+            "gaze_point_3d_y",
+            "gaze_point_3d_z",
+        ]
+        .map(String::from)
+        .to_vec();
+        let fits = matching(&headers).unwrap();
+        assert_eq!(
+            fits.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(),
+            ["pupil-player"]
+        );
+        let (_, label) = crate::formats::LogSource::Detect.resolve(&p).unwrap();
+        assert_eq!(label, "--profile pupil-player (detected from the header)");
         std::fs::write(&p, "a,b\n1,2\n").unwrap();
-        let e = detect(&p).unwrap_err().to_string();
+        assert!(matching(&["a".into(), "b".into()]).unwrap().is_empty());
+        let e = crate::formats::LogSource::Detect
+            .resolve(&p)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("no built-in profile") && e.contains("varjo-base (missing"),
             "{e}"

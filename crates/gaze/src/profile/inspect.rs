@@ -271,7 +271,7 @@ fn median(mut v: Vec<f64>) -> f64 {
         return f64::NAN;
     }
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    crate::formats::check::quantile(&v, 0.5)
 }
 
 fn has_any(name: &str, words: &[&str]) -> bool {
@@ -581,32 +581,26 @@ fn length_unit(stem: &str, hint: Option<&str>, norm: f64) -> (Units, String) {
         Some("m") => return (Units::M, "the name says m".into()),
         _ => {}
     }
-    let (u, role) =
+    // The norm from which the values must be cm, then mm, for the role to be plausible.
+    let (cm_from, mm_from, role) =
         if has_any(stem, &["origin", "center", "centre", "pupil", "eye"]) && !is_head(stem) {
-            let u = if norm >= 10.0 { Units::Mm } else { Units::M };
             (
-                u,
+                10.0,
+                10.0,
                 "an eye position (~30 mm from the head, or metres in the world)",
             )
         } else if has_any(stem, &["point"]) {
-            let u = if norm >= 200.0 {
-                Units::Mm
-            } else if norm >= 20.0 {
-                Units::Cm
-            } else {
-                Units::M
-            };
-            (u, "a gaze point (0.3 to 3 m away)")
+            (20.0, 200.0, "a gaze point (0.3 to 3 m away)")
         } else {
-            let u = if norm >= 500.0 {
-                Units::Mm
-            } else if norm >= 50.0 {
-                Units::Cm
-            } else {
-                Units::M
-            };
-            (u, "a position (a head is ~1.6 m up)")
+            (50.0, 500.0, "a position (a head is ~1.6 m up)")
         };
+    let u = if norm >= mm_from {
+        Units::Mm
+    } else if norm >= cm_from {
+        Units::Cm
+    } else {
+        Units::M
+    };
     (u, format!("{} by magnitude, read as {role}", u.name()))
 }
 

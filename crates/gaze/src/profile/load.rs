@@ -99,38 +99,44 @@ impl Profile {
     /// Every column the profile names (for header detection among built-ins).
     pub fn columns(&self) -> Vec<String> {
         let s = &self.spec;
-        let mut out = Vec::new();
-        let mut cols = |c: &Option<Columns>| match c {
-            Some(Columns::Packed(n)) => out.push(n.clone()),
-            Some(Columns::Split(v)) => out.extend(v.iter().cloned()),
-            None => {}
+        let mut out: Vec<String> = Vec::new();
+        let conditions = |c: &Option<Conditions>| -> Vec<String> {
+            c.iter()
+                .flat_map(Conditions::list)
+                .map(|c| c.column.clone())
+                .collect()
         };
-        cols(&s.time.as_ref().map(|t| Columns::Packed(t.column.clone())));
+        out.extend(s.time.as_ref().map(|t| t.column.clone()));
         for n in [&s.subject, &s.stimulus].into_iter().flatten() {
-            cols(&n.column.clone().map(Columns::Packed));
+            out.extend(n.column.clone());
         }
         if let Some(h) = &s.head {
-            cols(&h.position);
-            match &h.rotation {
-                Some(RotationSpec::Quaternion(q)) => cols(&Some(q.quaternion.clone())),
-                Some(RotationSpec::Euler(e)) => cols(&Some(e.euler.clone())),
-                None => {}
-            }
-            for c in h.valid.iter().flat_map(Conditions::list) {
-                cols(&Some(Columns::Packed(c.column.clone())));
-            }
+            out.extend(h.position.iter().flat_map(Columns::names).cloned());
+            out.extend(
+                match &h.rotation {
+                    Some(RotationSpec::Quaternion(q)) => q.quaternion.names(),
+                    Some(RotationSpec::Euler(e)) => e.euler.names(),
+                    None => &[],
+                }
+                .iter()
+                .cloned(),
+            );
+            out.extend(conditions(&h.valid));
         }
         for ray in self.rays() {
-            cols(&ray.origin);
-            cols(&ray.point);
-            match &ray.direction {
-                Some(DirectionSpec::Vector(v)) => cols(&Some(v.clone())),
-                Some(DirectionSpec::Rotation(r)) => cols(&Some(r.quaternion.clone())),
-                None => {}
+            for c in [&ray.origin, &ray.point].into_iter().flatten() {
+                out.extend(c.names().iter().cloned());
             }
-            for c in ray.valid.iter().flat_map(Conditions::list) {
-                cols(&Some(Columns::Packed(c.column.clone())));
-            }
+            out.extend(
+                match &ray.direction {
+                    Some(DirectionSpec::Vector(v)) => v.names(),
+                    Some(DirectionSpec::Rotation(r)) => r.quaternion.names(),
+                    None => &[],
+                }
+                .iter()
+                .cloned(),
+            );
+            out.extend(conditions(&ray.valid));
         }
         out.sort();
         out.dedup();

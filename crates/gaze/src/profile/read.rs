@@ -104,18 +104,6 @@ pub fn read(profile: &Profile, path: &Path, o: &ConvertOptions) -> Result<Conver
     })
 }
 
-/// A `Miss` outside the ray reads is always a located error.
-fn located(m: Miss) -> GazeError {
-    match m {
-        Miss::Bad(e) => e,
-        Miss::Short => GazeError::Csv {
-            path: Default::default(),
-            line: 0,
-            message: "row shorter than the header".into(),
-        },
-    }
-}
-
 /// A time field: integers keep their precision (1e18 ns clocks), others are floats.
 #[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
 enum Clock {
@@ -341,7 +329,7 @@ impl Plan {
         st: &mut State,
     ) -> Result<(), GazeError> {
         let clock = match r.text(rec, self.time) {
-            Ok(text) => Some(self.clock(r, text, line).map_err(located)?),
+            Ok(text) => Some(self.clock(r, text, line)?),
             Err(_) => None,
         };
         let sid = match &self.subject {
@@ -355,7 +343,7 @@ impl Plan {
                 st.subject(&name, clock, line)
             }
         };
-        let stimulus = self.stimulus(r, rec, line, st).map_err(located)?;
+        let stimulus = self.stimulus(r, rec, line, st)?;
         let mut reason: Option<String> = None;
         let sample = match self.rays(r, rec, line, clock, &mut st.posed) {
             Ok(s) => s,
@@ -415,7 +403,7 @@ impl Plan {
         Ok(())
     }
 
-    fn clock(&self, r: &Resolver, text: &[u8], line: u64) -> Result<Clock, Miss> {
+    fn clock(&self, r: &Resolver, text: &[u8], line: u64) -> Result<Clock, GazeError> {
         let s = String::from_utf8_lossy(text);
         let s = s.trim();
         let parsed = if self.unit == TimeUnit::Datetime {
@@ -438,7 +426,7 @@ impl Plan {
                 .map(Clock::Float)
         };
         parsed.ok_or_else(|| {
-            Miss::Bad(r.mismatch(
+            r.mismatch(
                 line,
                 self.time,
                 match self.unit {
@@ -448,7 +436,7 @@ impl Plan {
                     ),
                     _ => format!("`{s}` is not a finite number"),
                 },
-            ))
+            )
         })
     }
 
@@ -458,7 +446,7 @@ impl Plan {
         rec: &csv::ByteRecord,
         line: u64,
         st: &mut State,
-    ) -> Result<Option<u32>, Miss> {
+    ) -> Result<Option<u32>, GazeError> {
         let name = match &self.stimulus {
             None => return Ok(None),
             Some(Name::Value(v)) => v.clone(),
@@ -478,7 +466,7 @@ impl Plan {
                 Some(Name::Column(f)) => *f,
                 _ => self.time,
             };
-            return Err(Miss::Bad(r.mismatch(line, f, why)));
+            return Err(r.mismatch(line, f, why));
         }
         let i = st.recording.stimuli.len() as u32;
         st.recording.stimuli.push(name.clone());

@@ -104,6 +104,16 @@ pub enum Columns {
     Split(Vec<String>),
 }
 
+impl Columns {
+    /// The column names, one packed or one per part.
+    pub fn names(&self) -> &[String] {
+        match self {
+            Columns::Packed(n) => std::slice::from_ref(n),
+            Columns::Split(v) => v,
+        }
+    }
+}
+
 /// `[head]`: the head (HMD, camera) pose in the world.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -262,22 +262,25 @@ pub fn parse_number(field: &[u8], decimal_comma: bool) -> Option<f64> {
 /// A packed vector field `"x,y,z"`, `(x, y, z)` or `[x y z]`: exactly `n` numbers (`,` `;` or
 /// space separated). An empty field is all NaN.
 pub fn parse_packed(field: &[u8], n: usize, out: &mut [f64; 4]) -> bool {
-    let Ok(s) = std::str::from_utf8(field) else {
-        return false;
-    };
-    let inner = s
+    std::str::from_utf8(field).is_ok_and(|s| parse_parts(s, &[',', ';'], &mut out[..n]))
+}
+
+/// The numbers of a printed vector, `(x, y, z)`, `[x y z]` or bare, split on `separators` and
+/// whitespace: exactly `out.len()` of them. An empty field is all NaN.
+pub(crate) fn parse_parts(field: &str, separators: &[char], out: &mut [f64]) -> bool {
+    let inner = field
         .trim()
         .trim_start_matches(['(', '['])
         .trim_end_matches([')', ']'])
         .trim();
     if inner.is_empty() {
-        out[..n].fill(f64::NAN);
+        out.fill(f64::NAN);
         return true;
     }
     let mut parts = inner
-        .split(|c: char| c == ',' || c == ';' || c.is_whitespace())
+        .split(|c: char| separators.contains(&c) || c.is_whitespace())
         .filter(|p| !p.is_empty());
-    for o in out.iter_mut().take(n) {
+    for o in out.iter_mut() {
         match parts.next().and_then(|p| p.parse::<f64>().ok()) {
             Some(v) => *o = v,
             None => return false,
