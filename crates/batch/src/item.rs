@@ -8,12 +8,14 @@ use std::time::Instant;
 
 use meshgaze_diffusion::PreparedDiffusion;
 use meshgaze_export::{
-    read_array, read_npz_arrays, write_json, write_mesh_ply, write_npy, write_npz,
+    read_array, read_npz_arrays, write_json, write_npy, write_npz, Existing, OutputDir,
 };
 use meshgaze_gaze::formats::{Format, LogSource};
 use meshgaze_gaze::{Recording, Scene};
-use meshgaze_map::{build_map, SaliencyMap};
+use meshgaze_map::SaliencyMap;
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
+use meshgaze_pipeline::ground_truth::saliency_map;
+use meshgaze_pipeline::{write_ground_truth, HitsSource};
 use meshgaze_sampling::{Caster, FaceHits, SamplingParams, SamplingSummary, Strategy};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -147,20 +149,17 @@ fn secs(t: Instant) -> f64 {
     t.elapsed().as_secs_f64()
 }
 
-/// FNV-1a, 64 bits.
-struct Fnv(u64);
+/// The content hash of the parameter key and input files, one field at a time.
+struct Fnv(meshgaze_core::hash::Fnv1a);
 
 impl Fnv {
     fn new() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
+        Fnv(meshgaze_core::hash::Fnv1a::new())
     }
     fn add(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 ^= b as u64;
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
+        self.0.write(bytes);
         // Field separator, so ("ab", "c") and ("a", "bc") differ.
-        self.0 = (self.0 ^ 0xff).wrapping_mul(0x0100_0000_01b3);
+        self.0.write(&[0xff]);
     }
 }
 
@@ -213,7 +212,7 @@ pub fn param_hash(manifest: &Manifest, index: usize) -> Result<String, String> {
         let bytes = std::fs::read(&f).map_err(|e| format!("{}: {e}", f.display()))?;
         h.add(&bytes);
     }
-    Ok(format!("{:016x}", h.0))
+    Ok(format!("{:016x}", h.0.finish()))
 }
 
 /// Whether item `name` under `out` is done with parameter hash `hash`, its export present.
@@ -235,10 +234,12 @@ struct ItemHits {
     odd_even: Option<(Vec<f64>, Vec<f64>)>,
     subjects: Vec<(String, Vec<f64>)>,
     coverage: f64,
+    /// Where they came from, for each map's `built_from`.
+    source: HitsSource,
 }
 
 impl ItemHits {
-    fn from_counts(h: &FaceHits<u32>, names: &[String]) -> ItemHits {
+    fn from_counts(h: &FaceHits<u32>, names: &[String], source: HitsSource) -> ItemHits {
         let f = |v: &[u32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();
         ItemHits {
             total: f(&h.face_hits),
@@ -249,6 +250,7 @@ impl ItemHits {
                 .zip(h.face_hits_by_subject.iter().map(|v| f(v)))
                 .collect(),
             coverage: h.coverage(),
+            source,
         }
     }
 }
@@ -300,6 +302,7 @@ fn read_hits(path: &Path, faces: usize) -> Result<ItemHits, String> {
         odd_even: None,
         subjects,
         coverage,
+        source: meshgaze_pipeline::run::hits_file_source(path, None),
     })
 }
 
@@ -358,24 +361,6 @@ fn read_recording(
     Ok((recording, scene))
 }
 
-/// Writes `vertex_saliency.npy`, `face_saliency.npy` and `saliency.ply` of one map into `dir`,
-/// as `meshgaze run` and `meshgaze diffuse` do.
-pub fn write_ground_truth(
-    dir: &Path,
-    mesh: &meshgaze_mesh::Mesh,
-    gt: &SaliencyMap,
-) -> Result<(), meshgaze_export::ExportError> {
-    write_npy(&dir.join("vertex_saliency.npy"), &gt.vertex_saliency)?;
-    write_npy(&dir.join("face_saliency.npy"), &gt.face_saliency)?;
-    write_mesh_ply(
-        &dir.join("saliency.ply"),
-        mesh,
-        Some(&gt.colors),
-        Some(&gt.vertex_saliency),
-        &["meshgaze saliency: quality = vertex saliency in [0, 1], colour = colormap(quality ^ gamma)".to_string()],
-    )
-}
-
 /// `summary.json` of a pipeline's folder in an item.
 #[derive(Serialize)]
 struct PipelineRecord<'a> {
@@ -392,6 +377,8 @@ struct PipelineRecord<'a> {
     ic_odd_even: Option<f64>,
     subjects: Vec<&'a str>,
     empty: bool,
+    /// The hits the map was built from (`meshgaze_pipeline::HitsSource`).
+    built_from: HitsSource,
 }
 
 /// The hits folder of each distinct sampling parameter set: `hits_<strategy>`, then
@@ -503,7 +490,15 @@ fn cast_item(
             &recording.subjects,
             &visibility,
         )?;
-        out.push(ItemHits::from_counts(&hits, &recording.subjects));
+        let source = HitsSource {
+            path: Path::new("..").join(folder),
+            strategy: Some(params.strategy),
+            sampling: Some(params.clone()),
+            recording: Some(source.0.to_path_buf()),
+            recording_hash: meshgaze_pipeline::run::file_hash(source.0),
+            subject: None,
+        };
+        out.push(ItemHits::from_counts(&hits, &recording.subjects, source));
     }
     timings.sampling_s += secs(t);
     Ok(HitSources {
@@ -524,7 +519,6 @@ fn pipeline_maps(
 ) -> Vec<SaliencyMap> {
     let kernel = ctx.kernel(manifest, pipeline);
     let map = &manifest.pipelines[pipeline].map;
-    let topology = &ctx.mesh.prepared.topology;
     let mut sets: Vec<&[f64]> = vec![&hits.total];
     if let Some((odd, even)) = &hits.odd_even {
         sets.push(odd);
@@ -534,7 +528,7 @@ fn pipeline_maps(
         sets.extend(hits.subjects.iter().map(|(_, h)| h.as_slice()));
     }
     sets.par_iter()
-        .map(|h| build_map(topology, &kernel.diffuse(h), map))
+        .map(|h| saliency_map(&ctx.mesh.prepared, kernel, h, map))
         .collect()
 }
 
@@ -608,9 +602,9 @@ fn fail(out: &Path, name: &str, hash: String, error: String, started: Instant) -
     row.error = Some(error);
     row.param_hash = hash;
     row.timings.total_s = secs(started);
-    let stored = Staging::new(out, name).and_then(|stage| {
-        write_json(&stage.path.join(ITEM_RECORD), &row).map_err(|e| e.to_string())?;
-        stage.commit()
+    let stored = staging(out, name).and_then(|stage| {
+        write_json(&stage.file(ITEM_RECORD), &row).map_err(|e| e.to_string())?;
+        commit(stage)
     });
     if let Err(e) = stored {
         if let Some(err) = row.error.as_mut() {
@@ -623,60 +617,18 @@ fn fail(out: &Path, name: &str, hash: String, error: String, started: Instant) -
     }
 }
 
-/// A hidden staging folder beside an item's folder, unique to this process.
-struct Staging {
-    path: PathBuf,
-    target: PathBuf,
+/// The staging folder of an item beside its folder (`items/.meshgaze-staging-NAME-...`), after
+/// removing what a killed run of this item left (only its shard writes it).
+fn staging(out: &Path, name: &str) -> Result<OutputDir, String> {
+    let items = items_dir(out);
+    std::fs::create_dir_all(&items).map_err(|e| format!("{}: {e}", items.display()))?;
+    OutputDir::remove_leftovers(&items, name).map_err(|e| e.to_string())?;
+    OutputDir::tagged(&item_dir(out, name), Existing::Replace, name).map_err(|e| e.to_string())
 }
 
-impl Staging {
-    fn new(out: &Path, name: &str) -> Result<Staging, String> {
-        let items = items_dir(out);
-        std::fs::create_dir_all(&items).map_err(|e| format!("{}: {e}", items.display()))?;
-        // Leftovers of a killed run of this item (only its shard writes it) go first.
-        if let Ok(entries) = std::fs::read_dir(&items) {
-            let prefix = format!(".{name}.staging-");
-            for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with(&prefix) {
-                    let _ = std::fs::remove_dir_all(e.path());
-                }
-            }
-        }
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos());
-        let path = items.join(format!(".{name}.staging-{}-{nanos}", std::process::id()));
-        std::fs::create_dir(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-        Ok(Staging {
-            path,
-            target: item_dir(out, name),
-        })
-    }
-
-    /// Moves the folder into place, replacing an old one (renamed aside first, then removed).
-    fn commit(&self) -> Result<(), String> {
-        let io = |p: &Path, e: std::io::Error| format!("{}: {e}", p.display());
-        if self.target.exists() {
-            let mut aside = self.path.as_os_str().to_owned();
-            aside.push("-replaced");
-            let aside = PathBuf::from(aside);
-            std::fs::rename(&self.target, &aside).map_err(|e| io(&self.target, e))?;
-            std::fs::rename(&self.path, &self.target).map_err(|e| io(&self.target, e))?;
-            let _ = std::fs::remove_dir_all(&aside);
-        } else {
-            std::fs::rename(&self.path, &self.target).map_err(|e| io(&self.target, e))?;
-        }
-        Ok(())
-    }
-}
-
-impl Drop for Staging {
-    /// An uncommitted staging folder (an error or a panic mid-item) is removed.
-    fn drop(&mut self) {
-        if self.path.exists() {
-            let _ = std::fs::remove_dir_all(&self.path);
-        }
-    }
+/// Moves a staged item into place.
+fn commit(stage: OutputDir) -> Result<(), String> {
+    stage.commit().map(|_| ()).map_err(|e| e.to_string())
 }
 
 fn build_item(
@@ -692,7 +644,7 @@ fn build_item(
         .ok_or_else(|| format!("no item {index}"))?;
     let prepared = &ctx.mesh.prepared;
     let faces = prepared.mesh.faces.len();
-    let stage = Staging::new(out, &item.name)?;
+    let stage = staging(out, &item.name)?;
     let mut timings = Timings::default();
     // === Hits
     let sources = match &item.source {
@@ -711,7 +663,7 @@ fn build_item(
                 (format.as_deref(), profile.as_deref()),
                 stimulus.as_deref(),
             ),
-            &stage.path,
+            stage.path(),
             &mut timings,
         )?,
         Source::Hits(path) => {
@@ -767,9 +719,9 @@ fn build_item(
     entries.push(("faces".into(), Entry::U32(&tris, vec![faces as u64, 3])));
     for (k, (pname, maps, hits)) in entries_data.iter().enumerate() {
         let gt = &maps[0];
-        let dir = stage.path.join(pname);
+        let dir = stage.path().join(pname);
         std::fs::create_dir_all(&dir).map_err(|err| format!("{}: {err}", dir.display()))?;
-        write_ground_truth(&dir, &prepared.mesh, gt).map_err(e)?;
+        write_ground_truth(&dir, &prepared.mesh, gt).map_err(|e| e.to_string())?;
         let pipeline = &manifest.pipelines[k];
         let record = PipelineRecord {
             item: &item.name,
@@ -785,6 +737,7 @@ fn build_item(
             ic_odd_even: rows[k].ic_odd_even,
             subjects: hits.subjects.iter().map(|(n, _)| n.as_str()).collect(),
             empty: gt.empty,
+            built_from: hits.source.clone(),
         };
         write_json(&dir.join("summary.json"), &record).map_err(e)?;
         entries.push((
@@ -826,7 +779,7 @@ fn build_item(
         timings,
     };
     // item.json last: the folder is renamed into place whole, the export is already there.
-    write_json(&stage.path.join(ITEM_RECORD), &row).map_err(e)?;
-    stage.commit()?;
+    write_json(&stage.file(ITEM_RECORD), &row).map_err(e)?;
+    commit(stage)?;
     Ok(row)
 }

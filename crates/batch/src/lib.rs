@@ -20,9 +20,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 pub use index::{rebuild as rebuild_index, Index, IndexRow, PipelineRow, Status, Timings};
-pub use item::{
-    param_hash, process_item, write_ground_truth, ItemOutcome, LoadedMesh, MeshContext, RunStatus,
-};
+pub use item::{param_hash, process_item, ItemOutcome, LoadedMesh, MeshContext, RunStatus};
 pub use manifest::{Item, ItemDefaults, Manifest, Pipeline, ResolvedItem, Source};
 
 /// Each item's record in its folder, also its index row.

@@ -4,8 +4,11 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
+mod args;
 mod commands;
+mod print;
 mod progress;
+mod steps;
 
 /// Turn VR eye tracking into per-face hits and saliency ground truth on 3D meshes
 /// (View Cone Sampling + manifold diffusion).
@@ -22,7 +25,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Cast a gaze recording against a mesh (VCS or SRS) and write per-face hits.
-    Sample(commands::sample::Args),
+    Sample(args::SampleArgs),
     /// Per-face hits to the saliency ground truth: HCD, Euclidean or Direct (Eqs. 9-11).
     Diffuse(commands::diffuse::Args),
     /// Score a predicted map against the ground truth: CC, KL, SIM, SE, NSS, AUC-Judd,
@@ -52,6 +55,8 @@ enum Command {
     /// Reproducible studies: the ablation on real attention fields (Table 1), coverage by
     /// resolution (Table 2), and the subjective study in the browser (init, serve).
     Study(commands::study::Args),
+    /// The double-blind rater study in the browser: trial set (init), serving (serve), report.
+    Rating(commands::rating::Args),
     /// Show saliency maps on their meshes in the browser: a viewer served on 127.0.0.1.
     View(commands::view::Args),
     /// Cast gaze samples as they are recorded (UDP, WebSocket, LSL), with atomic snapshots.
@@ -100,6 +105,7 @@ fn main() -> ExitCode {
         Command::Info(a) => commands::info::run(a),
         Command::Render(a) => commands::render::run(a),
         Command::Study(a) => commands::study::run(a),
+        Command::Rating(a) => commands::rating::run(a),
         Command::View(a) => commands::view::run(a),
         Command::Live(a) => commands::live::run(a),
     };

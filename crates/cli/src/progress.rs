@@ -2,7 +2,7 @@
 //! command prints at the end.
 
 use std::io::IsTerminal;
-use std::sync::OnceLock;
+use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -43,6 +43,57 @@ pub fn spinner(what: &str) -> ProgressBar {
     pb.set_message(what.to_string());
     pb.enable_steady_tick(Duration::from_millis(120));
     pb
+}
+
+/// The pipeline's progress as stacked terminal bars: each step the pipeline starts is a bar
+/// (a spinner when its length is unknown) under the step that started it.
+#[derive(Default)]
+pub struct Bars {
+    stack: Mutex<Vec<ProgressBar>>,
+}
+
+impl Bars {
+    fn top(&self, f: impl FnOnce(&ProgressBar)) {
+        if let Ok(stack) = self.stack.lock() {
+            if let Some(b) = stack.last() {
+                f(b);
+            }
+        }
+    }
+}
+
+impl meshgaze_pipeline::Progress for Bars {
+    fn start(&self, label: &str, total: u64) {
+        let b = if total == 0 && label.starts_with("building") {
+            spinner(label)
+        } else {
+            bar(total, label)
+        };
+        if let Ok(mut stack) = self.stack.lock() {
+            stack.push(b);
+        }
+    }
+
+    fn set(&self, done: u64, total: u64) {
+        self.top(|b| {
+            b.set_length(total);
+            b.set_position(done);
+        });
+    }
+
+    fn add(&self, n: u64) {
+        self.top(|b| b.inc(n));
+    }
+
+    fn phase(&self, label: &str) {
+        self.top(|b| b.set_message(label.to_string()));
+    }
+
+    fn finish(&self) {
+        if let Some(b) = self.stack.lock().ok().and_then(|mut s| s.pop()) {
+            b.finish_and_clear();
+        }
+    }
 }
 
 /// The seconds of a command's stages, printed with a total that is their sum plus the time

@@ -49,7 +49,8 @@ const SAMPLING: [&str; 18] = [
     "meshgaze_version",
 ];
 
-const GT: [&str; 9] = [
+const GT: [&str; 10] = [
+    "built_from",
     "faces",
     "vertices",
     "mesh_hash",
@@ -125,11 +126,27 @@ fn every_json_output_has_its_documented_keys() {
         let v = read(&run.join(pipeline).join("summary.json"));
         assert_eq!(keys(&v), with(&GT, &[]), "{pipeline}");
         assert_eq!(v["empty"], false);
+        // The hits each map was built from, as recorded (not guessed from the folders).
+        let strategy = &pipeline[..3];
+        let from = &v["built_from"];
+        #[rustfmt::skip]
+        let from_keys = set(&["path", "strategy", "sampling", "recording", "recording_hash"]);
+        assert_eq!(keys(from), from_keys, "{pipeline}");
+        assert_eq!(from["path"], format!("../hits_{strategy}"), "{pipeline}");
+        assert_eq!(from["strategy"], strategy, "{pipeline}");
+        assert_eq!(from["sampling"]["strategy"], strategy, "{pipeline}");
+        let hits_summary = read(&run.join(format!("hits_{strategy}")).join("summary.json"));
+        assert_eq!(from["sampling"], hits_summary["params"], "{pipeline}");
+        assert_eq!(from["recording"], hits_summary["gaze"], "{pipeline}");
+        assert!(from["recording_hash"]
+            .as_str()
+            .is_some_and(|h| h.len() == 16));
     }
     let v = read(&diffused.join("summary.json"));
     assert_eq!(keys(&v), with(&GT, &["mesh", "hits"]));
     assert_eq!(keys(&v["mesh"]), set(&["path", "report"]));
     assert_eq!(v["hits"], s(&hits));
+    assert_eq!(v["built_from"]["path"], s(&hits));
     assert_eq!(keys(&v["timings_s"]), set(&["diffusion_s", "map_s"]));
 
     // === compare.json

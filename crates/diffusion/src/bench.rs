@@ -1,20 +1,11 @@
 //! Hooks for the benchmarks in `examples/`: the heat mode with the time of each of its phases.
 //! Not part of the stable interface.
 
-use std::time::Instant;
-
 use meshgaze_mesh::{Mesh, Topology};
 
 use crate::heat::{diffuse_with_options, HeatOptions};
+pub use crate::timing::{peak_mib, process_cpu_secs, Phase};
 use crate::DiffusionParams;
-
-/// One phase of a run: its name, wall time and the process's CPU time (all threads) in it.
-#[derive(Debug, Clone)]
-pub struct Phase {
-    pub name: &'static str,
-    pub wall_s: f64,
-    pub cpu_s: f64,
-}
 
 /// The heat mode of [`crate::diffuse`] (same arguments and result, `params.method` and
 /// `params.hcd_mode` aside) with the time of each phase.
@@ -25,81 +16,16 @@ pub fn heat_diffuse_phases(
     params: &DiffusionParams,
 ) -> (Vec<f64>, Vec<Phase>) {
     let mut phases = Vec::new();
-    let sigma = params.sigma * mesh.aabb_diagonal() as f64;
+    let sigma_length = params.sigma * mesh.aabb_diagonal() as f64;
     let options = HeatOptions::fitted(params.heat_steps);
     let out = diffuse_with_options(
         mesh,
         topology,
         face_hits,
-        sigma,
+        sigma_length,
         options,
         Some(&mut phases),
         &|_, _| {},
     );
     (out, phases)
-}
-
-/// Peak resident memory of the process so far (Linux), in MiB; NaN elsewhere.
-pub fn peak_mib() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?.to_owned();
-            line.split_whitespace().nth(1)?.parse::<f64>().ok()
-        })
-        .map_or(f64::NAN, |kb| kb / 1024.0)
-}
-
-/// CPU time (user + system, all threads) of the process so far, in seconds; NaN where
-/// `/proc/self/stat` cannot be read (not Linux).
-pub fn process_cpu_secs() -> f64 {
-    /// The kernel's clock ticks per second (`USER_HZ`, 100 on Linux).
-    const TICKS_PER_SECOND: f64 = 100.0;
-    std::fs::read_to_string("/proc/self/stat")
-        .ok()
-        .and_then(|s| {
-            // After the command name (in parentheses): utime and stime are the 12th and 13th.
-            let rest = &s[s.rfind(')')? + 2..];
-            let mut fields = rest.split_whitespace().skip(11);
-            let user: f64 = fields.next()?.parse().ok()?;
-            let system: f64 = fields.next()?.parse().ok()?;
-            Some((user + system) / TICKS_PER_SECOND)
-        })
-        .unwrap_or(f64::NAN)
-}
-
-/// Records phases into a list when there is one, and does nothing otherwise.
-pub(crate) struct Stopwatch<'a> {
-    phases: Option<&'a mut Vec<Phase>>,
-    wall: Instant,
-    cpu: f64,
-}
-
-impl<'a> Stopwatch<'a> {
-    pub(crate) fn new(phases: Option<&'a mut Vec<Phase>>) -> Self {
-        let cpu = if phases.is_some() {
-            process_cpu_secs()
-        } else {
-            0.0
-        };
-        Stopwatch {
-            phases,
-            wall: Instant::now(),
-            cpu,
-        }
-    }
-
-    /// Ends the phase `name` (begun at the previous lap) and begins the next.
-    pub(crate) fn lap(&mut self, name: &'static str) {
-        if let Some(phases) = self.phases.as_deref_mut() {
-            let cpu = process_cpu_secs();
-            phases.push(Phase {
-                name,
-                wall_s: self.wall.elapsed().as_secs_f64(),
-                cpu_s: cpu - self.cpu,
-            });
-            self.wall = Instant::now();
-            self.cpu = cpu;
-        }
-    }
 }

@@ -7,7 +7,7 @@
 //! within the cut-off of its bounding box are gathered once from a grid of cells of side
 //! sigma / 4 (hit faces counting-sorted by cell, so a row of cells along x is one contiguous
 //! run), as offsets from the block's centre, and every face of the block then sums over them
-//! several at a time with SIMD (`crate::lanes`). Offsets are small, so single precision keeps
+//! several at a time with SIMD (`meshgaze_core::lanes`). Offsets are small, so single precision keeps
 //! about 1e-6 relative accuracy (sums are carried in double precision between batches of 256
 //! hits); the test `euclidean_matches_the_double_precision_sum` brackets the result, to 1e-6 of
 //! the peak, between exact double-precision sums with the cut-off moved by 1e-6 either way.
@@ -16,7 +16,7 @@ use glam::DVec3;
 use meshgaze_mesh::Mesh;
 use rayon::prelude::*;
 
-use crate::lanes::{dispatch, exp2_f32};
+use meshgaze_core::lanes::{dispatch, exp2_f32};
 
 /// Side of the blocks of faces that share one gathering of hit faces, in sigma.
 const BLOCK_SIGMAS: f64 = 1.0;
@@ -28,12 +28,18 @@ const CELL_SIGMAS: f64 = 0.25;
 const LANES: usize = 16;
 
 /// `S_diff(f) = sum_c S_raw(c) exp(-|x_c - x_f|^2 / (2 sigma^2))` over `|x_c - x_f| <= cutoff`,
-/// `x` the face centroids and `c` the faces with `S_raw(c) > 0`. The result does not depend on
+/// `x` the face centroids and `c` the faces with `S_raw(c) > 0`, sigma = `sigma_length` and
+/// `cutoff` in mesh units. The result does not depend on
 /// the number of threads or on the CPU's instruction set.
-pub(crate) fn euclidean_diffuse(mesh: &Mesh, values: &[f64], sigma: f64, cutoff: f64) -> Vec<f64> {
+pub(crate) fn euclidean_diffuse(
+    mesh: &Mesh,
+    values: &[f64],
+    sigma_length: f64,
+    cutoff: f64,
+) -> Vec<f64> {
     let nf = values.len();
     let mut out = vec![0.0; nf];
-    if !(sigma > 0.0 && cutoff >= 0.0 && cutoff.is_finite()) || nf == 0 {
+    if !(sigma_length > 0.0 && cutoff >= 0.0 && cutoff.is_finite()) || nf == 0 {
         // The kernel is a delta.
         for (o, &v) in out.iter_mut().zip(values) {
             if v > 0.0 {
@@ -55,11 +61,11 @@ pub(crate) fn euclidean_diffuse(mesh: &Mesh, values: &[f64], sigma: f64, cutoff:
     if sources.is_empty() {
         return out;
     }
-    let grid = Grid::new(&centroids, values, &sources, CELL_SIGMAS * sigma);
+    let grid = Grid::new(&centroids, values, &sources, CELL_SIGMAS * sigma_length);
     drop(sources);
 
     // Blocks: faces sorted by their cell of side BLOCK_SIGMAS * sigma.
-    let side = BLOCK_SIGMAS * sigma;
+    let side = BLOCK_SIGMAS * sigma_length;
     let mut keyed: Vec<((i64, i64, i64), u32)> = (0..nf)
         .into_par_iter()
         .map(|f| {
@@ -79,7 +85,7 @@ pub(crate) fn euclidean_diffuse(mesh: &Mesh, values: &[f64], sigma: f64, cutoff:
 
     // Offsets from a block's centre in units of sigma * sqrt(2 / log2(e)), so that the kernel
     // is 2^-(d^2).
-    let scale = (0.5 * std::f64::consts::LOG2_E).sqrt() / sigma;
+    let scale = (0.5 * std::f64::consts::LOG2_E).sqrt() / sigma_length;
     let limit = ((cutoff * scale) * (cutoff * scale)) as f32;
     let sums: Vec<Vec<f64>> = starts
         .par_windows(2)

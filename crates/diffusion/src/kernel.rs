@@ -159,7 +159,7 @@ impl TangentExpansion {
     /// units), into `out`; several offsets at a time with SIMD where the CPU has it. Agrees with
     /// `eval` to rounding (about 1e-13 relative), and gives the same bits on any machine.
     pub(crate) fn eval_many(&self, offsets: &[glam::DVec2], out: &mut [f64]) {
-        crate::lanes::dispatch(
+        meshgaze_core::lanes::dispatch(
             #[inline(always)]
             || self.eval_many_lanes(offsets, out),
         )
@@ -199,7 +199,7 @@ impl TangentExpansion {
             }
             let mut g = [0.0f64; L];
             for k in 0..L {
-                g[k] = crate::lanes::exp_neg_f64(-0.5 * (ax[k] * ax[k] + ay[k] * ay[k]));
+                g[k] = meshgaze_core::lanes::exp_neg_f64(-0.5 * (ax[k] * ax[k] + ay[k] * ay[k]));
             }
             for k in 0..o.len() {
                 o[k] = total[k] * g[k];

@@ -6,16 +6,17 @@
 #[doc(hidden)]
 pub mod bench;
 mod euclidean;
+mod face_graph;
 mod geodesic;
 mod heat;
 mod kernel;
-mod lanes;
 mod params;
 #[doc(hidden)]
 pub mod reference;
 mod sparse;
 #[cfg(test)]
 mod test_support;
+mod timing;
 
 pub use params::{DiffusionParams, HcdMode, Method};
 
@@ -61,7 +62,7 @@ enum Kernel<'a> {
     Direct,
     Euclidean {
         mesh: &'a Mesh,
-        sigma: f64,
+        sigma_length: f64,
         cutoff: f64,
     },
     Geodesic(geodesic::GeodesicKernel<'a>),
@@ -73,26 +74,26 @@ impl<'a> PreparedDiffusion<'a> {
     /// the cut-off are fractions of its AABB diagonal, as in [`diffuse`]).
     pub fn new(mesh: &'a Mesh, topology: &'a Topology, params: &DiffusionParams) -> Self {
         let diag = mesh.aabb_diagonal() as f64;
-        let sigma = params.sigma * diag;
-        let cutoff = params.cutoff_sigmas * sigma;
+        let sigma_length = params.sigma * diag;
+        let cutoff = params.cutoff_sigmas * sigma_length;
         let kernel = match (params.method, params.hcd_mode) {
             (Method::Direct, _) => Kernel::Direct,
             (Method::Euclidean, _) => Kernel::Euclidean {
                 mesh,
-                sigma,
+                sigma_length,
                 cutoff,
             },
             (Method::Hcd, HcdMode::Geodesic) => Kernel::Geodesic(geodesic::GeodesicKernel::new(
                 mesh,
                 topology,
-                sigma,
+                sigma_length,
                 cutoff,
-                params.merge_radius_sigmas * sigma,
+                params.merge_radius_sigmas * sigma_length,
             )),
             (Method::Hcd, HcdMode::Heat) => Kernel::Heat(heat::HeatKernel::new(
                 mesh,
                 topology,
-                sigma,
+                sigma_length,
                 heat::HeatOptions::fitted(params.heat_steps),
             )),
         };
@@ -126,10 +127,10 @@ impl<'a> PreparedDiffusion<'a> {
             }
             Kernel::Euclidean {
                 mesh,
-                sigma,
+                sigma_length,
                 cutoff,
             } => {
-                let out = euclidean::euclidean_diffuse(mesh, face_hits, *sigma, *cutoff);
+                let out = euclidean::euclidean_diffuse(mesh, face_hits, *sigma_length, *cutoff);
                 once();
                 out
             }

@@ -12,27 +12,9 @@ use rayon::prelude::*;
 
 use rustc_hash::FxHashMap;
 
+use crate::face_graph::FaceGraph;
 use crate::heat::{cell_adjacency, diffuse_with_options, kernel_mass_of_sum, HeatOptions, Hits};
 use crate::kernel::{add_parts, Sources, REACH_SIGMAS};
-
-/// Per-face geometry the searches need, computed once per mesh.
-struct FaceGraph<'a> {
-    mesh: &'a Mesh,
-    topology: &'a Topology,
-    centroids: Vec<DVec3>,
-    normals: Vec<DVec3>,
-}
-
-impl<'a> FaceGraph<'a> {
-    fn new(mesh: &'a Mesh, topology: &'a Topology) -> Self {
-        FaceGraph {
-            mesh,
-            topology,
-            centroids: mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect(),
-            normals: mesh.face_normals().iter().map(|n| n.as_dvec3()).collect(),
-        }
-    }
-}
 
 /// Rotates `p` about the axis through `a` with unit direction `e` by the angle whose cosine and
 /// sine are `c` and `s` (Rodrigues).
@@ -42,7 +24,10 @@ fn rotate_about(p: DVec3, a: DVec3, e: DVec3, c: f64, s: f64) -> DVec3 {
     a + v * c + e.cross(v) * s + e * (e.dot(v) * (1.0 - c))
 }
 
-/// A reusable truncated Dijkstra over the face graph that unfolds the surface as it goes.
+/// The previous search (`FaceDijkstra` before single-precision step data and settling each
+/// face once), kept because the reference geodesic mode's results are its distances: a
+/// reusable truncated Dijkstra over the face graph that unfolds the surface as it goes, in
+/// double precision from the mesh.
 ///
 /// Each settled face `f` keeps a virtual source `vs[f]`: the source's position unfolded into
 /// `f`'s plane across the chain of shared edges, so `d(f) = |c_f - vs[f]|`. Crossing edge
@@ -50,7 +35,7 @@ fn rotate_about(p: DVec3, a: DVec3, e: DVec3, c: f64, s: f64) -> DVec3 {
 /// the unfolded source to `c_g` does not pass through the edge, the step falls back to the graph
 /// length `d(f) + |c_f - m| + |m - c_g|` (m the edge midpoint, the METHOD's floor). Exact on
 /// planes and developable surfaces; first-order accurate on curved ones (tested on a sphere).
-struct FaceDijkstra<'g, 'a> {
+struct PreviousSearch<'g, 'a> {
     graph: &'g FaceGraph<'a>,
     dist: Vec<f64>,
     virtual_source: Vec<DVec3>,
@@ -59,10 +44,10 @@ struct FaceDijkstra<'g, 'a> {
     heap: BinaryHeap<Reverse<(u64, u32)>>,
 }
 
-impl<'g, 'a> FaceDijkstra<'g, 'a> {
+impl<'g, 'a> PreviousSearch<'g, 'a> {
     fn new(graph: &'g FaceGraph<'a>) -> Self {
         let n = graph.centroids.len();
-        FaceDijkstra {
+        PreviousSearch {
             graph,
             dist: vec![f64::INFINITY; n],
             virtual_source: vec![DVec3::ZERO; n],
@@ -174,7 +159,7 @@ struct Cluster {
 fn clusters(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<Cluster> {
     let (centroids, normals) = (&graph.centroids, &graph.normals);
     let mut assigned = vec![false; values.len()];
-    let mut search = FaceDijkstra::new(graph);
+    let mut search = PreviousSearch::new(graph);
     let mut out = Vec::new();
     for s in 0..values.len() {
         if assigned[s] || values[s].is_nan() || values[s] <= 0.0 {
@@ -205,13 +190,14 @@ fn clusters(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<Cluster> {
     out
 }
 
-/// The previous `geodesic::geodesic_diffuse`. Eq. 9 along the surface: `S_diff(f) = sum_c S_raw(c) exp(-d_G(c, f)^2 / (2 sigma^2))` for
-/// `d_G <= cutoff`, with `sigma` and `cutoff` in mesh units and clusters of radius `merge_radius`.
+/// The previous `geodesic::geodesic_diffuse`. Eq. 9 along the surface: `S_diff(f) = sum_c
+/// S_raw(c) exp(-d_G(c, f)^2 / (2 sigma^2))` for `d_G <= cutoff`, with sigma = `sigma_length`
+/// and `cutoff` in mesh units and clusters of radius `merge_radius`.
 pub fn geodesic_diffuse_reference(
     mesh: &Mesh,
     topology: &Topology,
     values: &[f64],
-    sigma: f64,
+    sigma_length: f64,
     cutoff: f64,
     merge_radius: f64,
 ) -> Vec<f64> {
@@ -219,7 +205,7 @@ pub fn geodesic_diffuse_reference(
     let graph = FaceGraph::new(mesh, topology);
     let clusters = clusters(&graph, values, merge_radius);
     let (centroids, normals) = (&graph.centroids, &graph.normals);
-    let inv2s2 = 1.0 / (2.0 * sigma * sigma);
+    let inv2s2 = 1.0 / (2.0 * sigma_length * sigma_length);
     let cut2 = cutoff * cutoff;
     let mut out = vec![0.0f64; nf];
     // Chunks of clusters are searched in parallel; their sparse results are added in cluster
@@ -228,7 +214,7 @@ pub fn geodesic_diffuse_reference(
         let parts: Vec<Vec<(u32, f64)>> = chunk
             .par_iter()
             .map_init(
-                || FaceDijkstra::new(&graph),
+                || PreviousSearch::new(&graph),
                 |search, cl| {
                     search.run(cl.seed, cutoff + merge_radius);
                     let cs = centroids[cl.seed as usize];
@@ -240,7 +226,7 @@ pub fn geodesic_diffuse_reference(
                         cl.members.tangent_expansion(
                             e1.to_array(),
                             e2.to_array(),
-                            sigma,
+                            sigma_length,
                             EXPANSION_ORDER,
                         )
                     });
@@ -268,17 +254,18 @@ pub fn geodesic_diffuse_reference(
 /// The previous `euclidean::euclidean_diffuse`, exact in f64 (a k-d tree query per
 /// cell of hits of side sigma / 2, then the kernel per (face, hit) pair): the exact path the
 /// tests compare the current one with.
-/// `S_diff(f) = sum_c S_raw(c) exp(-|x_c - x_f|^2 / (2 sigma^2))` over `|x_c - x_f| <= cutoff`.
-/// The result does not depend on the number of threads.
+/// `S_diff(f) = sum_c S_raw(c) exp(-|x_c - x_f|^2 / (2 sigma^2))` over `|x_c - x_f| <= cutoff`,
+/// with sigma = `sigma_length` and `cutoff` in mesh units. The result does not depend on the
+/// number of threads.
 pub fn euclidean_diffuse_reference(
     mesh: &Mesh,
     values: &[f64],
-    sigma: f64,
+    sigma_length: f64,
     cutoff: f64,
 ) -> Vec<f64> {
     let nf = values.len();
     let centroids: Vec<DVec3> = mesh.face_centroids().iter().map(|c| c.as_dvec3()).collect();
-    let h = 0.5 * sigma;
+    let h = 0.5 * sigma_length;
     let mut cells: BTreeMap<(i64, i64, i64), Vec<u32>> = BTreeMap::new();
     for f in (0..nf).filter(|&f| values[f] > 0.0) {
         let c = centroids[f] / h;
@@ -293,7 +280,7 @@ pub fn euclidean_diffuse_reference(
     }
     let points: Vec<[f32; 3]> = centroids.iter().map(|c| c.as_vec3().to_array()).collect();
     let tree: ImmutableKdTree<f32, 3> = ImmutableKdTree::new_from_slice(&points);
-    let inv2s2 = 1.0 / (2.0 * sigma * sigma);
+    let inv2s2 = 1.0 / (2.0 * sigma_length * sigma_length);
     let cut2 = cutoff * cutoff;
     let reach = cutoff + h * 3f64.sqrt() * 0.5 + 1e-6 * cutoff;
     let groups: Vec<((i64, i64, i64), Vec<u32>)> = cells.into_iter().collect();
@@ -338,7 +325,7 @@ pub fn heat_diffuse_reference(
     mesh: &Mesh,
     topology: &Topology,
     face_values: &[f64],
-    sigma_abs: f64,
+    sigma_length: f64,
     steps: u32,
 ) -> Vec<f64> {
     let options = HeatOptions {
@@ -349,7 +336,7 @@ pub fn heat_diffuse_reference(
         mesh,
         topology,
         face_values,
-        sigma_abs,
+        sigma_length,
         options,
         None,
         &|_, _| {},
@@ -512,10 +499,9 @@ mod tests {
         ] {
             let topo = Topology::build(&mesh);
             let sigma = 0.02 * mesh.aabb_diagonal() as f64;
-            let old_graph = FaceGraph::new(&mesh, &topo);
-            let new_graph = crate::geodesic::FaceGraph::new(&mesh, &topo);
-            let mut old = FaceDijkstra::new(&old_graph);
-            let mut new = crate::geodesic::FaceDijkstra::new(&new_graph);
+            let graph = FaceGraph::new(&mesh, &topo);
+            let mut old = PreviousSearch::new(&graph);
+            let mut new = crate::face_graph::FaceDijkstra::new(&graph);
             let (mut worst, mut sum, mut n): (f64, f64, usize) = (0.0, 0.0, 0);
             for source in (0..mesh.faces.len() as u32).step_by(97) {
                 old.run(source, 3.0 * sigma);

@@ -53,6 +53,12 @@ impl OutputDir {
     /// Creates the staging folder beside `target` (whose parent is created if needed). A
     /// non-empty `target` is refused unless `existing` is [`Existing::Replace`].
     pub fn new(target: &Path, existing: Existing) -> Result<OutputDir, ExportError> {
+        OutputDir::tagged(target, existing, "")
+    }
+
+    /// [`OutputDir::new`] with the staging folder named `.meshgaze-staging-TAG-...`, so that
+    /// the next run of the same job finds what a killed one left ([`OutputDir::remove_leftovers`]).
+    pub fn tagged(target: &Path, existing: Existing, tag: &str) -> Result<OutputDir, ExportError> {
         let parent = match target.parent() {
             Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
             _ => PathBuf::from("."),
@@ -64,7 +70,7 @@ impl OutputDir {
             return Err(not_a_folder(target));
         }
         let staging = tempfile::Builder::new()
-            .prefix(".meshgaze-staging-")
+            .prefix(&staging_prefix(tag))
             .tempdir_in(&parent)
             .map_err(ExportError::io(&parent))?;
         Ok(OutputDir {
@@ -130,6 +136,40 @@ impl OutputDir {
             ),
         })?;
         Ok(target)
+    }
+}
+
+/// The name every staging folder of `tag` starts with.
+fn staging_prefix(tag: &str) -> String {
+    if tag.is_empty() {
+        ".meshgaze-staging-".to_string()
+    } else {
+        format!(".meshgaze-staging-{tag}-")
+    }
+}
+
+impl OutputDir {
+    /// Removes the staging folders of `tag` in `parent` that a killed run left (only call it
+    /// where no other process stages that tag). Returns how many were removed.
+    pub fn remove_leftovers(parent: &Path, tag: &str) -> Result<usize, ExportError> {
+        let prefix = staging_prefix(tag);
+        let mut removed = 0;
+        let Ok(entries) = std::fs::read_dir(parent) else {
+            return Ok(0);
+        };
+        for e in entries.flatten() {
+            let name = e.file_name();
+            let name = name.to_string_lossy();
+            // A tag's prefix must not match a longer tag (`a-` vs `a-b-`): the random suffix
+            // tempfile adds has no `-` (a folder renamed aside on commit adds `-replaced`).
+            let rest = name.strip_prefix(&prefix);
+            let own = rest.map(|r| r.strip_suffix("-replaced").unwrap_or(r));
+            if own.is_some_and(|r| !r.contains('-')) {
+                std::fs::remove_dir_all(e.path()).map_err(ExportError::io(&e.path()))?;
+                removed += 1;
+            }
+        }
+        Ok(removed)
     }
 }
 
@@ -237,6 +277,30 @@ mod tests {
         let out = OutputDir::new(target, existing).unwrap();
         write_atomic(&out.file(name), bytes).unwrap();
         out.commit().unwrap()
+    }
+
+    #[test]
+    fn leftovers_of_one_tag_go_and_other_tags_stay() {
+        let root = tempfile::tempdir().unwrap();
+        let keep = |tag: &str| {
+            let out = OutputDir::tagged(&root.path().join(tag), Existing::Replace, tag).unwrap();
+            write_atomic(&out.file("a.txt"), b"half").unwrap();
+            // A killed run: the staging folder stays.
+            let path = out.path().to_path_buf();
+            std::mem::forget(out);
+            path
+        };
+        let (a, a0) = (keep("rec"), keep("rec-0"));
+        let aside = PathBuf::from(format!("{}-replaced", a.display()));
+        std::fs::create_dir(&aside).unwrap();
+        assert_eq!(OutputDir::remove_leftovers(root.path(), "rec").unwrap(), 2);
+        assert!(!a.exists() && !aside.exists());
+        assert!(a0.exists(), "another tag's staging folder is left alone");
+        assert_eq!(
+            OutputDir::remove_leftovers(root.path(), "rec-0").unwrap(),
+            1
+        );
+        assert!(!a0.exists());
     }
 
     #[test]

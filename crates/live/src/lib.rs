@@ -4,14 +4,12 @@
 //! gives the hits `sample` gives on the file; atomic snapshots hold the recording and the
 //! files of `sample`.
 
-pub mod heat;
-pub mod http;
-pub mod lsl;
 pub mod protocol;
+pub mod publish;
 pub mod server;
 pub mod session;
 pub mod snapshot;
-pub mod udp;
+pub mod sources;
 
 pub use protocol::{encode_binary, wire_samples, Malformed, Peer, WireSample};
 pub use server::{start, Config, Running};

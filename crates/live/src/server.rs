@@ -14,24 +14,10 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use meshgaze_sampling::SamplingParams;
 
-use crate::heat::HeatMaps;
-use crate::protocol::{Malformed, WireSample};
+use crate::publish::{Published, PUBLISH_EVERY};
 use crate::session::{Routes, Session, Status};
 use crate::snapshot::{SnapshotWriter, Snapshots};
-
-/// What the casting thread is sent.
-pub enum Event {
-    /// Samples decoded from one message, with the time it was received.
-    Samples(Vec<WireSample>, Instant),
-    /// A dropped message and its source.
-    Malformed(Malformed, &'static str),
-    Status(tokio::sync::oneshot::Sender<Status>),
-    Snapshot(tokio::sync::oneshot::Sender<Result<PathBuf, String>>),
-    Stop,
-}
-
-/// The queue into the casting thread.
-pub type Events = mpsc::Sender<Event>;
+use crate::sources::{http, lsl, udp, Event, Events};
 
 /// How to run a live session.
 pub struct Config {
@@ -58,9 +44,6 @@ pub struct Running {
     sources: Vec<JoinHandle<()>>,
 }
 
-/// The heat maps are refreshed at most this often (the viewer's update rate).
-pub const PUBLISH_EVERY: Duration = Duration::from_millis(250);
-
 /// Binds every source, opens the output folder and starts casting.
 pub fn start(config: Config) -> Result<Running> {
     let Config {
@@ -76,11 +59,11 @@ pub fn start(config: Config) -> Result<Running> {
     let mut snapshots = Snapshots::open(&out, writer)?;
     let (events, rx) = mpsc::channel::<Event>();
     let stop = Arc::new(AtomicBool::new(false));
-    let heat = Arc::new(Mutex::new(HeatMaps::default()));
+    let published = Arc::new(Mutex::new(Published::default()));
     let mut sources = Vec::new();
     let udp = match udp {
         Some(addr) => {
-            let (bound, handle) = crate::udp::start(addr, events.clone(), stop.clone())?;
+            let (bound, handle) = udp::start(addr, events.clone(), stop.clone())?;
             sources.push(handle);
             Some(bound)
         }
@@ -88,19 +71,19 @@ pub fn start(config: Config) -> Result<Running> {
     };
     let http = match http {
         Some(addr) => {
-            let state = crate::http::State {
+            let state = http::State {
                 events: events.clone(),
-                viewer: Arc::new(crate::heat::viewer(&routes, heat.clone())),
+                viewer: Arc::new(crate::publish::viewer(&routes, published.clone())),
             };
             // Not joined on exit: a graceful shutdown would wait for every open WebSocket to
             // close; the process ends with the last snapshot written.
-            let (bound, _detached) = crate::http::start(addr, state, stop.clone())?;
+            let (bound, _detached) = http::start(addr, state, stop.clone())?;
             Some(bound)
         }
         None => None,
     };
     if let Some(name) = lsl {
-        sources.push(crate::lsl::start(&name, events.clone(), stop.clone())?);
+        sources.push(lsl::start(&name, events.clone(), stop.clone())?);
     }
     let mut session = Session::new(params, routes);
     let caster = std::thread::Builder::new()
@@ -130,8 +113,8 @@ pub fn start(config: Config) -> Result<Running> {
                 if last_publish.elapsed() >= PUBLISH_EVERY {
                     last_publish = Instant::now();
                     let status = session.refresh_status().clone();
-                    if let Ok(mut h) = heat.lock() {
-                        h.publish(&session, status);
+                    if let Ok(mut p) = published.lock() {
+                        p.publish(&session, status);
                     }
                 }
                 if snapshot_every.is_some_and(|every| last_snapshot.elapsed() >= every) {

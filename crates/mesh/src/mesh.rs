@@ -172,27 +172,22 @@ impl Mesh {
         Ok(())
     }
 
-    /// A stable 64-bit FNV-1a hash of positions and faces, recorded in outputs so that a
+    /// A stable 64-bit FNV-1a hash ([`meshgaze_core::hash`]) of positions and faces (little-endian
+    /// bytes), recorded in outputs so that a
     /// per-face result can be matched to the mesh it was computed on.
     pub(crate) fn content_hash(&self) -> u64 {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |bytes: &[u8]| {
-            for &b in bytes {
-                h ^= b as u64;
-                h = h.wrapping_mul(0x0000_0100_0000_01b3);
-            }
-        };
+        let mut h = meshgaze_core::hash::Fnv1a::new();
         for p in &self.positions {
             for c in p.to_array() {
-                eat(&c.to_le_bytes());
+                h.write(&c.to_le_bytes());
             }
         }
         for f in &self.faces {
             for i in f {
-                eat(&i.to_le_bytes());
+                h.write(&i.to_le_bytes());
             }
         }
-        h
+        h.finish()
     }
 
     /// Reverses the winding of face `f` (its normal flips).
@@ -257,5 +252,21 @@ mod tests {
         assert_eq!(a.content_hash(), b.content_hash());
         b.flip_face(0);
         assert_ne!(a.content_hash(), b.content_hash());
+    }
+
+    /// The hash of procedural meshes as the hand-written FNV-1a it replaced gave it: outputs
+    /// record it, so it must never change.
+    #[test]
+    fn hash_keeps_its_values() {
+        let hash = |m: Mesh| format!("{:016x}", m.content_hash());
+        assert_eq!(
+            hash(crate::procedural::icosphere(1.0, 2)),
+            "4808e66bdca31169"
+        );
+        assert_eq!(
+            hash(crate::procedural::grid_plane(1.0, 4)),
+            "4ef4d3adc12b3885"
+        );
+        assert_eq!(Mesh::default().content_hash(), 0xcbf2_9ce4_8422_2325);
     }
 }

@@ -2,8 +2,8 @@
 //! already copied to `f64` and checked, with their summary statistics, so that one evaluation
 //! reads every map a handful of times and allocates nothing once its buffers have grown.
 
+use meshgaze_core::seed::StreamRng;
 use rand::Rng;
-use rand_pcg::Pcg64Mcg;
 
 use crate::MetricsError;
 
@@ -287,7 +287,7 @@ impl Bins {
 
     /// AUC-Borji: per split, `np` negatives drawn uniformly with replacement from all
     /// locations; the mean area over `splits`.
-    pub fn borji(&mut self, np: usize, splits: usize, rng: &mut Pcg64Mcg) -> f64 {
+    pub fn borji(&mut self, np: usize, splits: usize, rng: &mut StreamRng) -> f64 {
         let n = self.of.len() as u32;
         let mut total = 0.0;
         for _ in 0..splits {
@@ -309,7 +309,7 @@ impl Bins {
         np: usize,
         negatives: &mut [u32],
         splits: usize,
-        rng: &mut Pcg64Mcg,
+        rng: &mut StreamRng,
     ) -> f64 {
         let len = negatives.len();
         let take = np.min(len);
@@ -380,12 +380,6 @@ pub(crate) fn select_indices(
     Ok(outside)
 }
 
-/// SplitMix64 started at `z`, first output, to derive independent streams from one seed.
-fn mix64(z: u64) -> u64 {
-    use rand::{RngCore, SeedableRng};
-    rand_xoshiro::SplitMix64::seed_from_u64(z).next_u64()
-}
-
 /// What a random stream is for: each metric has its own, so that one metric's draws never
 /// depend on whether another ran.
 #[derive(Clone, Copy)]
@@ -395,11 +389,9 @@ pub(crate) enum Purpose {
     Shuffled = 3,
 }
 
-/// The random stream for `purpose` under `seed`.
-pub(crate) fn stream(seed: u64, purpose: Purpose) -> Pcg64Mcg {
-    let hi = mix64(seed ^ mix64(purpose as u64));
-    let lo = mix64(hi ^ 0xd1b5_4a32_d192_ed03);
-    Pcg64Mcg::new(((hi as u128) << 64) | lo as u128)
+/// The random stream for `purpose` under `seed` ([`meshgaze_core::seed::stream`] of both).
+pub(crate) fn stream(seed: u64, purpose: Purpose) -> StreamRng {
+    meshgaze_core::seed::stream(&[seed, purpose as u64])
 }
 
 #[cfg(test)]

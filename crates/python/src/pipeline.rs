@@ -3,12 +3,10 @@
 //! the JSON of the Python dataclasses and are read by the library's own serde types, so an
 //! unknown or mistyped field is an error and a missing one takes the library's default.
 
-use std::time::Instant;
-
 use meshgaze_diffusion::DiffusionParams;
-use meshgaze_map::{build_map, face_to_vertex, MapParams, SaliencyMap};
+use meshgaze_map::{face_to_vertex, MapParams, SaliencyMap};
 use meshgaze_metrics::{derive_fixations, MetricsParams};
-use meshgaze_sampling::{acquire, FaceHits, SamplingParams, SamplingSummary};
+use meshgaze_sampling::{FaceHits, SamplingParams, SamplingSummary};
 use meshgaze_simulate::SimulatorParams;
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -166,8 +164,19 @@ pub fn sample(
     check_frame(recording, &scene)?;
     let (hits, summary) = py.detach(|| {
         let caster = mesh.caster();
-        acquire(&mesh.prepared.mesh, &caster, &rec, &scene, &params, &|_| {})
+        meshgaze_pipeline::acquisition::cast_recording(
+            &mesh.prepared.mesh,
+            &caster,
+            &rec,
+            &scene,
+            None,
+            &params,
+            &meshgaze_pipeline::Quiet,
+        )
     });
+    let meshgaze_pipeline::Hits::Counts(hits) = hits else {
+        return Err(errors::input("a cast without weights gave weighted hits"));
+    };
     PyHits::new(py, hits, rec.subjects.clone(), &summary)
 }
 
@@ -250,15 +259,14 @@ pub fn diffuse(
         )));
     }
     let prepared = mesh.prepared.clone();
-    let (gt, diffusion_s, map_s) = py.detach(|| {
-        let t = Instant::now();
-        let s = mesh.kernels.get(&prepared, &diffusion).diffuse(&face_hits);
-        let diffusion_s = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let gt = build_map(&prepared.topology, &s, &map);
-        (gt, diffusion_s, t.elapsed().as_secs_f64())
-    });
-    PyGroundTruth::new(py, gt, diffusion_s, map_s)
+    let (gt, timings) = py
+        .detach(|| {
+            mesh.kernels
+                .get(&prepared, &diffusion)
+                .ground_truth(&face_hits, &map)
+        })
+        .map_err(|e| errors::input(e.to_string()))?;
+    PyGroundTruth::new(py, gt, timings.diffusion_s, timings.map_s)
 }
 
 /// Every saliency metric of `pred` against `truth` (equal-length float maps) as

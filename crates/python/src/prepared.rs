@@ -19,9 +19,15 @@ self_cell::self_cell!(
 );
 
 impl Kernel {
-    /// S_diff per face (Eq. 9) of `face_hits`.
-    pub fn diffuse(&self, face_hits: &[f64]) -> Vec<f64> {
-        self.with_dependent(|_, k| k.diffuse(face_hits))
+    /// The ground truth of `face_hits` (steps 3-6) through the pipeline's one composition.
+    pub fn ground_truth(
+        &self,
+        face_hits: &[f64],
+        map: &meshgaze_map::MapParams,
+    ) -> anyhow::Result<(meshgaze_map::SaliencyMap, meshgaze_pipeline::GtTimings)> {
+        self.with_dependent(|m, k| {
+            meshgaze_pipeline::ground_truth(m, k, face_hits, map, &meshgaze_pipeline::Quiet)
+        })
     }
 }
 

@@ -22,6 +22,7 @@
 //! ```
 
 mod camera;
+pub mod files;
 mod layout;
 mod overlay;
 mod params;
@@ -41,6 +42,7 @@ pub use meshgaze_gaze::UpAxis;
 pub use meshgaze_map::{Colormap, MapParams};
 pub use overlay::{render_overlay, Overlay};
 pub use params::RenderParams;
+pub use text::{draw_text, text_width, GLYPH};
 
 use raster::{Geometry, Palette, Values};
 

@@ -1,20 +1,21 @@
 //! Labels in an 8x8 bitmap font (the public-domain IBM VGA glyphs of `font8x8`), scaled by whole
-//! pixels: no system fonts, the same pixels on every machine.
+//! pixels: no system fonts, the same pixels on every machine. Public so every raster figure of
+//! meshgaze (these and the rater study's score plot) draws its labels with this one drawer.
 
 use font8x8::legacy::BASIC_LEGACY;
 use image::{Rgb, RgbImage};
 
-/// Glyph cell size before scaling.
-pub(crate) const GLYPH: u32 = 8;
+/// Glyph cell size in pixels before scaling.
+pub const GLYPH: u32 = 8;
 
 /// Width in pixels of `text` at `scale`.
-pub(crate) fn text_width(text: &str, scale: u32) -> u32 {
+pub fn text_width(text: &str, scale: u32) -> u32 {
     text.chars().count() as u32 * GLYPH * scale
 }
 
 /// Draws `text` with its top-left corner at `(x, y)`; characters outside printable ASCII show
 /// as `?`, and pixels outside the image are skipped.
-pub(crate) fn draw_text(
+pub fn draw_text(
     image: &mut RgbImage,
     (x, y): (i64, i64),
     text: &str,

@@ -7,7 +7,6 @@ pub mod alignment;
 mod caster;
 pub mod grazing;
 mod hits;
-mod lanes;
 mod packet;
 mod params;
 pub mod reference;

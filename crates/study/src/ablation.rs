@@ -28,30 +28,7 @@ pub struct StudyMesh {
     pub truth: PathBuf,
 }
 
-/// The six pipelines, in the order of the tables.
-pub const PIPELINES: [(Strategy, Method); 6] = [
-    (Strategy::Srs, Method::Direct),
-    (Strategy::Srs, Method::Euclidean),
-    (Strategy::Srs, Method::Hcd),
-    (Strategy::Vcs, Method::Direct),
-    (Strategy::Vcs, Method::Euclidean),
-    (Strategy::Vcs, Method::Hcd),
-];
-
-/// A pipeline's short name, e.g. `vcs_hcd`.
-pub fn pipeline_name(strategy: Strategy, method: Method) -> String {
-    format!("{strategy:?}_{method:?}").to_lowercase()
-}
-
-/// A pipeline's display name, e.g. `VCS + HCD`.
-pub fn pipeline_label(strategy: Strategy, method: Method) -> String {
-    let m = match method {
-        Method::Hcd => "HCD",
-        Method::Euclidean => "Euclidean",
-        Method::Direct => "Direct",
-    };
-    format!("{} + {m}", format!("{strategy:?}").to_uppercase())
-}
+pub use meshgaze_pipeline::{pipeline_label, pipeline_name, PIPELINES};
 
 /// A point of the sample-efficiency curve.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -180,7 +157,7 @@ impl LoadedMesh {
     /// A hash of the raw field's values, for fingerprints.
     pub fn truth_hash(&self) -> String {
         let h = self.raw.iter().fold(self.raw.len() as u64, |h, v| {
-            meshgaze_sampling::rng::mix64(h ^ v.to_bits() as u64)
+            meshgaze_core::seed::mix64(h ^ v.to_bits() as u64)
         });
         format!("{h:016x}")
     }
@@ -291,11 +268,10 @@ fn study_mesh(dir: &Path, truth_field: &str) -> Result<Option<StudyMesh>, StudyE
     Ok(Some(StudyMesh { name, mesh, truth }))
 }
 
-/// A stable 64-bit hash of a string (FNV-1a), for per-mesh seeds and fingerprints.
+/// A stable 64-bit hash of a string ([`meshgaze_core::hash::content_hash`], FNV-1a), for
+/// per-mesh seeds and fingerprints.
 pub fn stable_hash(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-    })
+    meshgaze_core::hash::content_hash(s.as_bytes())
 }
 
 /// Maps written for one truth definition, for figures and reuse: the truth and each

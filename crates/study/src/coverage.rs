@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use meshgaze_mesh::PreparedMesh;
-use meshgaze_sampling::{acquire, Caster, SamplingParams, Strategy};
+use meshgaze_pipeline::acquisition::cast_recording;
+use meshgaze_sampling::{Caster, SamplingParams, Strategy};
 use meshgaze_simulate::simulate;
 use serde::{Deserialize, Serialize};
 
@@ -169,13 +170,14 @@ pub fn measure(
             seed: sim_params.seed,
             ..params.sampling.clone()
         };
-        acquire(
+        cast_recording(
             &prepared.mesh,
             &caster,
             &sim.recording,
             &sim.scene,
+            None,
             &p,
-            &|_| {},
+            &meshgaze_pipeline::Quiet,
         )
         .1
     };

@@ -5,8 +5,9 @@
 //! and sample-efficiency subset by addition, instead of re-diffusing each.
 
 use meshgaze_diffusion::PreparedDiffusion;
-use meshgaze_map::{face_to_vertex, laplacian_smooth, normalize_min_max, MapParams};
+use meshgaze_map::{normalize_min_max, MapParams};
 use meshgaze_mesh::PreparedMesh;
+use meshgaze_pipeline::ground_truth::unnormalized_field;
 use rayon::prelude::*;
 
 /// Which samples of each participant: all, odd-numbered or even-numbered (Eq. 12).
@@ -50,7 +51,7 @@ impl SubjectFields {
         let vertices = prepared.mesh.positions.len();
         let fields: Vec<Vec<f32>> = parts
             .par_iter()
-            .map(|hits| field(prepared, kernel, hits, map))
+            .map(|hits| unnormalized_field(prepared, kernel, hits, map))
             .collect();
         let mut data = Vec::with_capacity(vertices * parts.len());
         for f in &fields {
@@ -105,36 +106,11 @@ impl SubjectFields {
     }
 }
 
-/// Steps 3-5 for one set of hits, before normalization.
-fn field(
-    prepared: &PreparedMesh,
-    kernel: &PreparedDiffusion,
-    hits: &[u32],
-    map: &MapParams,
-) -> Vec<f32> {
-    let vertices = prepared.mesh.positions.len();
-    if hits.iter().all(|&h| h == 0) {
-        return vec![0.0; vertices];
-    }
-    let raw: Vec<f64> = hits.iter().map(|&h| h as f64).collect();
-    let s_diff = kernel.diffuse(&raw);
-    let vertex = face_to_vertex(&prepared.topology, &s_diff);
-    laplacian_smooth(
-        &prepared.topology,
-        &vertex,
-        map.smoothing_lambda,
-        map.smoothing_iterations,
-    )
-    .into_iter()
-    .map(|v| v as f32)
-    .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use meshgaze_diffusion::{diffuse, DiffusionParams, Method};
-    use meshgaze_map::build_map;
+    use meshgaze_map::{build_map, face_to_vertex, laplacian_smooth};
     use meshgaze_mesh::{procedural, LoadReport};
 
     fn prepared() -> PreparedMesh {

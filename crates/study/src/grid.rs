@@ -13,65 +13,20 @@ use std::time::Instant;
 
 use meshgaze_diffusion::{DiffusionParams, HcdMode, Method, PreparedDiffusion};
 use meshgaze_export::write_json;
-use meshgaze_map::build_map;
 use meshgaze_mesh::{subdivide_midpoint, LoadReport, PreparedMesh, Subdivision};
+use meshgaze_pipeline::ground_truth::saliency_map;
 use meshgaze_sampling::{Caster, SamplingParams, Strategy};
 use meshgaze_simulate::{simulate, Simulation};
-use serde::{Deserialize, Serialize};
 
 use crate::ablation::{
     evaluate_pipeline, pipeline_name, stable_hash, width_dir, LoadedMesh, MeshMaps, MeshResult,
     Negatives, PipelineResult, TruthResult,
 };
-use crate::acquire::{acquire_parts, PartHits};
+use crate::cell::Progress;
+pub use crate::cell::{points, CellKey, CellResult, Stages};
 use crate::fields::SubjectFields;
-use crate::runner::Progress;
 use crate::{AblationParams, StudyError};
-
-/// Where a cell lies in the grid.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CellKey {
-    pub level: u32,
-    /// Kernel width of the maps, fraction of the AABB diagonal.
-    pub sigma: f64,
-    /// Simulator angular noise, degrees per axis.
-    pub noise_deg: f64,
-    pub truth_width: f64,
-}
-
-/// Seconds spent per stage. Stages shared by the cells of one (level, truth, noise) group
-/// (truth, simulation, refinement, sampling) are counted in the first cell computed.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-pub struct Stages {
-    pub truth: f64,
-    pub simulate: f64,
-    pub refine: f64,
-    pub sampling: f64,
-    /// Per-part fields and the all-participant maps (diffusion, Eqs. 9-11), per method.
-    pub direct: f64,
-    pub euclidean: f64,
-    pub hcd: f64,
-    /// Scores, consistency, bootstrap and efficiency curve.
-    pub evaluation: f64,
-}
-
-/// One cell: the six pipelines on one mesh at one grid point.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CellResult {
-    pub mesh: String,
-    pub key: CellKey,
-    pub faces: usize,
-    pub vertices: usize,
-    pub mesh_hash: String,
-    pub hcd_mode: HcdMode,
-    /// Where HCD used the heat kernel: per strategy, the CC of its all-participant map with the
-    /// geodesic HCD map of the same hits (their agreement).
-    pub hcd_agreement: Vec<(String, Option<f64>)>,
-    pub truth: TruthResult,
-    pub stages: Stages,
-    pub fingerprint: String,
-    pub seconds: f64,
-}
+use meshgaze_pipeline::acquisition::{acquire_parts, PartHits};
 
 /// All cells of one mesh, and the maps of the first (level, sigma, noise) for figures.
 pub struct MeshGrid {
@@ -86,19 +41,6 @@ pub struct MeshGrid {
 pub enum Outcome {
     Done(MeshGrid),
     Skipped(String),
-}
-
-/// The grid's points in the order of the tables: level, then sigma, then noise.
-pub fn points(params: &AblationParams) -> Vec<(u32, f64, f64)> {
-    let mut out = Vec::new();
-    for level in params.levels() {
-        for &sigma in &params.sigma_grid() {
-            for &noise in &params.noise_grid() {
-                out.push((level, sigma, noise));
-            }
-        }
-    }
-    out
 }
 
 /// The number of cells of one mesh.
@@ -449,7 +391,7 @@ impl Cell<'_> {
                     .ok_or_else(|| StudyError::Input(format!("no kernel for {method:?}")))?;
                 let fields = SubjectFields::build_with(prepared, kernel, &hits.parts, &params.map);
                 let all = |k: &PreparedDiffusion| {
-                    build_map(&prepared.topology, &k.diffuse(&raw), &params.map).vertex_saliency
+                    saliency_map(prepared, k, &raw, &params.map).vertex_saliency
                 };
                 let direct_map = all(kernel);
                 if method == Method::Hcd && self.mode == HcdMode::Heat {

@@ -5,8 +5,9 @@
 //! seeded and resume after an interruption. See docs/results.md.
 
 pub mod ablation;
-mod acquire;
+mod cell;
 pub mod coverage;
+mod error;
 mod fields;
 mod figure;
 pub mod grid;
@@ -19,22 +20,10 @@ pub mod summary;
 mod truth;
 
 pub use ablation::{discover, StudyMesh};
+pub use cell::{Progress, Silent};
+pub use error::StudyError;
 pub use figure::qualitative;
 pub use params::{AblationParams, CoverageParams};
 pub use report::table2_markdown;
 pub use resample::{bootstrap, percentile_interval, quantile_sorted, random_halves, stream};
-pub use runner::{run_ablation, run_coverage, FigureFn, Progress, Silent};
-
-/// Why a study could not run.
-#[derive(Debug, thiserror::Error)]
-pub enum StudyError {
-    /// A missing or malformed input; the message names the file.
-    #[error("{0}")]
-    Input(String),
-    #[error("{0}")]
-    Output(String),
-    #[error(transparent)]
-    Export(#[from] meshgaze_export::ExportError),
-    #[error(transparent)]
-    Metrics(#[from] meshgaze_metrics::MetricsError),
-}
+pub use runner::{run_ablation, run_coverage, FigureFn};

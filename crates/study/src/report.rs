@@ -350,6 +350,18 @@ pub fn table1_markdown(
     s
 }
 
+/// The "Left out" list of a table, empty when nothing was left out.
+pub(crate) fn left_out(skipped: &[serde_json::Value]) -> String {
+    if skipped.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from("\nLeft out:\n\n");
+    for s in skipped {
+        md += &format!("- {}\n", s["error"].as_str().unwrap_or(""));
+    }
+    md
+}
+
 pub(crate) fn signed_ci(v: Option<f64>, ci: Option<[f64; 2]>) -> String {
     match (v, ci) {
         (Some(v), Some([lo, hi])) => format!("{v:+.4} [{lo:+.3}, {hi:+.3}]"),

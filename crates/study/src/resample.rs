@@ -2,29 +2,20 @@
 //! participants, and random subsets of a given size (sample efficiency), plus percentile
 //! confidence intervals.
 
+use meshgaze_core::seed::ShuffleRng;
 use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
-use rand_pcg::Pcg64;
+use rand::Rng;
 
 /// A random stream for (`seed`, `stream`, `index`): the same numbers on every machine and
-/// thread count.
-pub fn stream(seed: u64, stream: u64, index: u64) -> Pcg64 {
-    let key = meshgaze_sampling::rng::mix64(
-        seed ^ meshgaze_sampling::rng::mix64(stream ^ meshgaze_sampling::rng::mix64(index)),
-    );
-    Pcg64::seed_from_u64(key)
+/// thread count ([`meshgaze_core::seed::resample_stream`]).
+pub fn stream(seed: u64, stream: u64, index: u64) -> ShuffleRng {
+    meshgaze_core::seed::resample_stream(seed, stream, index)
 }
 
-/// Two disjoint halves of `0..n` (sizes `n / 2` and `n - n / 2`).
-pub fn random_halves(n: usize, rng: &mut Pcg64) -> (Vec<usize>, Vec<usize>) {
-    let mut order: Vec<usize> = (0..n).collect();
-    order.shuffle(rng);
-    let b = order.split_off(n / 2);
-    (order, b)
-}
+pub use meshgaze_pipeline::consistency::random_halves;
 
 /// `k` indices drawn with replacement from `from`.
-pub fn bootstrap(from: &[usize], k: usize, rng: &mut Pcg64) -> Vec<usize> {
+pub fn bootstrap(from: &[usize], k: usize, rng: &mut ShuffleRng) -> Vec<usize> {
     if from.is_empty() {
         return Vec::new();
     }
@@ -34,7 +25,7 @@ pub fn bootstrap(from: &[usize], k: usize, rng: &mut Pcg64) -> Vec<usize> {
 }
 
 /// `k` distinct indices of `0..n`, in random order (`k` is capped at `n`).
-pub fn subset(n: usize, k: usize, rng: &mut Pcg64) -> Vec<usize> {
+pub fn subset(n: usize, k: usize, rng: &mut ShuffleRng) -> Vec<usize> {
     let mut order: Vec<usize> = (0..n).collect();
     order.shuffle(rng);
     order.truncate(k.min(n));

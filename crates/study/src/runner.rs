@@ -11,24 +11,11 @@ use crate::ablation::{
     inputs_id, read_maps, width_dir, write_maps, write_result, LoadedMesh, MeshMaps, MeshResult,
     Negatives, StudyMesh,
 };
+use crate::cell::{CellResult, Progress};
 use crate::coverage::{measure, table2, CoverageMesh, CoverageRow};
-use crate::grid::{self, CellResult};
-use crate::report::{table1, table1_markdown, table2_markdown};
-use crate::{score, AblationParams, CoverageParams, StudyError};
-
-/// What a study tells its caller while it runs (a progress bar, a log).
-pub trait Progress: Sync {
-    /// The number of steps to come.
-    fn begin(&self, _steps: u64) {}
-    /// One step done.
-    fn advance(&self, _message: &str) {}
-    /// A line worth printing (a mesh reused or finished).
-    fn note(&self, _message: &str) {}
-}
-
-/// No progress output.
-pub struct Silent;
-impl Progress for Silent {}
+use crate::grid;
+use crate::report::{left_out, table1, table1_markdown, table2_markdown};
+use crate::{score, summary, AblationParams, CoverageParams, StudyError};
 
 /// Renders a figure of one mesh's maps (truth and the pipelines) into a PNG.
 pub type FigureFn<'a> =
@@ -140,7 +127,7 @@ pub fn run_ablation(
             .iter()
             .filter_map(|(m, info, cells)| grid::mesh_result(m, info, cells, point))
             .collect();
-        let name = crate::summary::point_name(point);
+        let name = summary::point_name(point);
         write_table1(&out.join("tables"), &name, &results, params, &skipped)?;
         if k == 0 {
             write_table1(out, "table1", &results, params, &skipped)?;
@@ -148,7 +135,7 @@ pub fn run_ablation(
         }
     }
     let cells: Vec<&CellResult> = done.iter().flat_map(|(_, _, c)| c).collect();
-    crate::summary::write(out, &cells, params, &skipped)?;
+    summary::write(out, &cells, params, &skipped)?;
     Ok(first)
 }
 
@@ -181,18 +168,6 @@ fn write_table1(
     md += &left_out(skipped);
     write_atomic(&dir.join(format!("{stem}.md")), md.as_bytes())?;
     Ok(())
-}
-
-/// The "Left out" list of a table, empty when nothing was left out.
-pub(crate) fn left_out(skipped: &[serde_json::Value]) -> String {
-    if skipped.is_empty() {
-        return String::new();
-    }
-    let mut md = String::from("\nLeft out:\n\n");
-    for s in skipped {
-        md += &format!("- {}\n", s["error"].as_str().unwrap_or(""));
-    }
-    md
 }
 
 /// The sAUC negatives of `mesh`: the other meshes' fixated points snapped to its vertices, or

@@ -10,8 +10,10 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::ablation::{pipeline_name, PipelineResult, PIPELINES};
-use crate::grid::{points, CellResult, Stages};
-use crate::report::{label_of, paired_mean, signed_ci, truth_label, Point, Reps, STATISTICS};
+use crate::cell::{points, CellResult, Stages};
+use crate::report::{
+    label_of, left_out, paired_mean, signed_ci, truth_label, Point, Reps, STATISTICS,
+};
 use crate::resample::mean;
 use crate::{AblationParams, StudyError};
 
@@ -339,7 +341,7 @@ pub fn write(
             s.truth, s.simulate, s.refine, s.sampling, s.direct, s.euclidean, s.hcd, s.evaluation
         );
     }
-    md += &crate::runner::left_out(skipped);
+    md += &left_out(skipped);
     write_atomic(&out.join("summary.md"), md.as_bytes())?;
     write_atomic(
         &out.join("levels.md"),

@@ -1,14 +1,13 @@
 //! The web side of meshgaze, served by the `meshgaze` binary itself: the map viewer
-//! ([`viewer`], `meshgaze view`) and the subjective study ([`study`], `meshgaze study
-//! serve`). Each job is a module with its own routes over the shared [`Server`]; the page's HTML, CSS and JavaScript live in `crates/web/assets/` and are compiled
-//! in, so the binary needs no network and no files at run time.
+//! ([`viewer`], `meshgaze view`). Its routes run over the shared [`Server`], which the rater
+//! study (meshgaze-rating, `meshgaze rating serve`) reuses with its viewer endpoints and
+//! [`assets`]. The page's HTML, CSS and JavaScript live in `crates/web/assets/` and are
+//! compiled in, so the binary needs no network and no files at run time.
 
+pub mod assets;
 pub mod catalog;
 pub mod files;
-pub mod study;
 pub mod viewer;
-
-mod assets;
 
 use std::net::SocketAddr;
 use std::sync::Arc;

@@ -194,8 +194,8 @@ async fn catalog(State(v): State<Arc<Viewer>>) -> Response {
 }
 
 /// Every colormap as `COLORMAP_STOPS` RGB triples in [0, 1], sampled from meshgaze-map so the
-/// page and the PNG figures share one definition.
-pub(crate) async fn colormaps() -> Response {
+/// page and the PNG figures share one definition. Public for the rater study's page.
+pub async fn colormaps() -> Response {
     let all = [
         ("jet", Colormap::Jet),
         ("turbo", Colormap::Turbo),
@@ -247,8 +247,9 @@ async fn mesh_info(State(v): State<Arc<Viewer>>, UrlPath(id): UrlPath<String>) -
     }
 }
 
-/// Vertex and face counts of mesh `id` (an index into the catalog), loading it on first use.
-pub(crate) async fn mesh_info_of(v: Arc<Viewer>, id: usize) -> Response {
+/// Vertex and face counts of mesh `id` (an index into the catalog, which it must be), loading
+/// it on first use. Public so the rater study serves geometry through the same loader.
+pub async fn mesh_info_of(v: Arc<Viewer>, id: usize) -> Response {
     let texture = v.catalog.meshes[id].texture.is_some();
     match blocking(move || v.mesh(id)).await {
         Some(Ok(m)) => Json(MeshInfo {
@@ -277,8 +278,9 @@ async fn mesh_part(
     }
 }
 
-/// `positions`, `faces`, `uvs` or `texture` of mesh `id` (an index into the catalog).
-pub(crate) async fn mesh_part_of(v: Arc<Viewer>, id: usize, part: &str) -> Response {
+/// `positions`, `faces`, `uvs` or `texture` of mesh `id` (an index into the catalog, which it
+/// must be), as little-endian arrays.
+pub async fn mesh_part_of(v: Arc<Viewer>, id: usize, part: &str) -> Response {
     if part == "texture" {
         return texture(&v.catalog.meshes[id]).await;
     }
@@ -319,8 +321,9 @@ async fn map_values(State(v): State<Arc<Viewer>>, UrlPath(id): UrlPath<String>) 
     }
 }
 
-/// The values of map `id` (an index into the catalog) with their domain in a header.
-pub(crate) async fn map_values_of(v: Arc<Viewer>, id: usize) -> Response {
+/// The values of map `id` (an index into the catalog, which it must be) as little-endian f32,
+/// with their domain (`vertex` or `face`) in the `x-meshgaze-domain` header.
+pub async fn map_values_of(v: Arc<Viewer>, id: usize) -> Response {
     match blocking(move || v.map(id)).await {
         Some(Ok(m)) => {
             let mut r = binary(m.values.clone());

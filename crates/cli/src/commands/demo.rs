@@ -6,16 +6,17 @@ use std::time::Instant;
 use anyhow::Result;
 use meshgaze_export::{read_npy_f32, write_mesh_ply};
 use meshgaze_mesh::{procedural, LoadReport, PreparedMesh};
+use meshgaze_pipeline::compare::compare_table;
+use meshgaze_pipeline::simulation::{run_simulation, write_simulation};
+use meshgaze_pipeline::{CompareRow, Inputs, Sampled, SamplingSources};
 use meshgaze_render::RenderParams;
 use meshgaze_sampling::Strategy;
 use meshgaze_study::ablation::MeshMaps;
 use meshgaze_study::qualitative;
 
-use super::common::{output_dir, secs, Inputs, SamplingArgs, SamplingSources};
-use super::gt::GtArgs;
-use super::run::{compare, compare_table, sample_strategies, CompareRow, Sampled};
-use super::simulate::{run_simulation, write_simulation, SimulatorArgs};
-use crate::progress::Stages;
+use crate::args::{output_dir, secs, GtArgs, SamplingArgs, SimulatorArgs};
+use crate::progress::{Bars, Stages};
+use crate::steps::{compare, sample_strategies};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -75,7 +76,7 @@ pub fn run(args: Args) -> Result<()> {
 
     // === Simulate, sample, build the ground truths and the figure
     let t_sim = Instant::now();
-    let sim = run_simulation(mesh, None, &sim_params)?;
+    let sim = run_simulation(mesh, None, &sim_params, &Bars::default())?;
     let sim_s = secs(t_sim);
     let sim_truth = sim.truth.clone();
     write_simulation(out.path(), &sim, &sim_params, None)?;
@@ -99,20 +100,14 @@ pub fn run(args: Args) -> Result<()> {
             mesh: Path::new("demo_scene.ply"),
             gaze: Path::new("recording.csv"),
             scene: Some(Path::new("scene.toml")),
+            recording_hash: meshgaze_pipeline::run::file_hash(&out.file("recording.csv")),
         },
         false,
     )?;
     let cast_s = secs(t_cast);
     let t_gt = Instant::now();
     let seed = args.sampling.seed.unwrap_or(0);
-    let rows = compare(
-        out.path(),
-        &inputs.prepared,
-        &sampled,
-        &args.gt,
-        args.splits,
-        seed,
-    )?;
+    let rows = compare(out.path(), &inputs, &sampled, &args.gt, args.splits, seed)?;
     let gt_s = secs(t_gt);
     let t_fig = Instant::now();
     let figure = out.file("figure.png");

@@ -3,12 +3,14 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use super::acquisition::read_hits;
-use super::common::{secs, MeshArgs, OutArgs};
-use super::gt::{ground_truth, gt_record, method_name, write_ground_truth, GtArgs, MethodArg};
-use super::records::{GtRecord, MeshRecord};
-use crate::progress::Stages;
 use anyhow::{Context, Result};
+use meshgaze_pipeline::ground_truth::method_name;
+use meshgaze_pipeline::records::MeshRecord;
+use meshgaze_pipeline::run::hits_file_source;
+use meshgaze_pipeline::{ground_truth_once, gt_record, read_hits, write_map, GtRecord};
+
+use crate::args::{secs, GtArgs, MeshArgs, MethodArg, OutArgs};
+use crate::progress::{Bars, Stages};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -44,7 +46,7 @@ pub fn run(args: Args) -> Result<()> {
     stages.add("load", secs(t));
     let out = args.out.open()?;
     // === Diffuse and map
-    let (gt, timings) = ground_truth(&prepared, &hits, &diffusion, &map)
+    let (gt, timings) = ground_truth_once(&prepared, &hits, &diffusion, &map, &Bars::default())
         .with_context(|| format!("{} on {}", args.hits.display(), args.mesh.mesh.display()))?;
     if gt.empty {
         eprintln!(
@@ -53,12 +55,13 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     // === Write
+    let built_from = hits_file_source(&args.hits, args.subject.as_deref());
     let record = GtRecord {
         mesh: Some(MeshRecord::new(&args.mesh.mesh, &prepared)),
         hits: Some(&args.hits),
-        ..gt_record(&prepared, &diffusion, &map, &gt, timings)
+        ..gt_record(&prepared, &diffusion, &map, &built_from, &gt, timings)
     };
-    write_ground_truth(out.path(), &prepared, &gt, &record)?;
+    write_map(out.path(), &prepared.mesh, &gt, &record)?;
     let dir = out.commit()?;
     stages.add("diffusion", timings.diffusion_s);
     stages.add("map", timings.map_s);

@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 
-use super::common::MeshArgs;
+use crate::args::MeshArgs;
 
 #[derive(clap::Args)]
 pub struct Args {

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::net::{IpAddr, SocketAddr};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{bail, Result};
 use meshgaze_gaze::Scene;
@@ -13,9 +13,7 @@ use meshgaze_live::{Part, Routes, StimulusMesh};
 use meshgaze_mesh::io::LoadOptions;
 use meshgaze_sampling::{Caster, SamplingParams};
 
-use super::acquisition::{write_visibility, Hits, VisibilityRecord};
-use super::common::{secs, write_hits, MeshArgs, SamplingArgs, SessionMeshArgs, StrategyArg};
-use super::records::{MeshRecord, Provenance, SamplingRecord, SamplingTimings, SceneRecord};
+use crate::args::{MeshArgs, SamplingArgs, SessionMeshArgs, StrategyArg};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -133,47 +131,18 @@ impl meshgaze_live::SnapshotWriter for SampleFiles {
         recording: &Path,
     ) -> Result<()> {
         let m = &part.mesh;
-        let mesh = &m.prepared.mesh;
-        let summary = part.summary(params);
-        let t = Instant::now();
-        let hits = &part.running.hits;
-        let known = hits.face_hits.iter().map(|&h| h > 0).collect();
-        let (base, eyes) = meshgaze_sampling::recording_visibility(
-            mesh,
-            &m.caster,
-            &part.recording,
-            &m.scene,
+        let folder = meshgaze_pipeline::run::HitsFolder {
+            prepared: &m.prepared,
+            caster: &m.caster,
+            recording: &part.recording,
+            scene: &m.scene,
             params,
-            known,
-        );
-        let visibility = base.with_hits(mesh, |f| hits.face_hits[f] > 0);
-        let visibility_record = VisibilityRecord {
-            counts: visibility.counts(mesh, eyes),
-            time_s: secs(t),
+            mesh_path: &m.mesh_path,
+            gaze_path: recording,
+            scene_path: m.scene_path.as_deref(),
         };
-        let record = SamplingRecord {
-            provenance: Provenance::now(),
-            summary: &summary,
-            subject_names: &part.recording.subjects,
-            mesh: MeshRecord::new(&m.mesh_path, &m.prepared),
-            gaze: recording,
-            scene: SceneRecord {
-                path: m.scene_path.as_deref(),
-                values: &m.scene,
-            },
-            timings_s: SamplingTimings {
-                load: 0.0,
-                bvh_build: 0.0,
-                cast: 0.0,
-                rays_per_s: 0.0,
-            },
-            fixations: None,
-            visibility: visibility_record,
-            gaze_check: None,
-        };
-        write_hits(dir, &Hits::Counts(hits.clone()), &record)?;
-        write_visibility(dir, &visibility)?;
-        Ok(())
+        let hits = meshgaze_pipeline::Hits::Counts(part.running.hits.clone());
+        folder.write(dir, &hits, &part.summary(params))
     }
 }
 

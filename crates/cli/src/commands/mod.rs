@@ -1,25 +1,19 @@
-//! One module per subcommand; shared arguments and writers in [`common`].
+//! One module per subcommand: its arguments, the pipeline call, progress and printing. Shared
+//! arguments are in [`crate::args`]; no command module imports another.
 
-pub mod acquisition;
 pub mod align;
-pub mod alignment;
 pub mod batch;
-pub mod common;
 pub mod convert;
 pub mod demo;
 pub mod diffuse;
 pub mod eval;
-pub mod gt;
 pub mod info;
 pub mod inspect;
 pub mod live;
-pub mod reach;
-pub mod records;
+pub mod rating;
 pub mod render;
 pub mod run;
 pub mod sample;
 pub mod simulate;
 pub mod study;
-pub mod study_report;
-pub mod study_serve;
 pub mod view;

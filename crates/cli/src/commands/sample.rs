@@ -1,90 +1,15 @@
 //! `meshgaze sample`: a recording cast against a mesh, per-face hits out.
 
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::path::Path;
 
 use anyhow::Result;
 use meshgaze_export::write_json;
+use meshgaze_pipeline::records::{Provenance, SessionEntry, SessionRecord};
+use meshgaze_pipeline::run::sample_into;
 use meshgaze_sampling::{SamplingParams, SamplingSummary};
-use serde::Serialize;
 
-use super::acquisition::{acquire_strategies, apply_fixations, write_visibility, FixationArgs};
-use crate::progress::Stages;
-
-use super::common::{
-    load_parts, secs, write_hits, OutArgs, Part, SamplingArgs, SamplingSources, SessionMeshArgs,
-    StrategyArg,
-};
-use super::records::Provenance;
-
-#[derive(clap::Args)]
-pub struct Args {
-    #[command(flatten)]
-    pub mesh: SessionMeshArgs,
-    /// Gaze recording in the canonical CSV format (docs/formats.md). Without --mesh and
-    /// --stimulus, a session with many stimuli: one output folder per stimulus.
-    #[arg(long)]
-    pub gaze: PathBuf,
-    #[command(flatten)]
-    pub gaze_format: super::convert::GazeFormatArgs,
-    /// Scene file (TOML): how the mesh was shown. Without it the mesh sits in world space as
-    /// stored, unrotated.
-    #[arg(long)]
-    pub scene: Option<PathBuf>,
-    /// View Cone Sampling (100 rays per sample) or Single Ray Sampling.
-    #[arg(long, value_enum, default_value = "vcs")]
-    pub strategy: StrategyArg,
-    #[command(flatten)]
-    pub sampling: SamplingArgs,
-    #[command(flatten)]
-    pub fixations: FixationArgs,
-    #[command(flatten)]
-    pub out: OutArgs,
-}
-
-/// One line about a sampling run for the terminal.
-pub fn describe(summary: &SamplingSummary) -> String {
-    let skipped = summary.samples_skipped;
-    format!(
-        "{}: {} samples ({} valid; skipped {} invalid, {} NaN, {} zero-direction), {} rays cast, {} hit, {} kept, coverage {:.2}% of {} faces",
-        format!("{:?}", summary.strategy).to_uppercase(),
-        summary.samples_total,
-        summary.samples_valid,
-        skipped.flagged_invalid,
-        skipped.non_finite,
-        skipped.zero_direction,
-        summary.rays_cast,
-        summary.rays_hit,
-        summary.rays_kept,
-        100.0 * summary.coverage,
-        summary.faces
-    )
-}
-
-/// One stimulus's entry in `session.json`.
-#[derive(Debug, Clone, Serialize)]
-pub struct SessionEntry {
-    pub stimulus: String,
-    /// Its output folder, relative to `session.json`.
-    pub folder: String,
-    pub mesh: PathBuf,
-    pub samples: usize,
-    pub samples_valid: u64,
-    pub rays_cast: u64,
-    pub rays_kept: u64,
-    pub coverage: f64,
-}
-
-/// `session.json`: the stimuli of a multi-stimulus `sample`, one output folder each.
-#[derive(Debug, Serialize)]
-pub struct SessionRecord<'a> {
-    pub provenance: Provenance,
-    pub gaze: &'a Path,
-    pub scene: Option<&'a Path>,
-    /// Samples outside every trial, not cast.
-    pub samples_without_stimulus: usize,
-    pub stimuli: &'a [SessionEntry],
-}
+use crate::args::{Part, SampleArgs as Args};
+use crate::progress::{Bars, Stages};
 
 pub fn run(args: Args) -> Result<()> {
     // === Parse
@@ -92,13 +17,7 @@ pub fn run(args: Args) -> Result<()> {
     args.sampling.check_for(args.strategy.into())?;
     let params = args.sampling.params(args.strategy.into())?;
     let session = args.gaze_format.stimulus.is_none() && args.mesh.mesh.is_none();
-    let (parts, load_s) = load_parts(
-        &args.mesh,
-        &args.gaze,
-        &args.gaze_format,
-        args.scene.as_deref(),
-        session,
-    )?;
+    let (parts, load_s) = args.parts(session)?;
     let out = args.out.open()?;
     if !session {
         let mut rays_per_s = 0.0;
@@ -119,13 +38,13 @@ pub fn run(args: Args) -> Result<()> {
     let mut load_s = load_s;
     let mut samples_without_stimulus = 0;
     for part in parts {
-        let Some(name) = part.stimulus.clone() else {
+        let Some(name) = part.part.stimulus.clone() else {
             continue;
         };
         println!("== stimulus {name}");
-        samples_without_stimulus = part.without_stimulus;
-        let mesh = part.mesh.mesh.clone();
-        let samples = part.recording.samples.len();
+        samples_without_stimulus = part.part.without_stimulus;
+        let mesh = part.part.mesh.clone();
+        let samples = part.part.recording.samples.len();
         let dir = out.path().join(&name);
         std::fs::create_dir_all(&dir)?;
         let (summary, rays_per_s) = sample_part(&args, &params, part, load_s, &dir, &mut stages)?;
@@ -163,8 +82,8 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// Casts one part of the recording and writes its hits, visibility masks and `summary.json`
-/// into `dir` (staged); returns its sampling summary and casting speed (rays/s).
+/// Casts one part of the recording into `dir` (staged), adding its stages; returns its
+/// sampling summary and casting speed (rays/s).
 fn sample_part(
     args: &Args,
     params: &SamplingParams,
@@ -173,38 +92,22 @@ fn sample_part(
     dir: &Path,
     stages: &mut Stages,
 ) -> Result<(SamplingSummary, f64)> {
-    let mesh_path = part.mesh.mesh.clone();
+    let mesh_path = part.part.mesh.clone();
     let mut inputs = part.open(load_s)?;
-    apply_fixations(&mut inputs, &args.fixations)?;
-    // === Cast
-    let (bvh_s, acquired) = acquire_strategies(
-        &inputs,
-        vec![params.clone()],
-        params,
-        args.gaze_format.strict,
-    )?;
-    let Some(a) = acquired.into_iter().next() else {
-        anyhow::bail!("nothing was cast");
-    };
-    // === Write
-    let sources = SamplingSources {
-        mesh: &mesh_path,
-        gaze: &args.gaze,
-        scene: args.scene.as_deref(),
-    };
-    let record = sources.record(&inputs, &a.summary, bvh_s, a.cast_s, a.visibility_record);
-    let t = Instant::now();
-    write_hits(dir, &a.hits, &record)?;
-    write_visibility(dir, &a.visibility)?;
+    crate::print::fixations(&mut inputs, &args.fixations)?;
+    let strict = args.gaze_format.strict;
+    let sources = args.sources(&mesh_path);
+    let run = sample_into(dir, &inputs, params, &sources, &Bars::default(), &mut |s| {
+        crate::print::cast(s, strict)
+    })?;
     for (name, s) in [
         ("load", inputs.load_s),
-        ("BVH", bvh_s),
-        ("casting", a.cast_s),
-        ("visibility", a.visibility_record.time_s),
-        ("writing", secs(t)),
+        ("BVH", run.bvh_s),
+        ("casting", run.cast_s),
+        ("visibility", run.visibility_s),
+        ("writing", run.write_s),
     ] {
         stages.add(name, s);
     }
-    let rays_per_s = record.timings_s.rays_per_s;
-    Ok((a.summary, rays_per_s))
+    Ok((run.summary, run.rays_per_s))
 }

@@ -1,6 +1,6 @@
 //! `meshgaze study`: the reproducible studies of docs/results.md. `ablation` regenerates the
-//! paper's Table 1 on real attention fields through the simulator; `coverage` its Table 2;
-//! `init` and `serve` run the subjective study in the browser.
+//! paper's Table 1 on real attention fields through the simulator; `coverage` its Table 2.
+//! The rater study in the browser is `meshgaze rating` (meshgaze-rating).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -12,9 +12,7 @@ use meshgaze_sampling::Strategy;
 use meshgaze_study::coverage::CoverageMesh;
 use meshgaze_study::{AblationParams, CoverageParams, Progress};
 
-use super::common::{secs, SamplingArgs};
-use super::gt::GtArgs;
-use super::simulate::SimulatorArgs;
+use crate::args::{secs, GtArgs, SamplingArgs, SimulatorArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -28,12 +26,6 @@ enum Study {
     Ablation(Box<AblationArgs>),
     /// Table 2: VCS and SRS coverage by face-count bucket.
     Coverage(Box<CoverageArgs>),
-    /// The subjective study's trial set (study.toml) from ablation or compare output folders.
-    Init(super::study_serve::InitArgs),
-    /// The double-blind preference study in the browser, answers in SQLite.
-    Serve(super::study_serve::ServeArgs),
-    /// The subjective study's statistics from its database: report.md, report.json, figures.
-    Report(Box<super::study_report::ReportArgs>),
 }
 
 #[derive(clap::Args)]
@@ -129,9 +121,6 @@ pub fn run(args: Args) -> Result<()> {
     match args.study {
         Study::Ablation(a) => ablation(*a),
         Study::Coverage(a) => coverage(*a),
-        Study::Init(a) => super::study_serve::init(a),
-        Study::Serve(a) => super::study_serve::serve(a),
-        Study::Report(a) => super::study_report::run(*a),
     }
 }
 

@@ -91,7 +91,7 @@ pub fn listing(dir: &Path) -> Vec<String> {
     v
 }
 
-/// Starts `meshgaze` with `args` (a server: `view`, `study serve`) and reads the address from
+/// Starts `meshgaze` with `args` (a server: `view`, `rating serve`) and reads the address from
 /// the line it prints first (`... on http://ADDR ...`).
 pub fn spawn_server<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> (std::process::Child, String) {
     use std::io::BufRead;

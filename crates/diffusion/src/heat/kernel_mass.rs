@@ -303,7 +303,7 @@ fn group_masses(
                     .iter()
                     .zip(&ps)
                     .map(|(&(_, g), &p)| {
-                        let sum = crate::lanes::dispatch(
+                        let sum = meshgaze_core::lanes::dispatch(
                             #[inline(always)]
                             || reached.sum(p - centre, reach2, inv2s2),
                         );
@@ -391,7 +391,7 @@ impl ReachedCells {
                     + q3[k] * ux * uy
                     + q4[k] * ux * uz
                     + q5[k] * uy * uz;
-                let g = crate::lanes::exp_neg_f64(-d2 * inv2s2);
+                let g = meshgaze_core::lanes::exp_neg_f64(-d2 * inv2s2);
                 acc[k] += if d2 <= reach2 { (a[k] + quq) * g } else { 0.0 };
             }
         }

@@ -37,9 +37,9 @@ pub(crate) use kernel_mass::{cell_adjacency, kernel_mass, kernel_mass_of_sum, Hi
 
 use kernel_mass::flat_kernel_mass;
 
-use crate::bench::{Phase, Stopwatch};
 use crate::sparse::nested_dissection::nested_dissection;
 use crate::sparse::{Analysed, Solver};
+use crate::timing::{Phase, Stopwatch};
 use laplacian::CotanLaplacian;
 use resolvent::{apply_polynomial, resolvent_polynomial};
 use support::{support, SUPPORT_SIGMAS};
@@ -85,7 +85,7 @@ pub(crate) enum Integrator {
 /// t = sigma^2/2.
 ///
 /// `face_values` is S_raw per face (Eq. 8, hit counts as f64; missing or non-finite entries count
-/// as 0) and `sigma_abs` sigma_2 in mesh units (`params.sigma * aabb_diagonal`). The result is
+/// as 0) and `sigma_length` the kernel's sigma in mesh units (`params.sigma * aabb_diagonal`). The result is
 /// per-face S_diff on Eq. 9's scale, `sum_c S_raw(c) exp(-d^2 / (2 sigma^2))`: the heat from
 /// each hit carries the Gaussian's mass around it ([`kernel_mass`]; on a flat surface its 2-D
 /// integral 2 pi sigma^2), so that one hit peaks at about 1 on its own face, on open surfaces
@@ -113,12 +113,12 @@ pub(crate) fn diffuse_with_options(
     mesh: &Mesh,
     topology: &Topology,
     face_values: &[f64],
-    sigma_abs: f64,
+    sigma_length: f64,
     options: HeatOptions,
     phases: Option<&mut Vec<Phase>>,
     progress: &dyn Fn(u64, u64),
 ) -> Vec<f64> {
-    HeatKernel::new(mesh, topology, sigma_abs, options).diffuse(face_values, phases, progress)
+    HeatKernel::new(mesh, topology, sigma_length, options).diffuse(face_values, phases, progress)
 }
 
 /// What the heat mode needs that does not depend on the hits, built once per mesh and kernel:
@@ -128,7 +128,7 @@ pub(crate) fn diffuse_with_options(
 pub(crate) struct HeatKernel<'a> {
     mesh: &'a Mesh,
     topology: &'a Topology,
-    sigma_abs: f64,
+    sigma_length: f64,
     options: HeatOptions,
     /// The resolvent's shift and the polynomial's coefficients.
     tau: f64,
@@ -145,14 +145,14 @@ struct Operator {
 }
 
 impl<'a> HeatKernel<'a> {
-    /// The heat kernel with t = `sigma_abs`^2 / 2 (mesh units) on `mesh`, run as `options` say.
+    /// The heat kernel with t = `sigma_length`^2 / 2 (mesh units) on `mesh`, run as `options` say.
     pub(crate) fn new(
         mesh: &'a Mesh,
         topology: &'a Topology,
-        sigma_abs: f64,
+        sigma_length: f64,
         options: HeatOptions,
     ) -> Self {
-        let t = 0.5 * sigma_abs * sigma_abs;
+        let t = 0.5 * sigma_length * sigma_length;
         // Backward Euler: n steps of t / n.
         let (tau, coeffs) = match options.integrator {
             Integrator::Fitted(m) => {
@@ -164,7 +164,7 @@ impl<'a> HeatKernel<'a> {
         HeatKernel {
             mesh,
             topology,
-            sigma_abs,
+            sigma_length,
             options,
             tau,
             coeffs,
@@ -178,7 +178,7 @@ impl<'a> HeatKernel<'a> {
     /// so every map of the mesh reads the same Z, made once.
     fn kernel_masses(&self) -> &[f64] {
         self.masses.get_or_init(|| {
-            let (mesh, topology, sigma) = (self.mesh, self.topology, self.sigma_abs);
+            let (mesh, topology, sigma) = (self.mesh, self.topology, self.sigma_length);
             let weights = centroid_weights(mesh);
             let flat = std::f64::consts::TAU * sigma * sigma;
             flat_kernel_mass(mesh, topology, &weights, flat).unwrap_or_else(|| {
@@ -199,7 +199,7 @@ impl<'a> HeatKernel<'a> {
         phases: Option<&mut Vec<Phase>>,
         progress: &dyn Fn(u64, u64),
     ) -> Vec<f64> {
-        let (mesh, topology, sigma_abs) = (self.mesh, self.topology, self.sigma_abs);
+        let (mesh, topology, sigma_length) = (self.mesh, self.topology, self.sigma_length);
         let HeatOptions {
             restrict,
             integrator,
@@ -215,7 +215,7 @@ impl<'a> HeatKernel<'a> {
                 0.0
             }
         };
-        if !(sigma_abs.is_finite() && sigma_abs > 0.0) {
+        if !(sigma_length.is_finite() && sigma_length > 0.0) {
             // sigma -> 0: the kernel is a delta, S_diff = S_raw.
             return (0..nf).map(value).collect();
         }
@@ -225,7 +225,7 @@ impl<'a> HeatKernel<'a> {
         }
         // === Support and operators
         let region = if restrict {
-            support(mesh, &values, SUPPORT_SIGMAS * sigma_abs)
+            support(mesh, &values, SUPPORT_SIGMAS * sigma_length)
         } else {
             None
         };

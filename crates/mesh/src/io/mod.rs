@@ -24,6 +24,7 @@ mod gltf;
 mod obj;
 mod off;
 mod ply;
+mod ply_body;
 mod ply_bulk;
 mod stl;
 mod weld;

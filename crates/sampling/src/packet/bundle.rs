@@ -3,15 +3,14 @@
 //! of a group against one box, one group's range of directions against eight boxes).
 
 use glam::DVec3;
-
-use crate::lanes::Lanes;
+use meshgaze_core::lanes::Lanes;
 
 use super::layout::{Node, EMPTY, W};
 use super::ray_triangle::{LaneRay, Shear};
 use super::MAX_PACKET;
 
 /// Rays per lane group in the packet's box tests.
-pub(super) const GL: usize = crate::lanes::LANES;
+pub(super) const GL: usize = meshgaze_core::lanes::LANES;
 pub(super) const GROUPS: usize = MAX_PACKET / GL;
 
 /// Side of the grid of [`morton_order`] (16 cells), and half of it.

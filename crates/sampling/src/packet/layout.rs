@@ -18,10 +18,10 @@ const SLOT_BITS: u64 = 0xffff_ffff;
 
 /// Triangles tested together: a leaf is tested in runs of up to `RUN` (see [`FLOATS`]), one
 /// lane each.
-pub(super) const RUN: usize = crate::lanes::LANES;
+pub(super) const RUN: usize = meshgaze_core::lanes::LANES;
 
 /// Children per node, tested together, one lane each.
-pub(super) const W: usize = crate::lanes::LANES;
+pub(super) const W: usize = meshgaze_core::lanes::LANES;
 
 /// The reference of a leaf of `count` triangles from slot `first` (obvhs caps leaves at 255
 /// triangles).

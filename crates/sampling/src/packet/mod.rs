@@ -22,7 +22,7 @@
 //!
 //! The visiting order, and so the choice between faces at exactly the same distance, is a
 //! function of the tree and the bundle alone: the AVX2 and plain builds of each kernel
-//! ([`crate::lanes`]) visit the same nodes in the same order and return the same hits.
+//! ([`meshgaze_core::lanes`]) visit the same nodes in the same order and return the same hits.
 
 mod bundle;
 mod layout;
@@ -33,8 +33,7 @@ mod traverse;
 mod tests;
 
 use glam::DVec3;
-
-use crate::lanes::{dispatch, Avx2};
+use meshgaze_core::lanes::{with_lanes, Avx2};
 
 use bundle::Bundle;
 use layout::{Node, NodeRef};
@@ -112,7 +111,7 @@ impl PacketBvh {
             let Scratch(b, pstack, rstack) = scratch.get_or_insert_with(Scratch::new);
             rstack.resize(self.stack_len, (0, 0.0));
             pstack.clear();
-            dispatch!(self.avx, |l| {
+            with_lanes!(self.avx, |l| {
                 b.load(origin, dirs);
                 self.descend(l, b, pstack, rstack);
             });

@@ -19,7 +19,7 @@
 //! side of 0), are those of [`crate::reference::CwbvhCaster`]; only the inside/outside
 //! decision differs.
 
-use crate::lanes::{Lanes, LANES};
+use meshgaze_core::lanes::{Lanes, LANES};
 
 use super::layout::{run_id, FLOATS, RUN, WINDOW};
 

@@ -1,6 +1,7 @@
 //! Tests of the packet BVH against brute force and of its kernels against each other.
 
 use glam::DVec3;
+use meshgaze_core::lanes::{with_lanes, Avx2, Plain};
 use meshgaze_mesh::{procedural, Mesh};
 use obvhs::{bvh2::builder::build_bvh2_from_tris, triangle::Triangle, BvhBuildParams};
 use proptest::prelude::*;
@@ -10,7 +11,6 @@ use rand_pcg::Pcg64Mcg;
 use super::bundle::{Bundle, GROUPS};
 use super::layout::{Node, EMPTY, RUN, W};
 use super::{PacketBvh, MAX_PACKET};
-use crate::lanes::{dispatch, Avx2, Plain};
 use crate::test_support::{cone, watertight};
 
 fn triangles(mesh: &Mesh) -> Vec<Triangle> {
@@ -266,7 +266,10 @@ fn the_range_test_never_changes_a_mask() {
                 let exact = exact_masks(&b, node, mask);
                 assert_eq!(b.node_masks(Plain, node, mask), exact);
                 if let Some(avx) = Avx2::detect() {
-                    assert_eq!(dispatch!(Some(avx), |l| b.node_masks(l, node, mask)), exact);
+                    assert_eq!(
+                        with_lanes!(Some(avx), |l| b.node_masks(l, node, mask)),
+                        exact
+                    );
                 }
                 compared += 1;
             }

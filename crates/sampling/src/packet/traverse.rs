@@ -1,7 +1,7 @@
 //! Closest-hit traversal: the packet descent of a bundle through the upper tree, and the
 //! front-to-back single-ray traversal each ray finishes with.
 
-use crate::lanes::{dispatch, Lanes};
+use meshgaze_core::lanes::{with_lanes, Lanes};
 
 use super::bundle::{Bundle, GL};
 use super::layout::{leaf_runs, Node, NodeRef, LEAF, W};
@@ -60,7 +60,7 @@ impl PacketBvh {
         m: u128,
         stack: &mut [(NodeRef, f32)],
     ) {
-        dispatch!(self.avx, |l| {
+        with_lanes!(self.avx, |l| {
             let mut rest = m;
             while rest != 0 {
                 let k = rest.trailing_zeros() as usize;

@@ -1,5 +1,6 @@
 //! What the HTTP and browser tests share: a raw HTTP/1.1 client (request paths go out byte for
-//! byte, so `..` and `%2e%2e` reach the server unnormalized) and run folders on disk.
+//! byte, so `..` and `%2e%2e` reach the server unnormalized) and run folders on disk. The
+//! tests of meshgaze-rating include this module by path, so it names nothing of theirs.
 
 #![allow(dead_code)]
 
@@ -11,7 +12,6 @@ use std::time::Duration;
 use meshgaze_mesh::Mesh;
 
 pub mod browser;
-pub mod study;
 
 pub struct Reply {
     pub status: u16,

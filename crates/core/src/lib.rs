@@ -1,0 +1,12 @@
+//! The bottom of the meshgaze crates: one of each building block that several stages share,
+//! so that they agree bit for bit.
+//!
+//! - [`lanes`]: eight-lane `f32` arithmetic and the run-time choice of instruction set (AVX2,
+//!   AVX-512), giving the same bits on every machine;
+//! - [`seed`]: every random stream derived from a seed (samples, observers, metrics,
+//!   resampling), the same numbers whatever the thread count;
+//! - [`hash`]: the 64-bit content hash (FNV-1a) recorded in outputs and fingerprints.
+
+pub mod hash;
+pub mod lanes;
+pub mod seed;
