@@ -47,6 +47,10 @@ pub struct PipelineRow {
     /// Maps built: the item's, odd and even, and one per subject when asked.
     pub maps: usize,
     pub maps_s: f64,
+    /// The hits the pipeline's maps were built from, as in its `summary.json` (absent in an
+    /// `item.json` written before maps recorded them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub built_from: Option<meshgaze_pipeline::HitsSource>,
 }
 
 /// One item's row of the index; also its `item.json`.

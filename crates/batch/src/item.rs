@@ -15,6 +15,7 @@ use meshgaze_gaze::{Recording, Scene};
 use meshgaze_map::SaliencyMap;
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_pipeline::ground_truth::saliency_map;
+use meshgaze_pipeline::inputs::read_recording;
 use meshgaze_pipeline::{write_ground_truth, HitsSource};
 use meshgaze_sampling::{Caster, FaceHits, SamplingParams, SamplingSummary, Strategy};
 use rayon::prelude::*;
@@ -315,7 +316,7 @@ type RecordingSource<'a> = (
 );
 
 /// A recording item's casting inputs: the recording (its stimulus's samples) and the scene.
-fn read_recording(
+fn item_recording(
     gaze: &Path,
     scene: Option<&Path>,
     reader: (Option<&str>, Option<&str>),
@@ -326,20 +327,17 @@ fn read_recording(
         Some(p) => Scene::load(p).map_err(|e| e.to_string())?,
         None => Scene::default(),
     };
-    let mut recording = if format.is_none() && profile.is_none() {
-        Recording::load(gaze).map_err(|e| e.to_string())?
-    } else {
-        let format = format.map(str::parse::<Format>).transpose()?;
-        let source = LogSource::choose(format, profile).map_err(|e| e.to_string())?;
-        let options = meshgaze_gaze::formats::ConvertOptions::default();
-        let (converted, check) = source.read(gaze, &options).map_err(|e| e.to_string())?;
-        meshgaze_gaze::formats::check_frame(
-            converted.handedness,
-            &scene,
-            &format!("{}: {}", gaze.display(), check.source),
-        )?;
-        converted.recording
+    let source = match (format, profile) {
+        (None, None) => None,
+        (format, profile) => {
+            let format = format.map(str::parse::<Format>).transpose()?;
+            Some(LogSource::choose(format, profile).map_err(|e| e.to_string())?)
+        }
     };
+    let options = meshgaze_gaze::formats::ConvertOptions::default();
+    let (mut recording, _) =
+        read_recording(gaze, source.as_ref(), &options, false, &scene, &mut |_| {})
+            .map_err(|e| e.to_string())?;
     if let Some(name) = stimulus {
         if !recording.stimuli.iter().any(|s| s == name) {
             return Err(format!(
@@ -447,7 +445,7 @@ fn cast_item(
     timings: &mut Timings,
 ) -> Result<HitSources, String> {
     let t = Instant::now();
-    let (recording, scene) = read_recording(source.0, source.1, source.2, source.3)?;
+    let (recording, scene) = item_recording(source.0, source.1, source.2, source.3)?;
     timings.load_s += secs(t);
     let mut distinct: Vec<SamplingParams> = Vec::new();
     let of: Vec<usize> = manifest
@@ -698,6 +696,7 @@ fn build_item(
             ic_odd_even,
             maps: maps.len(),
             maps_s,
+            built_from: Some(hits.source.clone()),
         });
         entries_data.push((pipeline.name(), maps, hits));
     }

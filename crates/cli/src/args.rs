@@ -10,11 +10,12 @@ use meshgaze_diffusion::{DiffusionParams, HcdMode, Method};
 use meshgaze_export::{Existing, ExportError, OutputDir};
 use meshgaze_gaze::formats::check::SelfCheck;
 use meshgaze_gaze::formats::{
-    ConvertOptions, Converted, Eye, EyeFrame, Format, LogSource, PoseJoin, SourceFrame,
+    ConvertOptions, Eye, EyeFrame, Format, LogSource, PoseJoin, SourceFrame,
 };
 use meshgaze_gaze::{Detector, FixationParams, Recording, Scene, Units, UpAxis};
 use meshgaze_map::{Colormap, MapParams};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
+use meshgaze_pipeline::inputs::Part;
 use meshgaze_sampling::{SamplingParams, Spread, Strategy};
 use meshgaze_simulate::SimulatorParams;
 
@@ -81,17 +82,21 @@ pub struct SessionMeshArgs {
     pub load: MeshLoadArgs,
 }
 
+impl MeshLoadArgs {
+    /// The load options of these flags.
+    pub fn options(&self) -> LoadOptions {
+        LoadOptions {
+            weld_tolerance: self.weld,
+            keep_orientation: self.keep_orientation,
+        }
+    }
+}
+
 impl MeshArgs {
     /// Loads and prepares the mesh, naming the file in any error.
     pub fn open(&self) -> Result<PreparedMesh> {
-        let options = LoadOptions {
-            weld_tolerance: self.load.weld,
-            keep_orientation: self.load.keep_orientation,
-        };
-        let spinner = crate::progress::spinner(&format!("loading {}", self.mesh.display()));
-        let prepared = PreparedMesh::open(&self.mesh, &options);
-        spinner.finish_and_clear();
-        Ok(prepared?)
+        let bars = crate::progress::Bars::default();
+        meshgaze_pipeline::inputs::open_mesh(&self.mesh, &self.load.options(), &bars)
     }
 }
 
@@ -509,27 +514,25 @@ pub struct GazeFormatArgs {
 }
 
 impl GazeFormatArgs {
-    /// Reads the recording at `gaze` in its format or profile, printing the self-check of a
-    /// conversion to stderr and returning it (for `summary.json`). A converted log is in metres
-    /// in its engine's frame; a scene that declares another frame or millimetres is an error.
+    /// Reads the recording at `gaze` in its format or profile
+    /// ([`meshgaze_pipeline::inputs::read_recording`]), printing the self-check of a conversion
+    /// to stderr and returning it (for `summary.json`).
     pub fn load(&self, gaze: &Path, scene: &Scene) -> Result<(Recording, Option<SelfCheck>)> {
         let source = match (&self.gaze_profile, self.gaze_format) {
-            (None, Format::Canonical) => return Ok((Recording::load(gaze)?, None)),
-            (Some(p), _) => LogSource::choose(None, Some(p))?,
-            (None, f) => LogSource::Format(f),
+            (None, Format::Canonical) => None,
+            (Some(p), _) => Some(LogSource::choose(None, Some(p))?),
+            (None, f) => Some(LogSource::Format(f)),
         };
-        let (converted, check) =
-            source.read_checked(gaze, &self.convert.options()?, self.strict)?;
-        eprint!("{}", check.report());
-        check_scene(&check.source, &converted, scene)?;
-        Ok((converted.recording, Some(check)))
+        let options = self.convert.options()?;
+        meshgaze_pipeline::inputs::read_recording(
+            gaze,
+            source.as_ref(),
+            &options,
+            self.strict,
+            scene,
+            &mut |check| eprint!("{}", check.report()),
+        )
     }
-}
-
-/// A converted log's frame against the scene's: they must agree, or every ray is mirrored.
-fn check_scene(source: &str, converted: &Converted, scene: &Scene) -> Result<()> {
-    meshgaze_gaze::formats::check_frame(converted.handedness, scene, source)
-        .map_err(anyhow::Error::msg)
 }
 
 /// Observer model flags; unset flags keep the defaults of [`SimulatorParams`] (docs/simulator.md).
@@ -635,35 +638,6 @@ pub fn secs(t: std::time::Instant) -> f64 {
     t.elapsed().as_secs_f64()
 }
 
-/// One sampling run of a `sample`/`run`/`align` command: its part of the recording, ready to
-/// open.
-pub struct Part {
-    pub part: meshgaze_pipeline::inputs::Part,
-    pub load: MeshLoadArgs,
-    pub gaze_check: Option<SelfCheck>,
-}
-
-impl Part {
-    /// Opens the part's mesh; `load_s` is the time already spent reading the recording.
-    pub fn open(self, load_s: f64) -> Result<meshgaze_pipeline::Inputs> {
-        let start = std::time::Instant::now();
-        let mesh = MeshArgs {
-            mesh: self.part.mesh,
-            load: self.load,
-        };
-        let prepared = mesh.open()?;
-        Ok(meshgaze_pipeline::Inputs {
-            prepared,
-            recording: self.part.recording,
-            scene: self.part.scene,
-            load_s: load_s + secs(start),
-            fixations: None,
-            weights: None,
-            gaze_check: self.gaze_check,
-        })
-    }
-}
-
 impl SampleArgs {
     /// Reads the recording and the scene and splits them into the runs to make (one per
     /// stimulus with `session`); returns the parts and the load time.
@@ -681,18 +655,11 @@ impl SampleArgs {
             stimulus: self.gaze_format.stimulus.as_deref(),
             session,
         };
-        let (parts, warnings) = meshgaze_pipeline::inputs::split_parts(recording, scene, &split)?;
+        let (parts, warnings) =
+            meshgaze_pipeline::inputs::split_parts(recording, scene, gaze_check, &split)?;
         for w in warnings {
             eprintln!("warning: {w}");
         }
-        let parts = parts
-            .into_iter()
-            .map(|part| Part {
-                part,
-                load: self.mesh.load.clone(),
-                gaze_check: gaze_check.clone(),
-            })
-            .collect();
         Ok((parts, secs(start)))
     }
 
@@ -701,10 +668,19 @@ impl SampleArgs {
     pub fn inputs(&self) -> Result<(meshgaze_pipeline::Inputs, PathBuf)> {
         let (mut parts, load_s) = self.parts(false)?;
         let part = parts.remove(0);
-        let path = part.part.mesh.clone();
-        let mut inputs = part.open(load_s)?;
+        let path = part.mesh.clone();
+        let mut inputs = self.open(part, load_s)?;
         crate::print::fixations(&mut inputs, &self.fixations)?;
         Ok((inputs, path))
+    }
+
+    /// Opens a part's mesh with the mesh flags.
+    pub fn open(&self, part: Part, load_s: f64) -> Result<meshgaze_pipeline::Inputs> {
+        part.open(
+            &self.mesh.load.options(),
+            load_s,
+            &crate::progress::Bars::default(),
+        )
     }
 
     /// Where the run's inputs came from, for its records.

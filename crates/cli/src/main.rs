@@ -52,8 +52,8 @@ enum Command {
     Info(commands::info::Args),
     /// Render maps as a PNG figure: shaded views around the mesh with a colour bar.
     Render(commands::render::Args),
-    /// Reproducible studies: the ablation on real attention fields (Table 1), coverage by
-    /// resolution (Table 2), and the subjective study in the browser (init, serve).
+    /// Reproducible studies: the ablation on real attention fields (Table 1) and coverage by
+    /// resolution (Table 2).
     Study(commands::study::Args),
     /// The double-blind rater study in the browser: trial set (init), serving (serve), report.
     Rating(commands::rating::Args),

@@ -32,7 +32,7 @@ pub fn bar(len: u64, what: &str) -> ProgressBar {
 
 /// A spinner with the elapsed time for a step of unknown length, hidden when stderr is not a
 /// terminal.
-pub fn spinner(what: &str) -> ProgressBar {
+fn spinner(what: &str) -> ProgressBar {
     if !std::io::stderr().is_terminal() {
         return ProgressBar::hidden();
     }
@@ -64,7 +64,7 @@ impl Bars {
 
 impl meshgaze_pipeline::Progress for Bars {
     fn start(&self, label: &str, total: u64) {
-        let b = if total == 0 && label.starts_with("building") {
+        let b = if total == 0 {
             spinner(label)
         } else {
             bar(total, label)
@@ -92,6 +92,14 @@ impl meshgaze_pipeline::Progress for Bars {
     fn finish(&self) {
         if let Some(b) = self.stack.lock().ok().and_then(|mut s| s.pop()) {
             b.finish_and_clear();
+        }
+    }
+
+    fn note(&self, message: &str) {
+        let shown = self.stack.lock().ok().and_then(|s| s.last().cloned());
+        match shown.filter(|b| !b.is_hidden()) {
+            Some(b) => b.println(message),
+            None => println!("{message}"),
         }
     }
 }

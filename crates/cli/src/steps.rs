@@ -48,14 +48,11 @@ pub fn compare(
     let map = gt.map()?;
     let diffusion = |m| gt.diffusion(m);
     let progress = Bars::default();
-    meshgaze_pipeline::compare(
-        dir,
-        &inputs.prepared,
-        sampled,
-        &diffusion,
-        &map,
+    let plan = meshgaze_pipeline::ComparePlan {
+        diffusion: &diffusion,
+        map: &map,
         splits,
         seed,
-        &progress,
-    )
+    };
+    meshgaze_pipeline::compare(dir, &inputs.prepared, sampled, &plan, &progress)
 }

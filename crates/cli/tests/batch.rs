@@ -126,6 +126,32 @@ fn assert_complete(d: &Dataset, out: &Path) {
         .filter(|n| n.starts_with('.'))
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
+    // Each pipeline of the index names the hits its maps were built from, as its summary does.
+    let json: serde_json::Value =
+        serde_json::from_slice(&read(&out.join("index.json"))).expect("index.json parses");
+    for row in json["rows"].as_array().expect("rows") {
+        let item = row["item"].as_str().unwrap_or("");
+        for p in row["pipelines"].as_array().expect("pipelines") {
+            let name = p["pipeline"].as_str().unwrap_or("");
+            let summary: serde_json::Value = serde_json::from_slice(&read(
+                &out.join("items").join(item).join(name).join("summary.json"),
+            ))
+            .expect("summary.json parses");
+            assert_eq!(p["built_from"], summary["built_from"], "{item}/{name}");
+            let path = p["built_from"]["path"].as_str().unwrap_or("");
+            if item == "hits" {
+                assert!(path.ends_with("face_hits_by_subject.npz"), "{path}");
+            } else if item.starts_with("rec-") {
+                let strategy = if name.starts_with("srs") {
+                    "srs"
+                } else {
+                    "vcs"
+                };
+                assert_eq!(path, format!("../hits_{strategy}"), "{item}/{name}");
+                assert_eq!(p["built_from"]["strategy"], strategy, "{item}/{name}");
+            }
+        }
+    }
 }
 
 /// The maps and hits of every item, for comparing two runs.

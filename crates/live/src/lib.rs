@@ -10,6 +10,7 @@ pub mod server;
 pub mod session;
 pub mod snapshot;
 pub mod sources;
+pub mod stimuli;
 
 pub use protocol::{encode_binary, wire_samples, Malformed, Peer, WireSample};
 pub use server::{start, Config, Running};

@@ -8,7 +8,7 @@ use meshgaze_diffusion::{DiffusionParams, Method, PreparedDiffusion};
 use meshgaze_export::write_json;
 use meshgaze_map::MapParams;
 use meshgaze_mesh::PreparedMesh;
-use meshgaze_sampling::Strategy;
+use meshgaze_sampling::{SamplingSummary, Strategy};
 
 use crate::consistency::consistency;
 use crate::ground_truth::{ground_truth, gt_record, write_map};
@@ -41,24 +41,32 @@ pub fn pipeline_label(strategy: Strategy, method: Method) -> String {
     format!("{} + {m}", format!("{strategy:?}").to_uppercase())
 }
 
+/// What every pipeline of the comparison is built with.
+pub struct ComparePlan<'a> {
+    /// The diffusion parameters of each method.
+    pub diffusion: &'a dyn Fn(Method) -> Result<DiffusionParams>,
+    pub map: &'a MapParams,
+    /// Random subject halves for the split-half consistency, and their seed.
+    pub splits: usize,
+    pub seed: u64,
+}
+
 /// Builds the ground truth of every (strategy, method) pair into `dir/<strategy>_<method>/`
-/// with `diffusion(method)`'s parameters, with consistencies, and writes `compare.json` and
+/// with `plan`'s parameters, with consistencies, and writes `compare.json` and
 /// `compare.md`.
 pub fn compare(
     dir: &Path,
     prepared: &PreparedMesh,
     sampled: &[Sampled],
-    diffusion: &dyn Fn(Method) -> Result<DiffusionParams>,
-    map: &MapParams,
-    splits: usize,
-    seed: u64,
+    plan: &ComparePlan,
     progress: &dyn Progress,
 ) -> Result<Vec<CompareRow>> {
+    let (map, splits, seed) = (plan.map, plan.splits, plan.seed);
     let mut rows = Vec::new();
     progress.start("pipelines", 3 * sampled.len() as u64);
     for s in sampled {
         for method in [Method::Direct, Method::Euclidean, Method::Hcd] {
-            let params = diffusion(method)?;
+            let params = (plan.diffusion)(method)?;
             let name = pipeline_name(s.strategy, method);
             progress.phase(&name);
             let kernel = PreparedDiffusion::new(&prepared.mesh, &prepared.topology, &params);
@@ -107,6 +115,26 @@ pub fn compare_table(rows: &[CompareRow]) -> String {
             f(r.consistency.ic_odd_even),
             f(r.consistency.ic_split_half),
             r.diffusion_s
+        );
+    }
+    s
+}
+
+/// The sampling runs compared, as a Markdown table: samples, rays and coverage per strategy.
+pub fn sampling_table(summaries: &[&SamplingSummary]) -> String {
+    let mut s = String::from(
+        "| strategy | samples | valid | rays cast | rays kept | faces hit | coverage |\n|---|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in summaries {
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} | {:.2}% |\n",
+            format!("{:?}", r.strategy).to_uppercase(),
+            r.samples_total,
+            r.samples_valid,
+            r.rays_cast,
+            r.rays_kept,
+            (r.coverage * r.faces as f64).round() as u64,
+            100.0 * r.coverage,
         );
     }
     s

@@ -50,7 +50,7 @@ pub fn evaluate_files(
     };
 
     let negatives = match &files.negatives {
-        Some(path) => Some(read_negatives(path, &prepared, files.per_face, n, unit)?),
+        Some(path) => Some(read_negatives(path, prepared, files.per_face, n, unit)?),
         None => None,
     };
 
@@ -75,7 +75,7 @@ pub fn evaluate_files(
     let record = MetricsRecord {
         provenance: Provenance::now(),
         mesh: EvalMeshRecord {
-            path: &files.mesh,
+            path: files.mesh,
             vertices: mesh.vertex_count(),
             faces: mesh.face_count(),
             hash: &prepared.report.hash,

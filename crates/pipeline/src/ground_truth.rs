@@ -40,7 +40,8 @@ pub fn ground_truth(
         );
     }
     let t = Instant::now();
-    progress.start(&method_name(kernel.params()), 0);
+    // Its length comes with the first report.
+    progress.start(&method_name(kernel.params()), 1);
     let s_diff = kernel.diffuse_with_progress(face_hits, &|d, n| progress.set(d, n));
     let diffusion_s = secs(t);
     progress.phase("mapping");
@@ -152,4 +153,96 @@ pub fn write_map(dir: &Path, mesh: &Mesh, gt: &SaliencyMap, record: &impl Serial
     write_ground_truth(dir, mesh, gt)?;
     write_json(&dir.join("summary.json"), record)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use meshgaze_diffusion::{diffuse, HcdMode};
+    use meshgaze_mesh::procedural;
+
+    use super::*;
+    use crate::progress::Quiet;
+    use crate::test_support::prepared;
+
+    /// The one composition equals the stages called one by one, for every method, and the
+    /// kernel shared between maps changes nothing.
+    #[test]
+    fn ground_truth_is_the_stages_in_order() {
+        let p = prepared(procedural::icosphere(1.0, 3));
+        let faces = p.mesh.faces.len();
+        let hits: Vec<f64> = (0..faces).map(|f| ((f * 7) % 5) as f64).collect();
+        let map = MapParams::default();
+        for (method, hcd_mode) in [
+            (Method::Direct, HcdMode::Geodesic),
+            (Method::Euclidean, HcdMode::Geodesic),
+            (Method::Hcd, HcdMode::Geodesic),
+            (Method::Hcd, HcdMode::Heat),
+        ] {
+            let params = DiffusionParams {
+                method,
+                hcd_mode,
+                ..DiffusionParams::default()
+            };
+            let expected = build_map(
+                &p.topology,
+                &diffuse(&p.mesh, &p.topology, &hits, &params),
+                &map,
+            );
+            let kernel = PreparedDiffusion::new(&p.mesh, &p.topology, &params);
+            for _ in 0..2 {
+                let (gt, t) = ground_truth(&p, &kernel, &hits, &map, &Quiet).unwrap();
+                assert_eq!(gt.vertex_saliency, expected.vertex_saliency, "{method:?}");
+                assert_eq!(gt.face_saliency, expected.face_saliency, "{method:?}");
+                assert!(t.diffusion_s >= 0.0 && t.map_s >= 0.0);
+            }
+            let once = ground_truth_once(&p, &hits, &params, &map, &Quiet)
+                .unwrap()
+                .0;
+            assert_eq!(once.vertex_saliency, expected.vertex_saliency);
+        }
+    }
+
+    #[test]
+    fn hits_of_another_mesh_are_an_error_naming_both_counts() {
+        let p = prepared(procedural::icosphere(1.0, 1));
+        let e = ground_truth_once(
+            &p,
+            &[1.0; 3],
+            &DiffusionParams::default(),
+            &MapParams::default(),
+            &Quiet,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("3 values") && e.contains(&format!("{} faces", p.mesh.faces.len())),
+            "{e}"
+        );
+    }
+
+    /// Summed per-subject fields, normalized, are the map of the summed hits (linearity of
+    /// steps 3-5).
+    #[test]
+    fn fields_add_up_to_the_map_of_the_summed_hits() {
+        let p = prepared(procedural::icosphere(1.0, 2));
+        let faces = p.mesh.faces.len();
+        let kernel = PreparedDiffusion::new(&p.mesh, &p.topology, &DiffusionParams::default());
+        let map = MapParams::default();
+        let a: Vec<u32> = (0..faces).map(|f| u32::from(f % 11 == 0)).collect();
+        let b: Vec<u32> = (0..faces).map(|f| u32::from(f % 13 == 1) * 2).collect();
+        let (fa, fb) = (
+            unnormalized_field(&p, &kernel, &a, &map),
+            unnormalized_field(&p, &kernel, &b, &map),
+        );
+        let sum: Vec<f64> = fa.iter().zip(&fb).map(|(x, y)| f64::from(x + y)).collect();
+        let summed: Vec<f64> = a.iter().zip(&b).map(|(x, y)| f64::from(x + y)).collect();
+        let direct = saliency_map(&p, &kernel, &summed, &map).vertex_saliency;
+        let normalized = meshgaze_map::normalize_min_max(&sum);
+        for (x, y) in normalized.iter().zip(&direct) {
+            assert!((f64::from(*x) - f64::from(*y)).abs() < 1e-5, "{x} vs {y}");
+        }
+        assert!(unnormalized_field(&p, &kernel, &vec![0; faces], &map)
+            .iter()
+            .all(|&v| v == 0.0));
+    }
 }

@@ -5,7 +5,57 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Result};
+use meshgaze_gaze::formats::check::SelfCheck;
+use meshgaze_gaze::formats::{check_frame, ConvertOptions, LogSource};
 use meshgaze_gaze::{Recording, Scene};
+use meshgaze_mesh::io::LoadOptions;
+use meshgaze_mesh::PreparedMesh;
+
+use crate::acquisition::Inputs;
+use crate::progress::Progress;
+
+/// Reads the recording at `gaze`: canonical CSV without `source`, else converted by the log
+/// source (with `strict`, a self-check warning is an error), `checked` seeing its self-check,
+/// and its frame checked against `scene`'s (they must agree, or every ray is mirrored). A
+/// converted log is in metres in its engine's frame.
+pub fn read_recording(
+    gaze: &Path,
+    source: Option<&LogSource>,
+    options: &ConvertOptions,
+    strict: bool,
+    scene: &Scene,
+    checked: &mut dyn FnMut(&SelfCheck),
+) -> Result<(Recording, Option<SelfCheck>)> {
+    let Some(source) = source else {
+        return Ok((Recording::load(gaze)?, None));
+    };
+    let (converted, check) = source.read_checked(gaze, options, strict)?;
+    checked(&check);
+    let label = format!("{}: {}", gaze.display(), check.source);
+    check_frame(converted.handedness, scene, &label).map_err(anyhow::Error::msg)?;
+    Ok((converted.recording, Some(check)))
+}
+
+/// What the AABB diagonal `d` (in file units) suggests about the file's units, for objects of
+/// the size shown in VR (about 5 cm to 5 m), and the scene setting that says so
+/// (docs/formats.md): the hint `meshgaze info` prints.
+pub fn units_hint(d: f64) -> String {
+    let advice = if !(d.is_finite() && d > 0.0) {
+        "the mesh has no extent".to_string()
+    } else if d < 0.05 {
+        "small for metres (normalized?): set mesh_size in the scene to the size it was shown at"
+            .to_string()
+    } else if d <= 5.0 {
+        "likely metres, the scene's default; set mesh_size in the scene if it was shown at another size".to_string()
+    } else if d < 50.0 {
+        "likely centimetres; set mesh_scale = 0.01 or mesh_size in the scene".to_string()
+    } else if d <= 5000.0 {
+        "likely millimetres; set units = \"mm\" or mesh_size in the scene".to_string()
+    } else {
+        "too large for metres or millimetres: set mesh_size in the scene".to_string()
+    };
+    format!("diagonal {}: {advice}", meshgaze_render::short_number(d))
+}
 
 /// One sampling run's share of a recording: its stimulus (when the recording names one), its
 /// mesh file, its scene (the stimulus's section over the defaults) and its samples.
@@ -16,6 +66,33 @@ pub struct Part {
     pub recording: Recording,
     /// Samples of the whole recording that show no stimulus.
     pub without_stimulus: usize,
+    /// The self-check of the converted log the recording came from.
+    pub gaze_check: Option<SelfCheck>,
+}
+
+impl Part {
+    /// Opens the part's mesh with `load`; `load_s` is the time already spent reading the
+    /// recording.
+    pub fn open(self, load: &LoadOptions, load_s: f64, progress: &dyn Progress) -> Result<Inputs> {
+        let start = std::time::Instant::now();
+        Ok(Inputs {
+            prepared: open_mesh(&self.mesh, load, progress)?,
+            recording: self.recording,
+            scene: self.scene,
+            load_s: load_s + crate::secs(start),
+            fixations: None,
+            weights: None,
+            gaze_check: self.gaze_check,
+        })
+    }
+}
+
+/// Loads and prepares the mesh at `path` (errors name the file).
+pub fn open_mesh(path: &Path, load: &LoadOptions, progress: &dyn Progress) -> Result<PreparedMesh> {
+    progress.start(&format!("loading {}", path.display()), 0);
+    let prepared = PreparedMesh::open(path, load);
+    progress.finish();
+    Ok(prepared?)
 }
 
 /// What to split: the recording read from `gaze`, the scene read from `scene_path`, a `--mesh`
@@ -43,6 +120,7 @@ fn stimulus_list(names: &[String]) -> String {
 pub fn split_parts(
     recording: Recording,
     scene: Scene,
+    gaze_check: Option<SelfCheck>,
     split: &Split,
 ) -> Result<(Vec<Part>, Vec<String>)> {
     let gaze = split.gaze;
@@ -72,6 +150,7 @@ pub fn split_parts(
                 scene,
                 recording,
                 without_stimulus,
+                gaze_check,
             };
             return Ok((vec![part], Vec::new()));
         }
@@ -109,6 +188,7 @@ pub fn split_parts(
             mesh: path,
             scene: part_scene,
             without_stimulus,
+            gaze_check: gaze_check.clone(),
         });
     }
     let mut warnings = Vec::new();
@@ -125,4 +205,22 @@ pub fn split_parts(
         }
     }
     Ok((parts, warnings))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::units_hint;
+
+    #[test]
+    fn the_units_hint_follows_the_diagonal() {
+        assert_eq!(
+            units_hint(212.4),
+            "diagonal 212.4: likely millimetres; set units = \"mm\" or mesh_size in the scene"
+        );
+        assert!(units_hint(0.8).contains("likely metres"));
+        assert!(units_hint(21.0).contains("centimetres"));
+        assert!(units_hint(0.001).contains("mesh_size"));
+        assert!(units_hint(1e6).contains("too large"));
+        assert!(units_hint(0.0).contains("no extent"));
+    }
 }

@@ -23,9 +23,11 @@ pub mod records;
 pub mod run;
 pub mod setup;
 pub mod simulation;
+#[cfg(test)]
+mod test_support;
 
 pub use acquisition::{acquire, apply_fixations, Acquisition, Cast, Inputs};
-pub use compare::{compare, pipeline_label, pipeline_name, PIPELINES};
+pub use compare::{compare, pipeline_label, pipeline_name, ComparePlan, PIPELINES};
 pub use consistency::consistency;
 pub use ground_truth::{ground_truth, ground_truth_once, gt_record, write_ground_truth, write_map};
 pub use hits::{read_hits, Hits};

@@ -13,6 +13,13 @@ pub trait Progress: Sync {
     fn phase(&self, _label: &str) {}
     /// The step ended.
     fn finish(&self) {}
+    /// A line worth printing (a mesh reused or skipped), kept apart from the bars.
+    fn note(&self, _message: &str) {}
+    /// One unit done, now on `label`.
+    fn step(&self, label: &str) {
+        self.phase(label);
+        self.add(1);
+    }
 }
 
 /// Shows nothing.

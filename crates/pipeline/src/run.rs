@@ -274,3 +274,39 @@ pub fn sample_into(
         summary: a.summary,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hits file from `meshgaze sample` names its strategy, parameters and recording (with
+    /// the recording's hash); a bare array names only itself.
+    #[test]
+    fn the_source_of_a_hits_file_is_read_from_the_summary_beside_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let gaze = dir.path().join("rec.csv");
+        std::fs::write(&gaze, b"abc").unwrap();
+        let hits_dir = dir.path().join("hits");
+        std::fs::create_dir(&hits_dir).unwrap();
+        let params = SamplingParams {
+            strategy: Strategy::Srs,
+            ..SamplingParams::default()
+        };
+        let summary = serde_json::json!({ "params": params, "gaze": gaze });
+        std::fs::write(hits_dir.join("summary.json"), summary.to_string()).unwrap();
+        let file = hits_dir.join("face_hits.npy");
+        let s = hits_file_source(&file, Some("P01"));
+        assert_eq!(s.path, file);
+        assert_eq!(s.strategy, Some(Strategy::Srs));
+        assert_eq!(s.sampling, Some(params));
+        assert_eq!(s.recording.as_deref(), Some(gaze.as_path()));
+        // FNV-1a 64 of "abc".
+        assert_eq!(s.recording_hash.as_deref(), Some("e71fa2190541574b"));
+        assert_eq!(s.subject.as_deref(), Some("P01"));
+        let bare = hits_file_source(&dir.path().join("other.npy"), None);
+        assert_eq!(
+            (bare.strategy, bare.sampling, bare.recording),
+            (None, None, None)
+        );
+    }
+}

@@ -94,7 +94,7 @@ pub fn write_setup(
     let frame_yaw_deg = 0.0;
     let pose = inputs.scene.pose(frame_yaw_deg, diagonal);
     let rays = inputs.recording.mesh_rays(&inputs.scene, diagonal);
-    let traced = trace(mesh, &caster, &rays, &params, &pose);
+    let traced = trace(mesh, caster, &rays, params, &pose);
     // === Write
     let comment = |what: &str| {
         vec![format!(

@@ -8,19 +8,8 @@ use serde::{Deserialize, Serialize};
 use crate::ablation::TruthResult;
 use crate::AblationParams;
 
-/// What a study tells its caller while it runs (a progress bar, a log).
-pub trait Progress: Sync {
-    /// The number of steps to come.
-    fn begin(&self, _steps: u64) {}
-    /// One step done.
-    fn advance(&self, _message: &str) {}
-    /// A line worth printing (a mesh reused or finished).
-    fn note(&self, _message: &str) {}
-}
-
-/// No progress output.
-pub struct Silent;
-impl Progress for Silent {}
+/// How a study reports progress: the pipeline's [`Progress`] (a step per cell or mesh).
+pub use meshgaze_pipeline::{Progress, Quiet};
 
 /// Where a cell lies in the grid.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

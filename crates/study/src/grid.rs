@@ -192,7 +192,7 @@ pub fn run_mesh_grid(
                 if done.iter().all(Option::is_some) {
                     for c in done.into_iter().flatten() {
                         grid.reused += 1;
-                        progress.advance(name);
+                        progress.step(name);
                         grid.cells.push(c);
                     }
                     continue;
@@ -269,7 +269,7 @@ pub fn run_mesh_grid(
                 for ((key, fp), prev) in keys.iter().zip(fps).zip(done) {
                     if let Some(c) = prev {
                         grid.reused += 1;
-                        progress.advance(name);
+                        progress.step(name);
                         grid.cells.push(c);
                         continue;
                     }
@@ -336,7 +336,7 @@ pub fn run_mesh_grid(
                         });
                     }
                     grid.computed += 1;
-                    progress.advance(name);
+                    progress.step(name);
                     grid.cells.push(result);
                 }
             }

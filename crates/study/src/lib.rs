@@ -7,6 +7,7 @@
 pub mod ablation;
 mod cell;
 pub mod coverage;
+pub mod demo;
 mod error;
 mod fields;
 mod figure;
@@ -20,7 +21,7 @@ pub mod summary;
 mod truth;
 
 pub use ablation::{discover, StudyMesh};
-pub use cell::{Progress, Silent};
+pub use cell::{Progress, Quiet};
 pub use error::StudyError;
 pub use figure::qualitative;
 pub use params::{AblationParams, CoverageParams};

@@ -46,7 +46,10 @@ pub fn run_ablation(
         .collect::<Result<_, _>>()?;
     let points: Vec<Vec<glam::Vec3>> = loaded.iter().map(LoadedMesh::fixated_points).collect();
     let grid_points = grid::points(params);
-    progress.begin((loaded.len() * grid::cells_per_mesh(params)) as u64);
+    progress.start(
+        "ablation",
+        (loaded.len() * grid::cells_per_mesh(params)) as u64,
+    );
     let mut done: Vec<(&LoadedMesh, Negatives, Vec<CellResult>)> = Vec::new();
     let mut skipped = Vec::new();
     for (i, mesh) in loaded.iter().enumerate() {
@@ -77,7 +80,7 @@ pub fn run_ablation(
                 let e = format!("{}: {e}", mesh.spec.name);
                 skipped.push(json!({ "name": mesh.spec.name, "mesh": mesh.spec.mesh, "error": e }));
                 for _ in 0..grid::cells_per_mesh(params) {
-                    progress.advance(&mesh.spec.name);
+                    progress.step(&mesh.spec.name);
                 }
                 continue;
             }
@@ -136,6 +139,7 @@ pub fn run_ablation(
     }
     let cells: Vec<&CellResult> = done.iter().flat_map(|(_, _, c)| c).collect();
     summary::write(out, &cells, params, &skipped)?;
+    progress.finish();
     Ok(first)
 }
 
@@ -232,7 +236,7 @@ pub fn run_coverage(
     params.check().map_err(StudyError::Input)?;
     mkdir(&out.join("coverage"))?;
     write_json(&out.join("params.json"), params)?;
-    progress.begin(meshes.len() as u64);
+    progress.start("coverage", meshes.len() as u64);
     let mut rows = Vec::new();
     let mut skipped = Vec::new();
     for mesh in meshes {
@@ -243,7 +247,7 @@ pub fn run_coverage(
                 skipped.push(
                     json!({ "name": mesh.name(), "source": mesh.source(), "error": e.to_string() }),
                 );
-                progress.advance(&mesh.name());
+                progress.step(&mesh.name());
                 continue;
             }
         };
@@ -272,7 +276,7 @@ pub fn run_coverage(
                         // away) must not stop the study: it is reported and left out.
                         progress.note(&format!("{}: skipped: {e}", mesh.name()));
                         skipped.push(json!({ "name": mesh.name(), "source": mesh.source(), "error": e.to_string() }));
-                        progress.advance(&mesh.name());
+                        progress.step(&mesh.name());
                         continue;
                     }
                 };
@@ -288,7 +292,7 @@ pub fn run_coverage(
                 r
             }
         };
-        progress.advance(&row.name);
+        progress.step(&row.name);
         rows.push(row);
     }
     write_json(
@@ -303,6 +307,7 @@ pub fn run_coverage(
         }
     }
     write_atomic(&out.join("table2.md"), md.as_bytes())?;
+    progress.finish();
     Ok(rows)
 }
 

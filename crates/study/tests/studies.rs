@@ -240,7 +240,7 @@ fn bad_study_inputs_are_clear_errors() {
         &tmp.path().join("out"),
         &tiny_params(),
         None,
-        &meshgaze_study::Silent,
+        &meshgaze_study::Quiet,
     )
     .unwrap_err()
     .to_string();
@@ -258,7 +258,7 @@ fn bad_study_inputs_are_clear_errors() {
         &tmp.path().join("out"),
         &tiny_params(),
         None,
-        &meshgaze_study::Silent,
+        &meshgaze_study::Quiet,
     )
     .unwrap_err()
     .to_string();
@@ -270,7 +270,7 @@ fn bad_study_inputs_are_clear_errors() {
         &tmp.path().join("o"),
         &bad,
         None,
-        &meshgaze_study::Silent
+        &meshgaze_study::Quiet
     )
     .is_err());
 }

@@ -160,7 +160,10 @@ impl Catalog {
         };
         let recorder = if summary.get("mesh").is_some() {
             Some((summary.clone(), dir.to_path_buf()))
+        } else if let Some(from) = built_from(&summary, dir) {
+            read_json(&from.join("summary.json"), &mut self.warnings).map(|v| (v, from))
         } else {
+            // Written before maps recorded their hits (no `built_from`).
             dir.parent()
                 .and_then(|p| sampling_summary(p, &mut self.warnings))
         };
@@ -182,7 +185,10 @@ impl Catalog {
             }
         }
         if !params.contains_key("sampling") {
-            if let Some(s) = rec.get("params") {
+            let recorded = summary
+                .pointer("/built_from/sampling")
+                .filter(|v| !v.is_null());
+            if let Some(s) = recorded.or_else(|| rec.get("params")) {
                 params.insert("sampling".to_string(), s.clone());
             }
         }
@@ -385,6 +391,23 @@ impl MeshHints {
                 .map(str::to_string),
         }
     }
+}
+
+/// The folder of the hits a map's `summary.json` says it was built from (`built_from.path`, a
+/// folder or a file in one, relative to the map's folder), when that folder has a summary.
+fn built_from(summary: &Value, dir: &Path) -> Option<PathBuf> {
+    let path = Path::new(summary.pointer("/built_from/path")?.as_str()?);
+    // Beside the map (`../hits_vcs`), else as recorded (a file given to `diffuse --hits`).
+    [dir.join(path), path.to_path_buf()]
+        .into_iter()
+        .find_map(|p| {
+            let folder = if p.is_dir() {
+                p
+            } else {
+                p.parent()?.to_path_buf()
+            };
+            folder.join("summary.json").is_file().then_some(folder)
+        })
 }
 
 /// The first `hits*/summary.json` in `dir` that records a mesh, with its folder.

@@ -1,19 +1,13 @@
 //! `meshgaze live`: gaze samples cast as they arrive (meshgaze-live), with snapshots that hold
 //! the recording and the files of `meshgaze sample`.
 
-use std::collections::BTreeMap;
 use std::net::{IpAddr, SocketAddr};
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{bail, Result};
-use meshgaze_gaze::Scene;
-use meshgaze_live::{Part, Routes, StimulusMesh};
-use meshgaze_mesh::io::LoadOptions;
-use meshgaze_sampling::{Caster, SamplingParams};
 
-use crate::args::{MeshArgs, SamplingArgs, SessionMeshArgs, StrategyArg};
+use crate::args::{SamplingArgs, SessionMeshArgs, StrategyArg};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -60,92 +54,6 @@ fn udp_address(listen: &str, host: IpAddr) -> Result<SocketAddr> {
     }
 }
 
-/// Loads a mesh and builds its BVH.
-fn stimulus_mesh(
-    path: &Path,
-    args: &Args,
-    scene: Scene,
-    scene_path: Option<&Path>,
-) -> Result<Arc<StimulusMesh>> {
-    let prepared = MeshArgs {
-        mesh: path.to_path_buf(),
-        load: args.mesh.load.clone(),
-    }
-    .open()?;
-    let caster = Caster::new(&prepared.mesh);
-    Ok(Arc::new(StimulusMesh {
-        mesh_path: path.to_path_buf(),
-        load: LoadOptions {
-            weld_tolerance: args.mesh.load.weld,
-            keep_orientation: args.mesh.load.keep_orientation,
-        },
-        prepared,
-        caster,
-        scene,
-        scene_path: scene_path.map(Path::to_path_buf),
-    }))
-}
-
-/// Where each sample goes: `--mesh` for samples without a stimulus (and for every stimulus
-/// when the scene has no sections), each `[stimuli.NAME]` section's mesh (or `--mesh`) for
-/// its stimulus, as `meshgaze sample` splits a session.
-fn routes(args: &Args) -> Result<Routes> {
-    let scene_path = args.scene.as_deref();
-    let scene = match scene_path {
-        Some(p) => Scene::load(p)?,
-        None => Scene::default(),
-    };
-    let default = match &args.mesh.mesh {
-        Some(p) => Some(stimulus_mesh(p, args, scene.clone(), scene_path)?),
-        None => None,
-    };
-    let mut stimuli = BTreeMap::new();
-    for name in scene.stimuli.keys() {
-        let (s, section_mesh) = scene
-            .for_stimulus(name)
-            .map_err(|m| anyhow::anyhow!("stimulus {name:?}: {m}"))?;
-        let Some(path) = section_mesh.or_else(|| args.mesh.mesh.clone()) else {
-            bail!("stimulus {name:?}: its [stimuli.{name}] section has no `mesh` (and no --mesh was given)");
-        };
-        stimuli.insert(name.clone(), stimulus_mesh(&path, args, s, scene_path)?);
-    }
-    if default.is_none() && stimuli.is_empty() {
-        bail!("no mesh to cast against: give --mesh, or a --scene with [stimuli.NAME] sections");
-    }
-    Ok(Routes {
-        any_stimulus_to_default: scene.stimuli.is_empty(),
-        default,
-        stimuli,
-    })
-}
-
-/// Writes a part's files as `meshgaze sample` does: hits, visibility masks, `summary.json`.
-struct SampleFiles;
-
-impl meshgaze_live::SnapshotWriter for SampleFiles {
-    fn write_part(
-        &self,
-        dir: &Path,
-        part: &Part,
-        params: &SamplingParams,
-        recording: &Path,
-    ) -> Result<()> {
-        let m = &part.mesh;
-        let folder = meshgaze_pipeline::run::HitsFolder {
-            prepared: &m.prepared,
-            caster: &m.caster,
-            recording: &part.recording,
-            scene: &m.scene,
-            params,
-            mesh_path: &m.mesh_path,
-            gaze_path: recording,
-            scene_path: m.scene_path.as_deref(),
-        };
-        let hits = meshgaze_pipeline::Hits::Counts(part.running.hits.clone());
-        folder.write(dir, &hits, &part.summary(params))
-    }
-}
-
 pub fn run(args: Args) -> Result<()> {
     args.sampling.check_for(args.strategy.into())?;
     let params = args.sampling.params(args.strategy.into())?;
@@ -154,14 +62,18 @@ pub fn run(args: Args) -> Result<()> {
     }
     let config = meshgaze_live::Config {
         params,
-        routes: routes(&args)?,
+        routes: meshgaze_live::stimuli::routes(
+            args.mesh.mesh.as_deref(),
+            &args.mesh.load.options(),
+            args.scene.as_deref(),
+        )?,
         udp: Some(udp_address(&args.listen, args.host)?),
         http: Some(SocketAddr::new(args.host, args.ws_port)),
         lsl: args.lsl.clone(),
         out: args.out.clone(),
         snapshot_every: (args.snapshot_every > 0.0)
             .then(|| Duration::from_secs_f64(args.snapshot_every)),
-        writer: Box::new(SampleFiles),
+        writer: Box::new(meshgaze_live::stimuli::SampleFiles),
     };
     let running = meshgaze_live::start(config)?;
     if let Some(a) = running.udp {

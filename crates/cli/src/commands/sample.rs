@@ -8,7 +8,9 @@ use meshgaze_pipeline::records::{Provenance, SessionEntry, SessionRecord};
 use meshgaze_pipeline::run::sample_into;
 use meshgaze_sampling::{SamplingParams, SamplingSummary};
 
-use crate::args::{Part, SampleArgs as Args};
+use meshgaze_pipeline::inputs::Part;
+
+use crate::args::SampleArgs as Args;
 use crate::progress::{Bars, Stages};
 
 pub fn run(args: Args) -> Result<()> {
@@ -38,13 +40,13 @@ pub fn run(args: Args) -> Result<()> {
     let mut load_s = load_s;
     let mut samples_without_stimulus = 0;
     for part in parts {
-        let Some(name) = part.part.stimulus.clone() else {
+        let Some(name) = part.stimulus.clone() else {
             continue;
         };
         println!("== stimulus {name}");
-        samples_without_stimulus = part.part.without_stimulus;
-        let mesh = part.part.mesh.clone();
-        let samples = part.part.recording.samples.len();
+        samples_without_stimulus = part.without_stimulus;
+        let mesh = part.mesh.clone();
+        let samples = part.recording.samples.len();
         let dir = out.path().join(&name);
         std::fs::create_dir_all(&dir)?;
         let (summary, rays_per_s) = sample_part(&args, &params, part, load_s, &dir, &mut stages)?;
@@ -92,8 +94,8 @@ fn sample_part(
     dir: &Path,
     stages: &mut Stages,
 ) -> Result<(SamplingSummary, f64)> {
-    let mesh_path = part.part.mesh.clone();
-    let mut inputs = part.open(load_s)?;
+    let mesh_path = part.mesh.clone();
+    let mut inputs = args.open(part, load_s)?;
     crate::print::fixations(&mut inputs, &args.fixations)?;
     let strict = args.gaze_format.strict;
     let sources = args.sources(&mesh_path);

@@ -6,13 +6,13 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use indicatif::ProgressBar;
 use meshgaze_diffusion::Method;
 use meshgaze_sampling::Strategy;
 use meshgaze_study::coverage::CoverageMesh;
-use meshgaze_study::{AblationParams, CoverageParams, Progress};
+use meshgaze_study::{AblationParams, CoverageParams};
 
 use crate::args::{secs, GtArgs, SamplingArgs, SimulatorArgs};
+use crate::progress::Bars;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -98,25 +98,6 @@ struct CoverageArgs {
 }
 
 /// A progress bar over the study's steps; notes go above it, or to stdout without a terminal.
-struct Bar(ProgressBar);
-
-impl Progress for Bar {
-    fn begin(&self, steps: u64) {
-        self.0.set_length(steps);
-    }
-    fn advance(&self, message: &str) {
-        self.0.set_message(message.to_string());
-        self.0.inc(1);
-    }
-    fn note(&self, message: &str) {
-        if self.0.is_hidden() {
-            println!("{message}");
-        } else {
-            self.0.println(message);
-        }
-    }
-}
-
 pub fn run(args: Args) -> Result<()> {
     match args.study {
         Study::Ablation(a) => ablation(*a),
@@ -157,7 +138,7 @@ fn ablation(a: AblationArgs) -> Result<()> {
         params.truth_widths,
         params.simulator.observers
     );
-    let bar = Bar(crate::progress::bar(0, "ablation"));
+    let bar = Bars::default();
     let render = meshgaze_render::RenderParams {
         views: 4,
         size: 320,
@@ -178,7 +159,6 @@ fn ablation(a: AblationArgs) -> Result<()> {
         &bar,
     )
     .with_context(|| format!("study into {}", a.out.display()))?;
-    bar.0.finish_and_clear();
     let table = std::fs::read_to_string(a.out.join("table1.md")).unwrap_or_default();
     println!("\n{table}");
     if meshgaze_study::grid::points(&params).len() > 1 {
@@ -212,10 +192,9 @@ fn coverage(a: CoverageArgs) -> Result<()> {
             .map(|&subdivisions| CoverageMesh::Icosphere { subdivisions }),
     );
     println!("coverage on {} meshes", meshes.len());
-    let bar = Bar(crate::progress::bar(0, "coverage"));
+    let bar = Bars::default();
     let rows = meshgaze_study::run_coverage(&meshes, &a.out, &params, &bar)
         .with_context(|| format!("study into {}", a.out.display()))?;
-    bar.0.finish_and_clear();
     println!("\n{}", meshgaze_study::table2_markdown(&rows));
     println!("wrote {} in {:.1} s", a.out.display(), secs(start));
     Ok(())
