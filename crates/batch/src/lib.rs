@@ -119,6 +119,32 @@ pub struct BatchReport {
     pub wall_s: f64,
 }
 
+impl BatchReport {
+    /// Items of this run that ended with `status`.
+    pub fn count(&self, status: RunStatus) -> usize {
+        self.outcomes.iter().filter(|o| o.status == status).count()
+    }
+
+    /// This shard's run and the whole index in one line for the terminal.
+    pub fn describe(&self, shard: Shard) -> String {
+        format!(
+            "shard {}/{}: {} built, {} skipped, {} failed; {} maps in {:.2} s ({:.2} maps/s); index: {} done, {} failed, {} pending of {}",
+            shard.index,
+            shard.count,
+            self.count(RunStatus::Built),
+            self.count(RunStatus::Skipped),
+            self.count(RunStatus::Failed),
+            self.maps,
+            self.wall_s,
+            self.maps as f64 / self.wall_s.max(1e-9),
+            self.index.done,
+            self.index.failed,
+            self.index.pending,
+            self.index.items
+        )
+    }
+}
+
 /// Processes this shard's items of `manifest` into `out`, then rebuilds the index. Items of one
 /// mesh (same path and load options) share its loaded mesh, BVH and prepared diffusions; a
 /// failing item is recorded and the others go on. `progress` is called after each item.

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::ValueEnum;
 use meshgaze_diffusion::{DiffusionParams, HcdMode, Method};
 use meshgaze_export::{Existing, ExportError, OutputDir};
@@ -24,7 +24,7 @@ use meshgaze_simulate::SimulatorParams;
 macro_rules! choices {
     ($($arg:ident => $lib:ident { $($v:ident),+ })+) => { $(
         #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-        pub enum $arg { $($v),+ }
+        pub(crate) enum $arg { $($v),+ }
 
         impl From<$arg> for $lib {
             fn from(a: $arg) -> $lib {
@@ -50,7 +50,7 @@ choices! {
 
 /// How to load the mesh.
 #[derive(clap::Args, Debug, Clone)]
-pub struct MeshArgs {
+pub(crate) struct MeshArgs {
     /// Mesh file: .obj, .ply, .off, .stl, .gltf or .glb.
     #[arg(long)]
     pub mesh: PathBuf,
@@ -60,7 +60,7 @@ pub struct MeshArgs {
 
 /// How to read a mesh file once it is known.
 #[derive(clap::Args, Debug, Clone, Default)]
-pub struct MeshLoadArgs {
+pub(crate) struct MeshLoadArgs {
     /// Merge vertices closer than this fraction of the AABB diagonal (e.g. 1e-6).
     #[arg(long, value_name = "FRACTION")]
     pub weld: Option<f32>,
@@ -73,7 +73,7 @@ pub struct MeshLoadArgs {
 /// The mesh of commands that read a recording: `--mesh`, or in a multi-stimulus session each
 /// stimulus's `mesh` from its `[stimuli.NAME]` scene section.
 #[derive(clap::Args, Debug, Clone)]
-pub struct SessionMeshArgs {
+pub(crate) struct SessionMeshArgs {
     /// Mesh file: .obj, .ply, .off, .stl, .gltf or .glb [default: the stimulus's `mesh` in the
     /// scene's `[stimuli.NAME]` section].
     #[arg(long)]
@@ -84,7 +84,7 @@ pub struct SessionMeshArgs {
 
 impl MeshLoadArgs {
     /// The load options of these flags.
-    pub fn options(&self) -> LoadOptions {
+    pub(crate) fn options(&self) -> LoadOptions {
         LoadOptions {
             weld_tolerance: self.weld,
             keep_orientation: self.keep_orientation,
@@ -94,7 +94,7 @@ impl MeshLoadArgs {
 
 impl MeshArgs {
     /// Loads and prepares the mesh, naming the file in any error.
-    pub fn open(&self) -> Result<PreparedMesh> {
+    pub(crate) fn open(&self) -> Result<PreparedMesh> {
         let bars = crate::progress::Bars::default();
         meshgaze_pipeline::inputs::open_mesh(&self.mesh, &self.load.options(), &bars)
     }
@@ -102,7 +102,7 @@ impl MeshArgs {
 
 /// Sampling flags; each unset flag keeps the paper's default from [`SamplingParams`].
 #[derive(clap::Args, Debug, Clone, Default)]
-pub struct SamplingArgs {
+pub(crate) struct SamplingArgs {
     /// Rays per gaze sample for VCS [default: 100].
     #[arg(long)]
     pub rays_per_sample: Option<u32>,
@@ -128,7 +128,7 @@ pub struct SamplingArgs {
 
 impl SamplingArgs {
     /// Errors on view-cone flags that `strategy` would ignore: SRS casts the gaze ray alone.
-    pub fn check_for(&self, strategy: Strategy) -> Result<()> {
+    pub(crate) fn check_for(&self, strategy: Strategy) -> Result<()> {
         if strategy != Strategy::Srs {
             return Ok(());
         }
@@ -149,7 +149,7 @@ impl SamplingArgs {
     }
 
     /// The parameters for `strategy`, flags applied over the defaults.
-    pub fn params(&self, strategy: Strategy) -> Result<SamplingParams> {
+    pub(crate) fn params(&self, strategy: Strategy) -> Result<SamplingParams> {
         let d = SamplingParams::default();
         let p = SamplingParams {
             strategy,
@@ -168,7 +168,7 @@ impl SamplingArgs {
 
 /// The output folder of a command and whether an existing one may be replaced.
 #[derive(clap::Args, Debug, Clone)]
-pub struct OutArgs {
+pub(crate) struct OutArgs {
     /// Output folder: written whole or not at all; an existing one must be empty.
     #[arg(long)]
     pub out: PathBuf,
@@ -180,13 +180,13 @@ pub struct OutArgs {
 
 impl OutArgs {
     /// Creates the staging folder for `--out`.
-    pub fn open(&self) -> Result<OutputDir> {
+    pub(crate) fn open(&self) -> Result<OutputDir> {
         output_dir(&self.out, self.force)
     }
 }
 
 /// Creates the staging folder for `out`; a non-empty `out` is refused unless `force`.
-pub fn output_dir(out: &Path, force: bool) -> Result<OutputDir> {
+pub(crate) fn output_dir(out: &Path, force: bool) -> Result<OutputDir> {
     let existing = if force {
         Existing::Replace
     } else {
@@ -205,7 +205,7 @@ pub fn output_dir(out: &Path, force: bool) -> Result<OutputDir> {
 /// Diffusion and map flags; unset flags keep the defaults of [`DiffusionParams`] and
 /// [`MapParams`].
 #[derive(clap::Args, Debug, Clone, Default)]
-pub struct GtArgs {
+pub(crate) struct GtArgs {
     /// HCD evaluation: truncated geodesics (faithful to Eq. 9) or the heat kernel
     /// [default: geodesic].
     #[arg(long, value_enum)]
@@ -240,7 +240,7 @@ pub struct GtArgs {
 impl GtArgs {
     /// Errors on flags that `method` would ignore (a recorded parameter that did nothing), for
     /// the commands that build one method; `--compare` and the studies use them all.
-    pub fn check_for(&self, method: Method) -> Result<()> {
+    pub(crate) fn check_for(&self, method: Method) -> Result<()> {
         let kernel = [
             ("--sigma", self.sigma.is_some()),
             ("--cutoff-sigmas", self.cutoff_sigmas.is_some()),
@@ -277,7 +277,7 @@ impl GtArgs {
         Ok(())
     }
 
-    pub fn diffusion(&self, method: Method) -> Result<DiffusionParams> {
+    pub(crate) fn diffusion(&self, method: Method) -> Result<DiffusionParams> {
         let d = DiffusionParams::default();
         let p = DiffusionParams {
             method,
@@ -291,7 +291,7 @@ impl GtArgs {
         Ok(p)
     }
 
-    pub fn map(&self) -> Result<MapParams> {
+    pub(crate) fn map(&self) -> Result<MapParams> {
         let d = MapParams::default();
         let p = MapParams {
             smoothing_lambda: self.smoothing_lambda.unwrap_or(d.smoothing_lambda),
@@ -305,7 +305,7 @@ impl GtArgs {
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum SamplesArg {
+pub(crate) enum SamplesArg {
     /// Every tracker sample.
     #[default]
     Raw,
@@ -315,7 +315,7 @@ pub enum SamplesArg {
 
 /// Fixation flags of `sample` and `run`; unset ones keep the defaults of [`FixationParams`].
 #[derive(clap::Args, Debug, Clone, Default)]
-pub struct FixationArgs {
+pub(crate) struct FixationArgs {
     /// Cast every raw sample, or one sample per fixation (mean head pose and gaze).
     #[arg(long, value_enum, default_value = "raw")]
     pub samples: SamplesArg,
@@ -347,7 +347,7 @@ pub struct FixationArgs {
 impl FixationArgs {
     /// The detection parameters with `--samples fixations`; none with raw samples, where any
     /// fixation flag is an error.
-    pub fn params(&self) -> Result<Option<FixationParams>> {
+    pub(crate) fn params(&self) -> Result<Option<FixationParams>> {
         if self.samples == SamplesArg::Raw {
             let set = [
                 ("--fixation-detector", self.fixation_detector.is_some()),
@@ -389,14 +389,14 @@ impl FixationArgs {
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug)]
-pub enum SourceFrameArg {
+pub(crate) enum SourceFrameArg {
     Openxr,
     Unity,
 }
 
 /// How to read a vendor log; flags a format needs but that are missing are errors, not guesses.
 #[derive(clap::Args, Debug, Clone)]
-pub struct ConvertArgs {
+pub(crate) struct ConvertArgs {
     /// Head pose log (timestamp, position, rotation) for head-relative gaze (sranipal, pupil,
     /// tobii-xr / openxr with --eye-frame head, pico without head position).
     #[arg(long, value_name = "POSE_LOG")]
@@ -452,7 +452,7 @@ pub struct ConvertArgs {
 }
 
 impl ConvertArgs {
-    pub fn options(&self) -> Result<ConvertOptions> {
+    pub(crate) fn options(&self) -> Result<ConvertOptions> {
         if !(self.pose_tolerance_ms.is_finite() && self.pose_tolerance_ms >= 0.0) {
             bail!(
                 "--pose-tolerance-ms must be a non-negative number, not {}",
@@ -483,14 +483,14 @@ impl ConvertArgs {
     }
 }
 
-pub fn parse_format(s: &str) -> Result<Format, String> {
+pub(crate) fn parse_format(s: &str) -> Result<Format, String> {
     s.parse()
 }
 
 /// `--gaze-format` / `--gaze-profile` and the conversion flags, for commands that read a
 /// recording.
 #[derive(clap::Args, Debug, Clone)]
-pub struct GazeFormatArgs {
+pub(crate) struct GazeFormatArgs {
     /// Format of the --gaze file: canonical, tobii-pro-unity, tobii-xr, sranipal, varjo, openxr,
     /// quest-pro, pico, pupil or xdf (docs/formats.md).
     #[arg(long, value_name = "FORMAT", default_value = "canonical", value_parser = parse_format)]
@@ -517,7 +517,11 @@ impl GazeFormatArgs {
     /// Reads the recording at `gaze` in its format or profile
     /// ([`meshgaze_pipeline::inputs::read_recording`]), printing the self-check of a conversion
     /// to stderr and returning it (for `summary.json`).
-    pub fn load(&self, gaze: &Path, scene: &Scene) -> Result<(Recording, Option<SelfCheck>)> {
+    pub(crate) fn load(
+        &self,
+        gaze: &Path,
+        scene: &Scene,
+    ) -> Result<(Recording, Option<SelfCheck>)> {
         let source = match (&self.gaze_profile, self.gaze_format) {
             (None, Format::Canonical) => None,
             (Some(p), _) => Some(LogSource::choose(None, Some(p))?),
@@ -537,7 +541,7 @@ impl GazeFormatArgs {
 
 /// Observer model flags; unset flags keep the defaults of [`SimulatorParams`] (docs/simulator.md).
 #[derive(clap::Args, Debug, Clone, Default)]
-pub struct SimulatorArgs {
+pub(crate) struct SimulatorArgs {
     /// Simulator parameters as TOML (any field of docs/simulator.md); flags override it.
     #[arg(long, value_name = "TOML")]
     pub sim_params: Option<PathBuf>,
@@ -566,13 +570,9 @@ pub struct SimulatorArgs {
 
 impl SimulatorArgs {
     /// The parameters: file, then flags, then `seed` if given, over the defaults.
-    pub fn params(&self, seed: Option<u64>) -> Result<SimulatorParams> {
+    pub(crate) fn params(&self, seed: Option<u64>) -> Result<SimulatorParams> {
         let mut p = match &self.sim_params {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("cannot read {}", path.display()))?;
-                toml_params(&text).with_context(|| format!("{}", path.display()))?
-            }
+            Some(path) => SimulatorParams::load(path).map_err(anyhow::Error::msg)?,
             None => SimulatorParams::default(),
         };
         if let Some(v) = self.observers {
@@ -604,12 +604,8 @@ impl SimulatorArgs {
     }
 }
 
-fn toml_params(text: &str) -> Result<SimulatorParams> {
-    toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))
-}
-
 #[derive(clap::Args)]
-pub struct SampleArgs {
+pub(crate) struct SampleArgs {
     #[command(flatten)]
     pub mesh: SessionMeshArgs,
     /// Gaze recording in the canonical CSV format (docs/formats.md). Without --mesh and
@@ -634,14 +630,14 @@ pub struct SampleArgs {
 }
 
 /// Seconds since `t`.
-pub fn secs(t: std::time::Instant) -> f64 {
+pub(crate) fn secs(t: std::time::Instant) -> f64 {
     t.elapsed().as_secs_f64()
 }
 
 impl SampleArgs {
     /// Reads the recording and the scene and splits them into the runs to make (one per
     /// stimulus with `session`); returns the parts and the load time.
-    pub fn parts(&self, session: bool) -> Result<(Vec<Part>, f64)> {
+    pub(crate) fn parts(&self, session: bool) -> Result<(Vec<Part>, f64)> {
         let start = std::time::Instant::now();
         let scene = match &self.scene {
             Some(p) => Scene::load(p)?,
@@ -665,7 +661,7 @@ impl SampleArgs {
 
     /// The inputs of one sampling run (`run`, `align`) with fixations applied, and the path of
     /// its mesh.
-    pub fn inputs(&self) -> Result<(meshgaze_pipeline::Inputs, PathBuf)> {
+    pub(crate) fn inputs(&self) -> Result<(meshgaze_pipeline::Inputs, PathBuf)> {
         let (mut parts, load_s) = self.parts(false)?;
         let part = parts.remove(0);
         let path = part.mesh.clone();
@@ -675,7 +671,7 @@ impl SampleArgs {
     }
 
     /// Opens a part's mesh with the mesh flags.
-    pub fn open(&self, part: Part, load_s: f64) -> Result<meshgaze_pipeline::Inputs> {
+    pub(crate) fn open(&self, part: Part, load_s: f64) -> Result<meshgaze_pipeline::Inputs> {
         part.open(
             &self.mesh.load.options(),
             load_s,
@@ -684,7 +680,7 @@ impl SampleArgs {
     }
 
     /// Where the run's inputs came from, for its records.
-    pub fn sources<'a>(&'a self, mesh: &'a Path) -> meshgaze_pipeline::SamplingSources<'a> {
+    pub(crate) fn sources<'a>(&'a self, mesh: &'a Path) -> meshgaze_pipeline::SamplingSources<'a> {
         meshgaze_pipeline::SamplingSources::new(mesh, &self.gaze, self.scene.as_deref())
     }
 }

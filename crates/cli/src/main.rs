@@ -8,7 +8,6 @@ mod args;
 mod commands;
 mod print;
 mod progress;
-mod steps;
 
 /// Turn VR eye tracking into per-face hits and saliency ground truth on 3D meshes
 /// (View Cone Sampling + manifold diffusion).

@@ -1,9 +1,8 @@
-//! Progress bars on a terminal, silent otherwise (logs, CI, pipes), and the stage times a
-//! command prints at the end.
+//! Progress bars on a terminal, silent otherwise (logs, CI, pipes).
 
 use std::io::IsTerminal;
 use std::sync::{Mutex, OnceLock};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
@@ -15,7 +14,7 @@ fn bars() -> &'static MultiProgress {
 }
 
 /// A bar of `len` steps labelled `what`, hidden when stderr is not a terminal.
-pub fn bar(len: u64, what: &str) -> ProgressBar {
+pub(crate) fn bar(len: u64, what: &str) -> ProgressBar {
     if !std::io::stderr().is_terminal() {
         return ProgressBar::hidden();
     }
@@ -48,7 +47,7 @@ fn spinner(what: &str) -> ProgressBar {
 /// The pipeline's progress as stacked terminal bars: each step the pipeline starts is a bar
 /// (a spinner when its length is unknown) under the step that started it.
 #[derive(Default)]
-pub struct Bars {
+pub(crate) struct Bars {
     stack: Mutex<Vec<ProgressBar>>,
 }
 
@@ -104,72 +103,4 @@ impl meshgaze_pipeline::Progress for Bars {
     }
 }
 
-/// The seconds of a command's stages, printed with a total that is their sum plus the time
-/// spent outside them, named: `load 0.41 s + casting 2.10 s + other 0.03 s = 2.54 s`.
-pub struct Stages {
-    start: Instant,
-    stages: Vec<(String, f64)>,
-}
-
-impl Stages {
-    /// Starts the clock of the total.
-    pub fn start() -> Stages {
-        Stages::since(Instant::now())
-    }
-
-    /// A total counted from `start`.
-    pub fn since(start: Instant) -> Stages {
-        Stages {
-            start,
-            stages: Vec::new(),
-        }
-    }
-
-    /// Adds a stage that took `secs`; stages of the same name add up.
-    pub fn add(&mut self, name: &str, secs: f64) {
-        match self.stages.iter_mut().find(|(n, _)| n == name) {
-            Some((_, s)) => *s += secs,
-            None => self.stages.push((name.to_string(), secs)),
-        }
-    }
-
-    /// The stages, the rest as `other`, and the total (measured since [`Stages::start`]).
-    pub fn summary(&self) -> String {
-        let total = self.start.elapsed().as_secs_f64();
-        let mut parts: Vec<String> = self
-            .stages
-            .iter()
-            .map(|(n, s)| format!("{n} {s:.2} s"))
-            .collect();
-        let other = total - self.stages.iter().map(|(_, s)| s).sum::<f64>();
-        parts.push(format!("other {:.2} s", other.max(0.0)));
-        format!("{} = {total:.2} s", parts.join(" + "))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_total_is_the_stages_plus_other() {
-        let mut s = Stages::start();
-        s.add("load", 0.25);
-        s.add("cast", 0.5);
-        s.add("load", 0.25);
-        std::thread::sleep(Duration::from_millis(1050));
-        let text = s.summary();
-        let (parts, total) = text.split_once(" = ").unwrap();
-        let secs: Vec<f64> = parts
-            .split(" + ")
-            .map(|p| p.rsplit(' ').nth(1).unwrap().parse::<f64>().unwrap())
-            .collect();
-        assert!(
-            parts.starts_with("load 0.50 s + cast 0.50 s + other "),
-            "{text}"
-        );
-        let total: f64 = total.trim_end_matches(" s").parse().unwrap();
-        assert!(total >= 1.05);
-        assert!((secs.iter().sum::<f64>() - total).abs() <= 0.015, "{text}");
-    }
-}
+pub(crate) use meshgaze_pipeline::progress::Stages;

@@ -346,17 +346,17 @@ fn kill_9_leaves_a_complete_snapshot() {
     // The snapshot's hits are exactly those of its recording.
     let again = f.resample(&latest.join("recording.csv"));
     assert_same_as_sample(&latest, &again);
-    // A new session on the same folder removes any staging folder and numbers on.
+    // A new session on the same folder removes any staging folder (a killed one's, planted
+    // here) and numbers on.
+    std::fs::create_dir(out.join(".meshgaze-staging-snapshot-Kill3d")).unwrap();
+    std::fs::write(out.join(".meshgaze-staging-snapshot-Kill3d/live.json"), "{").unwrap();
     let before = common::listing(&out);
     let live = f.live_at(&out, "0");
     let (code, body) = http(live.http, "POST", "/snapshot");
     assert_eq!(code, 200, "{body}");
     live.stop();
     let after = common::listing(&out);
-    assert!(
-        after.iter().all(|n| !n.starts_with(".staging-")),
-        "{after:?}"
-    );
+    assert!(after.iter().all(|n| !n.contains("staging")), "{after:?}");
     let last = |v: &[String]| {
         v.iter()
             .filter(|n| n.starts_with("snapshot-"))

@@ -243,6 +243,38 @@ pub struct Status {
     pub parts: Vec<PartStatus>,
 }
 
+impl Status {
+    /// The session's end for the terminal: what was received and written, a line per part.
+    pub fn describe(&self) -> String {
+        let mut s = format!(
+            "stopped: {} samples accepted, {} without a mesh, {} malformed messages{}; {} snapshots, the last {}\n",
+            self.accepted,
+            self.unrouted,
+            self.malformed.values().sum::<u64>(),
+            if self.malformed.is_empty() {
+                String::new()
+            } else {
+                format!(" ({:?})", self.malformed)
+            },
+            self.snapshots,
+            self.last_snapshot
+                .as_deref()
+                .map_or("none".into(), |p| p.display().to_string())
+        );
+        for p in &self.parts {
+            s += &format!(
+                "{}: {} samples of {} subjects, {} rays kept, coverage {:.2}%\n",
+                p.stimulus.as_deref().unwrap_or("(no stimulus)"),
+                p.samples,
+                p.subjects.len(),
+                p.rays_kept,
+                100.0 * p.coverage
+            );
+        }
+        s
+    }
+}
+
 /// Everything received so far.
 pub struct Session {
     pub params: SamplingParams,

@@ -1,5 +1,6 @@
 //! Atomic snapshots of a live session: each one is written whole into a hidden staging folder
-//! beside the others, then renamed to `snapshot-NNNNNN` (one rename, atomic on POSIX), and the
+//! beside the others (the project's one staging writer, `meshgaze_export::OutputDir`), then
+//! renamed to `snapshot-NNNNNN` (one rename, atomic on POSIX), and the
 //! symlink `latest` is swapped to it (a new link renamed over the old). A process killed at any
 //! moment leaves the previous snapshot complete and `latest` pointing at a complete one; a
 //! half-written staging folder is hidden and removed at the next start.
@@ -9,6 +10,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use meshgaze_export::{Existing, OutputDir};
 use meshgaze_sampling::SamplingParams;
 
 use crate::session::{Part, Session};
@@ -19,6 +21,9 @@ pub const RECORDING: &str = "recording.csv";
 pub const STATUS: &str = "live.json";
 /// The link to the newest complete snapshot.
 pub const LATEST: &str = "latest";
+/// The tag of a snapshot's staging folder (`.meshgaze-staging-snapshot-...`, see
+/// [`OutputDir::tagged`]).
+const STAGING_TAG: &str = "snapshot";
 /// Complete snapshots kept: the newest and the one before it.
 const KEEP: usize = 2;
 
@@ -65,6 +70,7 @@ impl Snapshots {
     /// there is refused.
     pub fn open(out: &Path, writer: Box<dyn SnapshotWriter>) -> Result<Snapshots> {
         fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        OutputDir::remove_leftovers(out, STAGING_TAG)?;
         for e in fs::read_dir(out).with_context(|| format!("reading {}", out.display()))? {
             let e = e?;
             let name = e.file_name().to_string_lossy().into_owned();
@@ -94,16 +100,13 @@ impl Snapshots {
     /// Writes a snapshot of `session` and makes it `latest`; returns its folder.
     pub fn write(&mut self, session: &mut Session) -> Result<PathBuf> {
         let name = format!("snapshot-{:06}", self.next);
-        let staging = self.out.join(format!(".staging-{name}"));
-        if staging.exists() {
-            fs::remove_dir_all(&staging)?;
-        }
-        fs::create_dir(&staging).with_context(|| format!("creating {}", staging.display()))?;
+        let target = self.out.join(&name);
+        let out = OutputDir::tagged(&target, Existing::Refuse, STAGING_TAG)?;
+        let staging = out.path().to_path_buf();
         let recording = staging.join(RECORDING);
         let mut w = BufWriter::new(fs::File::create(&recording)?);
         session.all.write_csv(&mut w)?;
         w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        let target = self.out.join(&name);
         let final_recording = target.join(RECORDING);
         for part in &session.parts {
             let dir = match &part.stimulus {
@@ -121,7 +124,7 @@ impl Snapshots {
         let mut f = fs::File::create(staging.join(STATUS))?;
         f.write_all(&status)?;
         f.sync_all()?;
-        fs::rename(&staging, &target)
+        out.commit()
             .with_context(|| format!("moving the snapshot to {}", target.display()))?;
         self.point_latest(&name)?;
         self.next += 1;

@@ -48,6 +48,19 @@ pub struct MeshReport {
 }
 
 impl PreparedMesh {
+    /// A mesh built in code (`procedural`), prepared as a loaded file would be, with a load
+    /// report of its own counts.
+    pub fn procedural(mesh: Mesh) -> PreparedMesh {
+        let load = LoadReport {
+            format: "procedural".into(),
+            vertices: mesh.positions.len(),
+            faces: mesh.faces.len(),
+            source_faces: mesh.faces.len(),
+            ..Default::default()
+        };
+        PreparedMesh::new(mesh, load, false)
+    }
+
     /// Builds topology, orients components (unless `keep_orientation`) and normalization.
     pub fn new(mut mesh: Mesh, load: LoadReport, keep_orientation: bool) -> PreparedMesh {
         // The hash of the mesh as the file winds it is computed while the topology is built:

@@ -133,6 +133,25 @@ pub struct Scores {
     pub negatives_outside_mask: usize,
 }
 
+impl Scores {
+    /// The scores in one line for the terminal.
+    pub fn describe(&self) -> String {
+        format!(
+            "CC {:.4}  KL {:.4}  SIM {:.4}  SE {:.4}  NSS {:.4}  AUC-Judd {:.4}  AUC-Borji {:.4}  \
+             sAUC {:.4} ({:?})",
+            self.cc,
+            self.kl,
+            self.sim,
+            self.se,
+            self.nss,
+            self.auc_judd,
+            self.auc_borji,
+            self.sauc,
+            self.sauc_variant
+        )
+    }
+}
+
 /// Evaluates predictions with reusable buffers: an evaluation allocates nothing once the
 /// buffers have grown to the map size, which matters when a study scores thousands of maps.
 /// One per thread.

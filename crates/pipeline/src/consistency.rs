@@ -59,7 +59,6 @@ mod tests {
     use meshgaze_sampling::FaceHits;
 
     use super::*;
-    use crate::test_support::prepared;
 
     fn hits(odd: Vec<u32>, even: Vec<u32>, subjects: Vec<Vec<u32>>) -> Hits {
         let face_hits = odd.iter().zip(&even).map(|(a, b)| a + b).collect();
@@ -75,7 +74,7 @@ mod tests {
     /// sphere do not; one subject has no split halves.
     #[test]
     fn odd_even_consistency_follows_the_hits() {
-        let p = prepared(procedural::icosphere(1.0, 3));
+        let p = PreparedMesh::procedural(procedural::icosphere(1.0, 3));
         let n = p.mesh.faces.len();
         let kernel = PreparedDiffusion::new(&p.mesh, &p.topology, &DiffusionParams::default());
         let map = MapParams::default();

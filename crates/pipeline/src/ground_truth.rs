@@ -162,13 +162,12 @@ mod tests {
 
     use super::*;
     use crate::progress::Quiet;
-    use crate::test_support::prepared;
 
     /// The one composition equals the stages called one by one, for every method, and the
     /// kernel shared between maps changes nothing.
     #[test]
     fn ground_truth_is_the_stages_in_order() {
-        let p = prepared(procedural::icosphere(1.0, 3));
+        let p = PreparedMesh::procedural(procedural::icosphere(1.0, 3));
         let faces = p.mesh.faces.len();
         let hits: Vec<f64> = (0..faces).map(|f| ((f * 7) % 5) as f64).collect();
         let map = MapParams::default();
@@ -204,7 +203,7 @@ mod tests {
 
     #[test]
     fn hits_of_another_mesh_are_an_error_naming_both_counts() {
-        let p = prepared(procedural::icosphere(1.0, 1));
+        let p = PreparedMesh::procedural(procedural::icosphere(1.0, 1));
         let e = ground_truth_once(
             &p,
             &[1.0; 3],
@@ -224,7 +223,7 @@ mod tests {
     /// steps 3-5).
     #[test]
     fn fields_add_up_to_the_map_of_the_summed_hits() {
-        let p = prepared(procedural::icosphere(1.0, 2));
+        let p = PreparedMesh::procedural(procedural::icosphere(1.0, 2));
         let faces = p.mesh.faces.len();
         let kernel = PreparedDiffusion::new(&p.mesh, &p.topology, &DiffusionParams::default());
         let map = MapParams::default();

@@ -23,8 +23,6 @@ pub mod records;
 pub mod run;
 pub mod setup;
 pub mod simulation;
-#[cfg(test)]
-mod test_support;
 
 pub use acquisition::{acquire, apply_fixations, Acquisition, Cast, Inputs};
 pub use compare::{compare, pipeline_label, pipeline_name, ComparePlan, PIPELINES};

@@ -364,6 +364,22 @@ pub struct SessionEntry {
     pub coverage: f64,
 }
 
+impl SessionEntry {
+    /// The entry of stimulus `name` sampled into the folder of its name.
+    pub fn new(name: &str, mesh: &Path, samples: usize, summary: &SamplingSummary) -> Self {
+        SessionEntry {
+            stimulus: name.to_string(),
+            folder: name.to_string(),
+            mesh: mesh.to_path_buf(),
+            samples,
+            samples_valid: summary.samples_valid,
+            rays_cast: summary.rays_cast,
+            rays_kept: summary.rays_kept,
+            coverage: summary.coverage,
+        }
+    }
+}
+
 /// `session.json`: the stimuli of a multi-stimulus `sample`, one output folder each.
 #[derive(Debug, Serialize)]
 pub struct SessionRecord<'a> {

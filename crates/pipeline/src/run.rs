@@ -275,6 +275,37 @@ pub fn sample_into(
     })
 }
 
+/// The one map of `meshgaze run`: `sampled`'s hits to the ground truth, written into `dir`
+/// beside its `hits_<strategy>/` folder, with a `summary.json` naming the mesh, the sampling
+/// run and the hits.
+pub fn write_run_map(
+    dir: &Path,
+    inputs: &Inputs,
+    sampled: &Sampled,
+    mesh_path: &Path,
+    diffusion: &meshgaze_diffusion::DiffusionParams,
+    map: &meshgaze_map::MapParams,
+    progress: &dyn Progress,
+) -> Result<(meshgaze_map::SaliencyMap, crate::GtTimings)> {
+    let prepared = &inputs.prepared;
+    let hits = sampled.hits.face_hits();
+    let (gt, timings) = crate::ground_truth_once(prepared, &hits, diffusion, map, progress)?;
+    // The map sits in the run's folder, beside `hits_<strategy>/`.
+    let mut built_from = sampled.source.clone();
+    let folder = built_from
+        .path
+        .strip_prefix("..")
+        .unwrap_or(&built_from.path);
+    built_from.path = Path::new(".").join(folder);
+    let record = crate::GtRecord {
+        mesh: Some(MeshRecord::new(mesh_path, prepared)),
+        sampling: Some(&sampled.summary),
+        ..crate::gt_record(prepared, diffusion, map, &built_from, &gt, timings)
+    };
+    crate::write_map(dir, &prepared.mesh, &gt, &record)?;
+    Ok((gt, timings))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

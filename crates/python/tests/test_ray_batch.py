@@ -172,3 +172,22 @@ def test_bad_manifest(tmp_path):
     with pytest.raises(mg.BatchError, match="wat"):
         ray_batch.items(str(tmp_path / "m.toml"))
     assert ray_batch.main(["--manifest", str(tmp_path / "m.toml"), "--out", str(tmp_path / "o"), "--local"]) == 2
+
+
+def test_index_rows_name_the_hits_each_map_was_built_from(manifest, cli_out, tmp_path):
+    """A row's pipelines carry the `built_from` record of their maps' summary.json: the hits
+    folder beside them, its strategy and sampling parameters, and the recording cast."""
+    out = tmp_path / "one"
+    outcome = ray_batch.run_item(str(manifest), 1, str(out), False)
+    assert outcome["status"] == "built"
+    for p in outcome["row"]["pipelines"]:
+        strategy = p["pipeline"][:3]
+        source = p["built_from"]
+        assert source["path"] == f"../hits_{strategy}"
+        assert source["strategy"] == source["sampling"]["strategy"] == strategy
+        assert source["recording"].endswith("sim_pebble/recording.csv")
+        summary = json.loads((out / "items" / "pebble" / p["pipeline"] / "summary.json").read_text())
+        assert summary["built_from"] == source
+    index = ray_batch.rebuild_index(str(manifest), str(out))
+    (row,) = [r for r in index["rows"] if r["item"] == "pebble"]
+    assert row["pipelines"] == outcome["row"]["pipelines"]

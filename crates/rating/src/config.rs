@@ -94,6 +94,20 @@ pub fn check_interval([lo, hi]: [f64; 2]) -> Result<[f64; 2], String> {
     Ok([lo, hi])
 }
 
+/// An interval written `LOW,HIGH` (`rating report --interval 0.30,0.65`), checked by
+/// [`check_interval`].
+pub fn parse_interval(text: &str) -> Result<[f64; 2], String> {
+    let bounds: Vec<f64> = text
+        .split(',')
+        .map(|b| b.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{text}: {e} (give LOW,HIGH, e.g. 0.30,0.65)"))?;
+    let [lo, hi] = bounds[..] else {
+        return Err(format!("{text}: give two numbers, LOW,HIGH"));
+    };
+    check_interval([lo, hi]).map_err(|e| format!("{text}: {e}"))
+}
+
 impl StudyConfig {
     /// A study of `methods` over `trials` with the default settings.
     pub fn new(methods: [String; 2], trials: Vec<TrialSpec>) -> StudyConfig {

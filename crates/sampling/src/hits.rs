@@ -72,6 +72,27 @@ pub struct SamplingSummary {
     pub alignment: AlignmentReport,
 }
 
+impl SamplingSummary {
+    /// One line about a sampling run for the terminal.
+    pub fn describe(&self) -> String {
+        let skipped = self.samples_skipped;
+        format!(
+            "{}: {} samples ({} valid; skipped {} invalid, {} NaN, {} zero-direction), {} rays cast, {} hit, {} kept, coverage {:.2}% of {} faces",
+            format!("{:?}", self.strategy).to_uppercase(),
+            self.samples_total,
+            self.samples_valid,
+            skipped.flagged_invalid,
+            skipped.non_finite,
+            skipped.zero_direction,
+            self.rays_cast,
+            self.rays_hit,
+            self.rays_kept,
+            100.0 * self.coverage,
+            self.faces
+        )
+    }
+}
+
 /// Casts every sample's rays and accumulates the kept hits per face. Samples are processed in
 /// parallel; each draws from its own random stream (seed, subject, index), so the result is
 /// bit-identical for any thread count. `progress` is called with the number of samples done.

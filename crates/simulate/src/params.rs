@@ -159,6 +159,14 @@ fn range(name: &'static str, r: [f64; 2]) -> Result<(), SimulateError> {
 }
 
 impl SimulatorParams {
+    /// The parameters of a TOML file (any field of docs/simulator.md; the others keep their
+    /// defaults; an unknown one is an error). Errors name the file.
+    pub fn load(path: &std::path::Path) -> Result<SimulatorParams, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
     /// Samples per observer: `round(duration_s * rate_hz)`.
     pub fn samples_per_observer(&self) -> usize {
         (self.duration_s * self.rate_hz).round() as usize

@@ -79,14 +79,7 @@ impl CoverageMesh {
                 .map_err(|e| StudyError::Input(e.to_string())),
             CoverageMesh::Icosphere { subdivisions } => {
                 let mesh = meshgaze_mesh::procedural::icosphere(1.0, *subdivisions);
-                let load = meshgaze_mesh::LoadReport {
-                    format: "procedural".into(),
-                    vertices: mesh.positions.len(),
-                    faces: mesh.faces.len(),
-                    source_faces: mesh.faces.len(),
-                    ..Default::default()
-                };
-                Ok(PreparedMesh::new(mesh, load, false))
+                Ok(PreparedMesh::procedural(mesh))
             }
         }
     }

@@ -8,7 +8,8 @@ use std::time::Instant;
 use meshgaze_diffusion::{DiffusionParams, Method};
 use meshgaze_export::{read_npy_f32, write_mesh_ply, OutputDir};
 use meshgaze_map::MapParams;
-use meshgaze_mesh::{procedural, LoadReport, Mesh, PreparedMesh};
+use meshgaze_mesh::{procedural, Mesh, PreparedMesh};
+use meshgaze_pipeline::compare::{compare_table, sampling_table};
 use meshgaze_pipeline::simulation::{run_simulation, write_simulation};
 use meshgaze_pipeline::{CompareRow, Inputs, Progress, Sampled, SamplingSources};
 use meshgaze_render::RenderParams;
@@ -39,17 +40,41 @@ pub struct Demo {
     pub times: [f64; 4],
 }
 
+impl Demo {
+    /// The demo's terminal report: stage times, the sampling table, the comparison, where the
+    /// outputs are (`dir`, the committed folder).
+    pub fn describe(&self, simulator: &SimulatorParams, dir: &Path) -> String {
+        let [sim_s, cast_s, gt_s, fig_s] = self.times;
+        let mut s = format!(
+            "\nsimulated {} observers x {} s at {} Hz in {:.2} s; sampled both strategies in {:.2} s; built six ground truths with their consistency in {:.1} s\n\n",
+            simulator.observers, simulator.duration_s, simulator.rate_hz, sim_s, cast_s, gt_s
+        );
+        let summaries: Vec<&SamplingSummary> = self.sampled.iter().map(|s| &s.summary).collect();
+        s += &sampling_table(&summaries);
+        if let [vcs, srs] = &self.sampled[..] {
+            if srs.summary.coverage > 0.0 {
+                s += &format!(
+                    "\nVCS / SRS coverage ratio: {:.2}x\n\n",
+                    vcs.summary.coverage / srs.summary.coverage
+                );
+            }
+        }
+        s += &compare_table(&self.rows);
+        s += &format!(
+            "\nground truths: {0}/vcs_hcd/saliency.ply (VCS + HCD), {0}/srs_euclidean/saliency.ply (SRS + Euclidean)\n",
+            dir.display()
+        );
+        s += &format!(
+            "figure: {}/figure.png (truth, SRS + Euclidean, VCS + HCD; rendered in {fig_s:.1} s)\n",
+            dir.display()
+        );
+        s
+    }
+}
+
 /// The demo scene, prepared.
 pub fn scene() -> PreparedMesh {
-    let mesh = procedural::demo_scene();
-    let load = LoadReport {
-        format: "procedural".into(),
-        vertices: mesh.positions.len(),
-        faces: mesh.faces.len(),
-        source_faces: mesh.faces.len(),
-        ..Default::default()
-    };
-    PreparedMesh::new(mesh, load, false)
+    PreparedMesh::procedural(procedural::demo_scene())
 }
 
 fn secs(t: Instant) -> f64 {

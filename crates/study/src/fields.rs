@@ -111,16 +111,11 @@ mod tests {
     use super::*;
     use meshgaze_diffusion::{diffuse, DiffusionParams, Method};
     use meshgaze_map::{build_map, face_to_vertex, laplacian_smooth};
-    use meshgaze_mesh::{procedural, LoadReport};
+    use meshgaze_mesh::procedural;
 
     fn prepared() -> PreparedMesh {
         let mesh = procedural::icosphere(1.0, 3);
-        let load = LoadReport {
-            faces: mesh.faces.len(),
-            vertices: mesh.positions.len(),
-            ..Default::default()
-        };
-        PreparedMesh::new(mesh, load, false)
+        PreparedMesh::procedural(mesh)
     }
 
     /// Hits of 3 participants x 2 parities on a few faces each.

@@ -75,16 +75,11 @@ pub fn smooth_along_surface(prepared: &PreparedMesh, values: &[f64], width: f64)
 #[cfg(test)]
 mod tests {
     use super::*;
-    use meshgaze_mesh::{procedural, LoadReport};
+    use meshgaze_mesh::procedural;
 
     fn plane() -> PreparedMesh {
         let mesh = procedural::grid_plane(1.0, 40);
-        let load = LoadReport {
-            faces: mesh.faces.len(),
-            vertices: mesh.positions.len(),
-            ..Default::default()
-        };
-        PreparedMesh::new(mesh, load, false)
+        PreparedMesh::procedural(mesh)
     }
 
     #[test]
@@ -139,12 +134,7 @@ mod tests {
             glam::Quat::IDENTITY,
             glam::Vec3::new(1.5, 0.0, 0.0),
         ));
-        let load = LoadReport {
-            faces: mesh.faces.len(),
-            vertices: mesh.positions.len(),
-            ..Default::default()
-        };
-        let p = PreparedMesh::new(mesh, load, false);
+        let p = PreparedMesh::procedural(mesh);
         let ones = vec![2.5f64; p.mesh.positions.len()];
         let s = smooth_along_surface(&p, &ones, 0.05);
         let worst = s.iter().map(|v| (v - 2.5).abs()).fold(0.0f64, f64::max);

@@ -15,13 +15,13 @@ pub struct Args {
     /// The inputs and flags of `sample`; `--strict` fails on alignment warnings, writing
     /// nothing.
     #[command(flatten)]
-    pub sample: SampleArgs,
+    sample: SampleArgs,
     /// Gaze rays drawn in rays.ply and the picture, evenly spread over the recording.
     #[arg(long, default_value_t = 150)]
-    pub rays: usize,
+    rays: usize,
     /// Side of each view of setup.png in pixels.
     #[arg(long, default_value_t = 512)]
-    pub size: u32,
+    size: u32,
 }
 
 pub fn run(args: Args) -> Result<()> {

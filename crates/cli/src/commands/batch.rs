@@ -57,24 +57,8 @@ pub fn run(args: Args) -> Result<()> {
         }
     })?;
     bar.finish_and_clear();
-    let count = |s: RunStatus| report.outcomes.iter().filter(|o| o.status == s).count();
-    let (built, skipped, failed) = (
-        count(RunStatus::Built),
-        count(RunStatus::Skipped),
-        count(RunStatus::Failed),
-    );
-    println!(
-        "shard {}/{}: {built} built, {skipped} skipped, {failed} failed; {} maps in {:.2} s ({:.2} maps/s); index: {} done, {} failed, {} pending of {}",
-        shard.index,
-        shard.count,
-        report.maps,
-        report.wall_s,
-        report.maps as f64 / report.wall_s.max(1e-9),
-        report.index.done,
-        report.index.failed,
-        report.index.pending,
-        report.index.items
-    );
+    println!("{}", report.describe(shard));
+    let failed = report.count(RunStatus::Failed);
     if failed > 0 {
         bail!("{failed} item(s) failed: see index.csv");
     }

@@ -17,31 +17,31 @@ pub struct Args {
     /// Format of the log (a code adapter); without it and --profile, the built-in profile or
     /// format whose columns the header holds is used.
     #[arg(long, value_name = "FORMAT", value_parser = parse_format)]
-    pub from: Option<Format>,
+    from: Option<Format>,
     /// A log profile: a TOML file describing a lab's own logger, or a built-in name
     /// (docs/formats.md, "Log profiles").
     #[arg(long, value_name = "PROFILE", conflicts_with = "from")]
-    pub profile: Option<String>,
+    profile: Option<String>,
     /// List the built-in profiles and exit.
     #[arg(long, exclusive = true)]
-    pub list_profiles: bool,
+    list_profiles: bool,
     /// Print a built-in profile's TOML (a start for your own) and exit.
     #[arg(long, value_name = "NAME", exclusive = true)]
-    pub show_profile: Option<String>,
+    show_profile: Option<String>,
     /// Make the self-check's warnings (gaze far from the head's forward axis, eyes far from the
     /// head, time running backwards) an error that writes nothing.
     #[arg(long)]
-    pub strict: bool,
+    strict: bool,
     /// The log(s) to convert; several logs (one per participant, each named by its file stem
     /// unless --subject is given for a single log) become one canonical CSV.
     #[arg(long = "in", value_name = "LOG", num_args = 1.., required_unless_present_any = ["list_profiles", "show_profile"])]
-    pub input: Vec<PathBuf>,
+    input: Vec<PathBuf>,
     #[command(flatten)]
-    pub convert: ConvertArgs,
+    convert: ConvertArgs,
     /// Canonical CSV to write (atomically: a temporary file renamed into place), with its
     /// self-check beside it as OUT.check.json.
     #[arg(long, required_unless_present_any = ["list_profiles", "show_profile"])]
-    pub out: Option<PathBuf>,
+    out: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<()> {

@@ -1,13 +1,11 @@
 //! `meshgaze demo`: the whole acquisition on a built-in procedural scene, no input needed.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
 use meshgaze_diffusion::Method;
-use meshgaze_pipeline::compare::{compare_table, sampling_table};
-use meshgaze_pipeline::{CompareRow, Sampled};
-use meshgaze_sampling::{SamplingSummary, Strategy};
+use meshgaze_sampling::Strategy;
 use meshgaze_study::demo::{run_demo, scene, DemoParams};
 
 use crate::args::{output_dir, GtArgs, SamplingArgs, SimulatorArgs};
@@ -63,13 +61,7 @@ pub fn run(args: Args) -> Result<()> {
         crate::print::cast(s, false)
     })?;
     let dir = out.commit()?;
-    print_report(
-        &params.simulator,
-        &demo.sampled,
-        &demo.rows,
-        &dir,
-        demo.times,
-    );
+    print!("{}", demo.describe(&params.simulator, &dir));
     let mut stages = Stages::since(start);
     for (name, s) in ["simulation", "sampling", "ground truths", "figure"]
         .into_iter()
@@ -79,39 +71,4 @@ pub fn run(args: Args) -> Result<()> {
     }
     println!("\nwrote {}; {}", dir.display(), stages.summary());
     Ok(())
-}
-
-/// The demo's terminal report: stage times, the sampling table, the comparison, the outputs.
-/// `times` holds the seconds spent simulating, casting, building the maps and rendering.
-fn print_report(
-    sim_params: &meshgaze_simulate::SimulatorParams,
-    sampled: &[Sampled],
-    rows: &[CompareRow],
-    dir: &Path,
-    times: [f64; 4],
-) {
-    let [sim_s, cast_s, gt_s, fig_s] = times;
-    println!(
-        "\nsimulated {} observers x {} s at {} Hz in {:.2} s; sampled both strategies in {:.2} s; built six ground truths with their consistency in {:.1} s\n",
-        sim_params.observers, sim_params.duration_s, sim_params.rate_hz, sim_s, cast_s, gt_s
-    );
-    let summaries: Vec<&SamplingSummary> = sampled.iter().map(|s| &s.summary).collect();
-    print!("{}", sampling_table(&summaries));
-    if let [vcs, srs] = sampled {
-        if srs.summary.coverage > 0.0 {
-            println!(
-                "\nVCS / SRS coverage ratio: {:.2}x\n",
-                vcs.summary.coverage / srs.summary.coverage
-            );
-        }
-    }
-    print!("{}", compare_table(rows));
-    println!(
-        "\nground truths: {0}/vcs_hcd/saliency.ply (VCS + HCD), {0}/srs_euclidean/saliency.ply (SRS + Euclidean)",
-        dir.display()
-    );
-    println!(
-        "figure: {}/figure.png (truth, SRS + Euclidean, VCS + HCD; rendered in {fig_s:.1} s)",
-        dir.display()
-    );
 }

@@ -83,19 +83,7 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("warning: {}", w.message);
     }
     let unit = if args.per_face { "faces" } else { "vertices" };
-    println!(
-        "CC {:.4}  KL {:.4}  SIM {:.4}  SE {:.4}  NSS {:.4}  AUC-Judd {:.4}  AUC-Borji {:.4}  \
-         sAUC {:.4} ({:?})",
-        scores.cc,
-        scores.kl,
-        scores.sim,
-        scores.se,
-        scores.nss,
-        scores.auc_judd,
-        scores.auc_borji,
-        scores.sauc,
-        scores.sauc_variant
-    );
+    println!("{}", scores.describe());
     println!(
         "{} {} evaluated, {} fixated; wrote {}",
         scores.evaluated,

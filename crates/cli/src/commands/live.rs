@@ -12,35 +12,35 @@ use crate::args::{SamplingArgs, SessionMeshArgs, StrategyArg};
 #[derive(clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    pub mesh: SessionMeshArgs,
+    mesh: SessionMeshArgs,
     /// Scene file (TOML): how the mesh was shown; its `[stimuli.NAME]` sections give each
     /// stimulus's mesh.
     #[arg(long)]
-    pub scene: Option<PathBuf>,
+    scene: Option<PathBuf>,
     /// View Cone Sampling (100 rays per sample) or Single Ray Sampling.
     #[arg(long, value_enum, default_value = "vcs")]
-    pub strategy: StrategyArg,
+    strategy: StrategyArg,
     #[command(flatten)]
-    pub sampling: SamplingArgs,
+    sampling: SamplingArgs,
     /// UDP port, or address:port, to receive samples on (0: any free port).
     #[arg(long, default_value = "9870")]
-    pub listen: String,
+    listen: String,
     /// HTTP port: status, snapshot and stop commands, and the WebSocket source at /ws
     /// (0: any free port).
     #[arg(long, default_value_t = 9871)]
-    pub ws_port: u16,
+    ws_port: u16,
     /// Pull samples from the LSL string stream of this name (needs liblsl: `pip install pylsl`).
     #[arg(long, value_name = "STREAM")]
-    pub lsl: Option<String>,
+    lsl: Option<String>,
     /// Address to listen on. Anything but loopback accepts samples from other machines.
     #[arg(long, default_value = "127.0.0.1")]
-    pub host: IpAddr,
+    host: IpAddr,
     /// Output folder: snapshot-NNNNNN/ folders and `latest`, a link to the newest.
     #[arg(long)]
-    pub out: PathBuf,
+    out: PathBuf,
     /// Write a snapshot every this many seconds (0: only on request and on exit).
     #[arg(long, default_value_t = 10.0, value_name = "SECS")]
-    pub snapshot_every: f64,
+    snapshot_every: f64,
 }
 
 /// The UDP address of `--listen`: a port on `--host`, or a whole address.
@@ -89,34 +89,9 @@ pub fn run(args: Args) -> Result<()> {
     }
     println!("writing snapshots to {} (Ctrl-C stops)", args.out.display());
     let status = running.wait()?;
-    println!(
-        "stopped: {} samples accepted, {} without a mesh, {} malformed messages{}; {} snapshots, the last {}",
-        status.accepted,
-        status.unrouted,
-        status.malformed.values().sum::<u64>(),
-        if status.malformed.is_empty() {
-            String::new()
-        } else {
-            format!(" ({:?})", status.malformed)
-        },
-        status.snapshots,
-        status
-            .last_snapshot
-            .as_deref()
-            .map_or("none".into(), |p| p.display().to_string())
-    );
-    for p in &status.parts {
-        println!(
-            "{}: {} samples of {} subjects, {} rays kept, coverage {:.2}%",
-            p.stimulus.as_deref().unwrap_or("(no stimulus)"),
-            p.samples,
-            p.subjects.len(),
-            p.rays_kept,
-            100.0 * p.coverage
-        );
-        for w in &p.warnings {
-            eprintln!("warning: {w}");
-        }
+    print!("{}", status.describe());
+    for w in status.parts.iter().flat_map(|p| &p.warnings) {
+        eprintln!("warning: {w}");
     }
     Ok(())
 }

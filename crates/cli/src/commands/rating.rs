@@ -7,7 +7,7 @@ use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
-use meshgaze_rating::config::{check_interval, StudyConfig};
+use meshgaze_rating::config::{parse_interval, StudyConfig};
 use meshgaze_rating::init::{build, InitOptions};
 use meshgaze_rating::report::{self, stats::Bootstrap, ReportParams};
 
@@ -151,7 +151,8 @@ struct ReportArgs {
 }
 
 fn make_report(a: ReportArgs) -> Result<()> {
-    let interval = a.interval.as_deref().map(parse_interval).transpose()?;
+    let interval = a.interval.as_deref().map(parse_interval).transpose();
+    let interval = interval.map_err(|e| anyhow::anyhow!("--interval {e}"))?;
     let params = ReportParams {
         interval,
         bootstrap: Bootstrap {
@@ -166,36 +167,7 @@ fn make_report(a: ReportArgs) -> Result<()> {
     report::write(&built, dir.path())
         .with_context(|| format!("writing {}", a.out.out.display()))?;
     let out = dir.commit()?;
-    let (s, w) = (&built.summary, &built.wilcoxon);
-    println!(
-        "{} vs {}: {} answers from {} raters; mean {:.3}, {:.1}% > 0, {:.1}% in [{:.2}, {:.2}], \
-         KDE mode {:.3}; sign test p = {:.3e}, Wilcoxon p = {:.3e}",
-        built.methods.a,
-        built.methods.b,
-        built.answers,
-        built.raters,
-        s.mean,
-        100.0 * s.share_positive,
-        100.0 * s.share_interval,
-        built.parameters.interval[0],
-        built.parameters.interval[1],
-        built.kde.mode,
-        built.sign_test.p,
-        w.p
-    );
+    println!("{}", built.describe());
     println!("wrote {}", out.display());
     Ok(())
-}
-
-/// `LOW,HIGH` as an interval of the score scale.
-fn parse_interval(text: &str) -> Result<[f64; 2]> {
-    let bounds: Vec<f64> = text
-        .split(',')
-        .map(|b| b.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| anyhow::anyhow!("--interval {text}: {e} (give LOW,HIGH, e.g. 0.30,0.65)"))?;
-    let [lo, hi] = bounds[..] else {
-        anyhow::bail!("--interval {text}: give two numbers, LOW,HIGH");
-    };
-    check_interval([lo, hi]).map_err(|e| anyhow::anyhow!("--interval: {e}"))
 }

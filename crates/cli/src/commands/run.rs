@@ -1,18 +1,15 @@
 //! `meshgaze run`: recording to finished ground truth in one go (sample + diffuse), and
 //! `--compare` for the paper's six pipelines side by side with their internal consistency.
 
-use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Result;
 use meshgaze_pipeline::compare::compare_table;
-use meshgaze_pipeline::pipeline_name;
-use meshgaze_pipeline::records::MeshRecord;
+use meshgaze_pipeline::{compare, pipeline_name, ComparePlan};
 use meshgaze_sampling::Strategy;
 
 use crate::args::{secs, GtArgs, MethodArg, SampleArgs};
 use crate::progress::{Bars, Stages};
-use crate::steps::{compare, sample_strategies};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -49,13 +46,19 @@ pub fn run(args: Args) -> Result<()> {
         vec![a.strategy.into()]
     };
     let strict = a.gaze_format.strict;
-    let sampled = sample_strategies(
+    let params = strategies
+        .iter()
+        .map(|&s| a.sampling.params(s))
+        .collect::<Result<Vec<_>>>()?;
+    let visibility = a.sampling.params(Strategy::default())?;
+    let sampled = meshgaze_pipeline::sample_strategies(
         out.path(),
         &inputs,
-        &a.sampling,
-        &strategies,
+        params,
+        &visibility,
         &sources,
-        strict,
+        &Bars::default(),
+        &mut |s| crate::print::cast(s, strict),
     )?;
     stages.add("load", inputs.load_s);
     stages.add("BVH", sampled[0].bvh_s);
@@ -65,8 +68,20 @@ pub fn run(args: Args) -> Result<()> {
     // === Ground truth
     if args.compare {
         let t = Instant::now();
-        let seed = a.sampling.seed.unwrap_or(0);
-        let rows = compare(out.path(), &inputs, &sampled, &args.gt, args.splits, seed)?;
+        let (map, diffusion) = (args.gt.map()?, |m| args.gt.diffusion(m));
+        let plan = ComparePlan {
+            diffusion: &diffusion,
+            map: &map,
+            splits: args.splits,
+            seed: a.sampling.seed.unwrap_or(0),
+        };
+        let rows = compare(
+            out.path(),
+            &inputs.prepared,
+            &sampled,
+            &plan,
+            &Bars::default(),
+        )?;
         stages.add("ground truths and consistency", secs(t));
         let dir = out.commit()?;
         println!("\n{}", compare_table(&rows));
@@ -76,10 +91,11 @@ pub fn run(args: Args) -> Result<()> {
     let s = &sampled[0];
     let diffusion = args.gt.diffusion(args.method.into())?;
     let map = args.gt.map()?;
-    let prepared = &inputs.prepared;
-    let (gt, timings) = meshgaze_pipeline::ground_truth_once(
-        prepared,
-        &s.hits.face_hits(),
+    let (gt, timings) = meshgaze_pipeline::run::write_run_map(
+        out.path(),
+        &inputs,
+        s,
+        &mesh_path,
         &diffusion,
         &map,
         &Bars::default(),
@@ -87,21 +103,6 @@ pub fn run(args: Args) -> Result<()> {
     if gt.empty {
         eprintln!("warning: no kept hits: the map is all zeros");
     }
-    // === Write
-    // The map sits in the run's folder beside `hits_<strategy>/`.
-    let mut built_from = s.source.clone();
-    built_from.path = Path::new(".").join(
-        built_from
-            .path
-            .strip_prefix("..")
-            .unwrap_or(&built_from.path),
-    );
-    let record = meshgaze_pipeline::GtRecord {
-        mesh: Some(MeshRecord::new(&mesh_path, prepared)),
-        sampling: Some(&s.summary),
-        ..meshgaze_pipeline::gt_record(prepared, &diffusion, &map, &built_from, &gt, timings)
-    };
-    meshgaze_pipeline::write_map(out.path(), &prepared.mesh, &gt, &record)?;
     let dir = out.commit()?;
     stages.add("diffusion", timings.diffusion_s);
     stages.add("map", timings.map_s);

@@ -52,16 +52,7 @@ pub fn run(args: Args) -> Result<()> {
         let (summary, rays_per_s) = sample_part(&args, &params, part, load_s, &dir, &mut stages)?;
         println!("{:.2} M rays/s", rays_per_s / 1e6);
         load_s = 0.0;
-        entries.push(SessionEntry {
-            stimulus: name.clone(),
-            folder: name,
-            mesh,
-            samples,
-            samples_valid: summary.samples_valid,
-            rays_cast: summary.rays_cast,
-            rays_kept: summary.rays_kept,
-            coverage: summary.coverage,
-        });
+        entries.push(SessionEntry::new(&name, &mesh, samples, &summary));
     }
     if samples_without_stimulus > 0 {
         println!("{samples_without_stimulus} samples show no stimulus and were not cast");

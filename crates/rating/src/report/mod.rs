@@ -143,6 +143,29 @@ pub struct Report {
     pub figures: Figures,
 }
 
+impl Report {
+    /// The headline of the report for the terminal: answers, raters, the mean and shares, the
+    /// KDE mode and the two tests.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} vs {}: {} answers from {} raters; mean {:.3}, {:.1}% > 0, {:.1}% in [{:.2}, {:.2}], \
+             KDE mode {:.3}; sign test p = {:.3e}, Wilcoxon p = {:.3e}",
+            self.methods.a,
+            self.methods.b,
+            self.answers,
+            self.raters,
+            self.summary.mean,
+            100.0 * self.summary.share_positive,
+            100.0 * self.summary.share_interval,
+            self.parameters.interval[0],
+            self.parameters.interval[1],
+            self.kde.mode,
+            self.sign_test.p,
+            self.wilcoxon.p
+        )
+    }
+}
+
 /// The figure files, relative to the report.
 #[derive(Debug, Clone, Serialize)]
 pub struct Figures {

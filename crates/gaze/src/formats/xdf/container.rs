@@ -404,6 +404,44 @@ impl<'a> Cursor<'a> {
 }
 
 impl XdfFile {
+    /// An XDF file's streams: name, type, channels by index and label, declared and measured rate.
+    pub fn report(&self) -> String {
+        let mut s = format!(
+            "XDF file {}: {} streams\n",
+            self.path.display(),
+            self.streams.len()
+        );
+        for st in &self.streams {
+            s += &format!("  {}\n", st.describe());
+            let times = st.synced_times();
+            if let Some(r) = measured_rate(&times) {
+                let off = st.nominal_srate > 0.0 && (r / st.nominal_srate - 1.0).abs() > 0.1;
+                s += &format!(
+                    "    measured {r:.1} Hz{}\n",
+                    if off {
+                        " (the declared rate is wrong: the timestamps are used)"
+                    } else {
+                        ""
+                    }
+                );
+            }
+            let labels: Vec<String> = st
+                .channels
+                .iter()
+                .enumerate()
+                .map(|(i, c)| {
+                    if c.label.is_empty() {
+                        format!("{i}")
+                    } else {
+                        format!("{i}: {}", c.label)
+                    }
+                })
+                .collect();
+            s += &format!("    channels: {}\n", labels.join(", "));
+        }
+        s
+    }
+
     pub fn load(path: &Path) -> Result<XdfFile, GazeError> {
         let bytes = std::fs::read(path).map_err(|source| GazeError::Io {
             path: path.to_path_buf(),
