@@ -209,7 +209,85 @@ pub fn split_parts(
 
 #[cfg(test)]
 mod tests {
-    use super::units_hint;
+    use super::*;
+
+    /// Three samples: one of `bunny`, one of `apple`, one of no stimulus.
+    fn session() -> Recording {
+        let head = "subject,t,head_x,head_y,head_z,head_qx,head_qy,head_qz,head_qw,eye_x,eye_y,eye_z,gaze_x,gaze_y,gaze_z,valid,stimulus\n";
+        let row = |t: f64, s: &str| format!("P01,{t},0,1.6,2,0,0,0,1,0,0,0,0,0,-1,1,{s}\n");
+        let text = format!(
+            "{head}{}{}{}",
+            row(0.0, "bunny"),
+            row(0.1, "apple"),
+            row(0.2, "")
+        );
+        Recording::read(text.as_bytes(), Path::new("s.csv")).unwrap()
+    }
+
+    fn scene(text: &str) -> Scene {
+        toml::from_str(text).unwrap()
+    }
+
+    fn split<'a>(mesh: Option<&'a Path>, stimulus: Option<&'a str>, session: bool) -> Split<'a> {
+        Split {
+            gaze: Path::new("s.csv"),
+            scene_path: Some(Path::new("scene.toml")),
+            mesh,
+            stimulus,
+            session,
+        }
+    }
+
+    /// A session gives one part per stimulus with its section's mesh; `--stimulus` picks one;
+    /// `--mesh` over several stimuli, a stimulus without a mesh and an unknown stimulus are
+    /// errors naming what to do; a section without samples is a warning.
+    #[test]
+    fn a_session_splits_into_one_part_per_stimulus() {
+        let sections = "[stimuli.bunny]\nmesh = \"bunny.ply\"\n[stimuli.apple]\nmesh = \"apple.obj\"\n[stimuli.pear]\nmesh = \"pear.obj\"\n";
+        let (parts, warnings) =
+            split_parts(session(), scene(sections), None, &split(None, None, true)).unwrap();
+        let got: Vec<(Option<&str>, &Path, usize)> = parts
+            .iter()
+            .map(|p| {
+                (
+                    p.stimulus.as_deref(),
+                    p.mesh.as_path(),
+                    p.recording.samples.len(),
+                )
+            })
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                (Some("bunny"), Path::new("bunny.ply"), 1),
+                (Some("apple"), Path::new("apple.obj"), 1)
+            ]
+        );
+        assert!(parts.iter().all(|p| p.without_stimulus == 1));
+        assert_eq!(warnings.len(), 1);
+        assert!(warnings[0].contains("[stimuli.pear]"), "{warnings:?}");
+        let (one, _) = split_parts(
+            session(),
+            scene(sections),
+            None,
+            &split(None, Some("apple"), false),
+        )
+        .unwrap();
+        assert_eq!(one.len(), 1);
+        assert_eq!(one[0].mesh, Path::new("apple.obj"));
+        let err = |s: &Split, scene_text: &str| {
+            split_parts(session(), scene(scene_text), None, s)
+                .err()
+                .unwrap()
+                .to_string()
+        };
+        assert!(err(&split(Some(Path::new("m.ply")), None, false), "")
+            .contains("pick one with --stimulus"));
+        assert!(err(&split(None, Some("kiwi"), false), sections).contains("--stimulus kiwi"));
+        assert!(err(&split(None, None, false), sections).contains("shows 2 stimuli"));
+        let no_mesh = "[stimuli.bunny]\n[stimuli.apple]\nmesh = \"apple.obj\"\n";
+        assert!(err(&split(None, None, true), no_mesh).contains("has no `mesh`"));
+    }
 
     #[test]
     fn the_units_hint_follows_the_diagonal() {
