@@ -35,6 +35,25 @@ impl Default for Lee2005Params {
     }
 }
 
+impl Lee2005Params {
+    /// Checks the scales, naming the bad one: eps in (0, 1], at least one multiple, each >= 1.
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.epsilon.is_finite() && self.epsilon > 0.0 && self.epsilon <= 1.0) {
+            return Err(format!(
+                "epsilon must be in (0, 1] of the diagonal, not {}",
+                self.epsilon
+            ));
+        }
+        if self.scales.is_empty() || self.scales.contains(&0) {
+            return Err(format!(
+                "scales must be multiples of epsilon >= 1, not {:?}",
+                self.scales
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The Gaussian-weighted averages of `values` over the vertices within 2 `sigma` and within
 /// 4 `sigma` of each vertex (G at sigma and at 2 sigma, Eq. 1), in one neighbour search each.
 /// Vertices marked in `skip` (a boundary, where the curvature is undefined) take no part.

@@ -98,6 +98,16 @@ mod tests {
         assert!(u.iter().all(|&v| v == 1.0));
     }
 
+    #[test]
+    fn scales_out_of_range_are_refused_by_name() {
+        assert!(Lee2005Params::default().check().is_ok());
+        let bad = |epsilon: f64, scales: Vec<u32>| Lee2005Params { epsilon, scales }.check();
+        assert!(bad(0.0, vec![2]).unwrap_err().contains("epsilon"));
+        assert!(bad(f64::NAN, vec![2]).unwrap_err().contains("epsilon"));
+        assert!(bad(0.003, vec![]).unwrap_err().contains("scales"));
+        assert!(bad(0.003, vec![2, 0]).unwrap_err().contains("scales"));
+    }
+
     /// An empty mesh predicts nothing, without panicking.
     #[test]
     fn an_empty_mesh_gives_an_empty_map() {

@@ -34,6 +34,7 @@ fn _meshgaze(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pipeline::diffuse, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(pipeline::predict, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::defaults, m)?)?;
     m.add_function(wrap_pyfunction!(batch::batch_items, m)?)?;
     m.add_function(wrap_pyfunction!(batch::batch_run_item, m)?)?;

@@ -401,3 +401,27 @@ pub fn simulate(
         fixation_target: arrays::rows(py, f.iter().map(|x| x.target.to_array()).collect()),
     })
 }
+
+/// A classic predictor's per-vertex saliency in [0, 1] (`meshgaze_predict`): `method` is
+/// `lee2005`, `curvature` or `uniform`, `params_json` the scales of Lee 2005.
+#[pyfunction]
+pub fn predict(
+    py: Python<'_>,
+    mesh: &PyMesh,
+    method: &str,
+    params_json: &str,
+) -> PyResult<Py<PyArray1<f32>>> {
+    let method: meshgaze_predict::Method =
+        serde_json::from_value(serde_json::Value::String(method.to_string())).map_err(|_| {
+            errors::param(format!(
+                "method {method:?}: one of lee2005, curvature, uniform"
+            ))
+        })?;
+    let p: meshgaze_predict::Lee2005Params = params(params_json, "predictor")?;
+    p.check().map_err(errors::param)?;
+    let prepared = mesh.prepared.clone();
+    let map = py.detach(|| meshgaze_predict::predict(&prepared, method, &p));
+    let out = arrays::vec1(py, map);
+    arrays::frozen(py, &out)?;
+    Ok(out)
+}

@@ -186,6 +186,22 @@ def simulate(mesh: Mesh, truth: Any = None, **params: Any) -> Simulation:
     return _meshgaze.simulate(mesh, p.to_json(), truth)
 
 
+def predict(
+    mesh: Mesh,
+    method: str = "lee2005",
+    *,
+    epsilon: float = 0.003,
+    scales: Any = (2, 3, 4, 5, 6),
+) -> Any:
+    """A classic saliency predictor's per-vertex map in [0, 1] (``(V,)`` float32), scored
+    against a ground truth like any ``vertex_saliency``: ``lee2005`` (Lee, Varshney and Jacobs
+    2005: mean curvature, center-surround at scales ``i * epsilon`` of the bounding-box
+    diagonal for ``i`` in ``scales``), ``curvature`` (smoothed absolute mean curvature at 3
+    ``epsilon``) or ``uniform`` (ones, the floor)."""
+    params = json.dumps({"epsilon": epsilon, "scales": [int(s) for s in scales]})
+    return _meshgaze.predict(mesh, method, params)
+
+
 def defaults() -> Dict[str, Dict[str, Any]]:
     """The library's default of every parameter set, as the Rust crates define them."""
     return json.loads(_meshgaze.defaults())
@@ -216,6 +232,7 @@ __all__ = [
     "diffuse",
     "evaluate",
     "load_mesh",
+    "predict",
     "read_recording",
     "sample",
     "simulate",
