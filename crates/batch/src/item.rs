@@ -14,9 +14,11 @@ use meshgaze_gaze::formats::{Format, LogSource};
 use meshgaze_gaze::{Recording, Scene};
 use meshgaze_map::SaliencyMap;
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
+use meshgaze_pipeline::acquisition::{cast_recording, visibility_of};
 use meshgaze_pipeline::ground_truth::saliency_map;
 use meshgaze_pipeline::inputs::read_recording;
-use meshgaze_pipeline::{write_ground_truth, HitsSource};
+use meshgaze_pipeline::run::file_hash;
+use meshgaze_pipeline::{write_ground_truth, Hits, HitsSource, Quiet};
 use meshgaze_sampling::{Caster, FaceHits, SamplingParams, SamplingSummary, Strategy};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -464,23 +466,19 @@ fn cast_item(
     let t = Instant::now();
     let mut out = Vec::new();
     let folders = hits_folders(&distinct);
+    let recording_hash = file_hash(source.0);
     for (params, folder) in distinct.iter().zip(&folders) {
         let (hits, summary) =
-            meshgaze_sampling::acquire(mesh, caster, &recording, &scene, params, &|_| {});
+            cast_recording(mesh, caster, &recording, &scene, None, params, &Quiet);
         let visibility_params = SamplingParams {
             strategy: Strategy::default(),
             ..params.clone()
         };
-        let known: Vec<bool> = hits.face_hits.iter().map(|&h| h > 0).collect();
-        let (base, _) = meshgaze_sampling::recording_visibility(
-            mesh,
-            caster,
-            &recording,
-            &scene,
-            &visibility_params,
-            known,
-        );
-        let visibility = base.with_hits(mesh, |f| hits.face_hits[f] > 0);
+        let shown = (&recording, &scene);
+        let (mut masks, _) = visibility_of(mesh, caster, shown, &visibility_params, &[&hits]);
+        let (Some(visibility), Hits::Counts(hits)) = (masks.pop(), hits) else {
+            return Err("a cast without weights gave no counts or no masks".to_string());
+        };
         write_hits_folder(
             &stage.join(folder),
             &hits,
@@ -493,7 +491,7 @@ fn cast_item(
             strategy: Some(params.strategy),
             sampling: Some(params.clone()),
             recording: Some(source.0.to_path_buf()),
-            recording_hash: meshgaze_pipeline::run::file_hash(source.0),
+            recording_hash: recording_hash.clone(),
             subject: None,
         };
         out.push(ItemHits::from_counts(&hits, &recording.subjects, source));

@@ -16,6 +16,7 @@ use meshgaze_gaze::{Detector, FixationParams, Recording, Scene, Units, UpAxis};
 use meshgaze_map::{Colormap, MapParams};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_pipeline::inputs::Part;
+use meshgaze_pipeline::SamplingSources as Sources;
 use meshgaze_sampling::{SamplingParams, Spread, Strategy};
 use meshgaze_simulate::SimulatorParams;
 
@@ -679,8 +680,9 @@ impl SampleArgs {
         )
     }
 
-    /// Where the run's inputs came from, for its records.
-    pub(crate) fn sources<'a>(&'a self, mesh: &'a Path) -> meshgaze_pipeline::SamplingSources<'a> {
-        meshgaze_pipeline::SamplingSources::new(mesh, &self.gaze, self.scene.as_deref())
+    /// Where the run's inputs came from, for its records (the gaze file's hash is computed
+    /// once per command, not once per stimulus).
+    pub(crate) fn sources<'a>(&'a self, mesh: &'a Path, hash: &Option<String>) -> Sources<'a> {
+        Sources::new(mesh, &self.gaze, self.scene.as_deref(), hash.clone())
     }
 }

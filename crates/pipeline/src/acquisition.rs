@@ -140,7 +140,7 @@ pub fn cast_recording(
 pub fn visibility_of(
     mesh: &Mesh,
     caster: &meshgaze_sampling::Caster,
-    inputs: &Inputs,
+    (recording, scene): (&Recording, &Scene),
     params: &meshgaze_sampling::SamplingParams,
     hits: &[&Hits],
 ) -> (Vec<Visibility>, Vec<VisibilityRecord>) {
@@ -148,14 +148,8 @@ pub fn visibility_of(
     let known = (0..mesh.faces.len())
         .map(|f| !hits.is_empty() && hits.iter().all(|h| h.is_hit(f)))
         .collect();
-    let (base, eyes) = meshgaze_sampling::recording_visibility(
-        mesh,
-        caster,
-        &inputs.recording,
-        &inputs.scene,
-        params,
-        known,
-    );
+    let (base, eyes) =
+        meshgaze_sampling::recording_visibility(mesh, caster, recording, scene, params, known);
     let shared_s = secs(t);
     hits.iter()
         .map(|h| {
@@ -213,7 +207,8 @@ pub fn acquire(
     // === Visibility
     let hits: Vec<&Hits> = casts.iter().map(|c| &c.1).collect();
     let mesh = &inputs.prepared.mesh;
-    let (masks, records) = visibility_of(mesh, &caster, inputs, visibility, &hits);
+    let shown = (&inputs.recording, &inputs.scene);
+    let (masks, records) = visibility_of(mesh, &caster, shown, visibility, &hits);
     let casts = casts
         .into_iter()
         .zip(masks.into_iter().zip(records))

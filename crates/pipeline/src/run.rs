@@ -8,7 +8,7 @@ use anyhow::Result;
 use meshgaze_export::write_json;
 use meshgaze_sampling::{SamplingParams, SamplingSummary, Strategy};
 
-use crate::acquisition::{acquire, Inputs};
+use crate::acquisition::{acquire, visibility_of, Inputs};
 use crate::hits::{write_visibility, Hits};
 use crate::progress::Progress;
 use crate::records::{
@@ -28,13 +28,19 @@ pub struct SamplingSources<'a> {
 }
 
 impl<'a> SamplingSources<'a> {
-    /// The sources of a run, hashing the gaze file at `gaze`.
-    pub fn new(mesh: &'a Path, gaze: &'a Path, scene: Option<&'a Path>) -> Self {
+    /// The sources of a run whose gaze file has the content hash `recording_hash`
+    /// ([`file_hash`], computed once per recording).
+    pub fn new(
+        mesh: &'a Path,
+        gaze: &'a Path,
+        scene: Option<&'a Path>,
+        recording_hash: Option<String>,
+    ) -> Self {
         SamplingSources {
             mesh,
             gaze,
             scene,
-            recording_hash: file_hash(gaze),
+            recording_hash,
         }
     }
 }
@@ -195,17 +201,12 @@ impl HitsFolder<'_> {
     /// Writes `hits` with `summary` into `dir` (a staging folder).
     pub fn write(&self, dir: &Path, hits: &Hits, summary: &SamplingSummary) -> Result<()> {
         let mesh = &self.prepared.mesh;
-        let t = std::time::Instant::now();
-        let known = (0..mesh.faces.len()).map(|f| hits.is_hit(f)).collect();
-        let (base, eyes) = meshgaze_sampling::recording_visibility(
-            mesh,
-            self.caster,
-            self.recording,
-            self.scene,
-            self.params,
-            known,
-        );
-        let visibility = base.with_hits(mesh, |f| hits.is_hit(f));
+        let shown = (self.recording, self.scene);
+        let (mut masks, mut records) =
+            visibility_of(mesh, self.caster, shown, self.params, &[hits]);
+        let (Some(visibility), Some(visibility_record)) = (masks.pop(), records.pop()) else {
+            anyhow::bail!("no visibility masks for the hits");
+        };
         let record = SamplingRecord {
             provenance: Provenance::now(),
             summary,
@@ -223,10 +224,7 @@ impl HitsFolder<'_> {
                 rays_per_s: 0.0,
             },
             fixations: None,
-            visibility: VisibilityRecord {
-                counts: visibility.counts(mesh, eyes),
-                time_s: crate::secs(t),
-            },
+            visibility: visibility_record,
             gaze_check: None,
         };
         write_hits(dir, hits, &record)?;

@@ -38,7 +38,7 @@ pub fn run(args: Args) -> Result<()> {
         rays: args.rays,
         size: args.size,
     };
-    let sources = a.sources(&mesh_path);
+    let sources = a.sources(&mesh_path, &None);
     write_setup(
         out.path(),
         &inputs,

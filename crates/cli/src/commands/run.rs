@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use meshgaze_pipeline::compare::compare_table;
+use meshgaze_pipeline::run::file_hash;
 use meshgaze_pipeline::{compare, pipeline_name, ComparePlan};
 use meshgaze_sampling::Strategy;
 
@@ -38,7 +39,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let (inputs, mesh_path) = a.inputs()?;
     let out = a.out.open()?;
-    let sources = a.sources(&mesh_path);
+    let sources = a.sources(&mesh_path, &file_hash(&a.gaze));
     // === Sample
     let strategies: Vec<Strategy> = if args.compare {
         vec![Strategy::Srs, Strategy::Vcs]

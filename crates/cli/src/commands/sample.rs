@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::Result;
 use meshgaze_export::write_json;
 use meshgaze_pipeline::records::{Provenance, SessionEntry, SessionRecord};
-use meshgaze_pipeline::run::sample_into;
+use meshgaze_pipeline::run::{file_hash, sample_into};
 use meshgaze_sampling::{SamplingParams, SamplingSummary};
 
 use meshgaze_pipeline::inputs::Part;
@@ -21,10 +21,12 @@ pub fn run(args: Args) -> Result<()> {
     let session = args.gaze_format.stimulus.is_none() && args.mesh.mesh.is_none();
     let (parts, load_s) = args.parts(session)?;
     let out = args.out.open()?;
+    let hash = file_hash(&args.gaze);
     if !session {
         let mut rays_per_s = 0.0;
         for part in parts {
-            rays_per_s = sample_part(&args, &params, part, load_s, out.path(), &mut stages)?.1;
+            rays_per_s =
+                sample_part(&args, &params, part, load_s, out.path(), &hash, &mut stages)?.1;
         }
         let dir = out.commit()?;
         println!(
@@ -49,7 +51,8 @@ pub fn run(args: Args) -> Result<()> {
         let samples = part.recording.samples.len();
         let dir = out.path().join(&name);
         std::fs::create_dir_all(&dir)?;
-        let (summary, rays_per_s) = sample_part(&args, &params, part, load_s, &dir, &mut stages)?;
+        let (summary, rays_per_s) =
+            sample_part(&args, &params, part, load_s, &dir, &hash, &mut stages)?;
         println!("{:.2} M rays/s", rays_per_s / 1e6);
         load_s = 0.0;
         entries.push(SessionEntry::new(&name, &mesh, samples, &summary));
@@ -83,13 +86,14 @@ fn sample_part(
     part: Part,
     load_s: f64,
     dir: &Path,
+    recording_hash: &Option<String>,
     stages: &mut Stages,
 ) -> Result<(SamplingSummary, f64)> {
     let mesh_path = part.mesh.clone();
     let mut inputs = args.open(part, load_s)?;
     crate::print::fixations(&mut inputs, &args.fixations)?;
     let strict = args.gaze_format.strict;
-    let sources = args.sources(&mesh_path);
+    let sources = args.sources(&mesh_path, recording_hash);
     let run = sample_into(dir, &inputs, params, &sources, &Bars::default(), &mut |s| {
         crate::print::cast(s, strict)
     })?;
