@@ -18,6 +18,7 @@ use meshgaze_pipeline::acquisition::{cast_recording, visibility_of};
 use meshgaze_pipeline::ground_truth::saliency_map;
 use meshgaze_pipeline::inputs::read_recording;
 use meshgaze_pipeline::run::file_hash;
+use meshgaze_pipeline::simulation::truth_per_vertex;
 use meshgaze_pipeline::{write_ground_truth, Hits, HitsSource, Quiet};
 use meshgaze_sampling::{Caster, FaceHits, SamplingParams, SamplingSummary, Strategy};
 use rayon::prelude::*;
@@ -197,6 +198,7 @@ pub fn param_hash(manifest: &Manifest, index: usize) -> Result<String, String> {
             .as_bytes(),
     );
     let mut files = vec![resolved.mesh.clone()];
+    files.extend(resolved.truth.clone());
     match &resolved.source {
         Source::Recording {
             gaze,
@@ -714,6 +716,18 @@ fn build_item(
         Entry::F32(&positions, vec![prepared.mesh.positions.len() as u64, 3]),
     ));
     entries.push(("faces".into(), Entry::U32(&tris, vec![faces as u64, 3])));
+    let truth = match &item.truth {
+        Some(path) => Some(
+            truth_per_vertex(prepared, path, &item.mesh).map_err(|e| format!("truth: {e:#}"))?,
+        ),
+        None => None,
+    };
+    if let Some(t) = &truth {
+        entries.push((
+            "truth/vertex_saliency".into(),
+            Entry::F32(t, vec![t.len() as u64]),
+        ));
+    }
     for (k, (pname, maps, hits)) in entries_data.iter().enumerate() {
         let gt = &maps[0];
         let dir = stage.path().join(pname);

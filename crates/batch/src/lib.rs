@@ -14,7 +14,7 @@
 pub mod index;
 mod item;
 pub mod manifest;
-mod npz;
+pub mod npz;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};

@@ -75,6 +75,10 @@ pub struct Item {
     pub keep_orientation: Option<bool>,
     #[serde(default)]
     pub weld: Option<f32>,
+    /// An independent truth of the item: a `.npy` (or text) with one value per vertex or per
+    /// face, exported as `truth/vertex_saliency` for `meshgaze study downstream`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub truth: Option<PathBuf>,
 }
 
 /// Sampling, diffusion and map parameters, each table with the paper's defaults.
@@ -115,6 +119,7 @@ pub struct ResolvedItem {
     pub per_subject_maps: bool,
     pub keep_orientation: bool,
     pub weld: Option<f32>,
+    pub truth: Option<PathBuf>,
 }
 
 /// Where an item's hits come from.
@@ -290,6 +295,7 @@ impl Manifest {
                 .or(d.keep_orientation)
                 .unwrap_or(false),
             weld: item.weld.or(d.weld),
+            truth: item.truth.as_ref().map(|t| self.resolve_path(t)),
         })
     }
 }

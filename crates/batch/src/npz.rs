@@ -9,7 +9,7 @@ use std::path::Path;
 use meshgaze_export::{write_atomic, ExportError};
 
 /// One named array of the export, C order.
-pub(crate) enum Entry<'a> {
+pub enum Entry<'a> {
     F32(&'a [f32], Vec<u64>),
     U32(&'a [u32], Vec<u64>),
 }
@@ -36,7 +36,7 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ExportError + '_ {
 }
 
 /// Writes `entries` into `path` atomically: `np.load(path)[name]`.
-pub(crate) fn write(path: &Path, entries: &[(String, Entry)]) -> Result<(), ExportError> {
+pub fn write(path: &Path, entries: &[(String, Entry)]) -> Result<(), ExportError> {
     let zerr = |e: zip::result::ZipError| ExportError::Format {
         path: path.to_path_buf(),
         message: e.to_string(),

@@ -27,6 +27,9 @@ enum Command {
     Sample(args::SampleArgs),
     /// Per-face hits to the saliency ground truth: HCD, Euclidean or Direct (Eqs. 9-11).
     Diffuse(commands::diffuse::Args),
+    /// A saliency predictor's map of a mesh: Lee et al. 2005, curvature, uniform, or a model
+    /// trained by `study downstream`.
+    Predict(commands::predict::Args),
     /// Score a predicted map against the ground truth: CC, KL, SIM, SE, NSS, AUC-Judd,
     /// AUC-Borji and shuffled AUC, into one JSON file.
     Eval(commands::eval::Args),
@@ -97,6 +100,7 @@ fn main() -> ExitCode {
         Command::Inspect(a) => commands::inspect::run(a),
         Command::Align(a) => commands::align::run(a),
         Command::Diffuse(a) => commands::diffuse::run(a),
+        Command::Predict(a) => commands::predict::run(a),
         Command::Eval(a) => commands::eval::run(a),
         Command::Run(a) => commands::run::run(a),
         Command::Batch(a) => commands::batch::run(a),

@@ -5,8 +5,10 @@
 //!   AVX-512), giving the same bits on every machine;
 //! - [`seed`]: every random stream derived from a seed (samples, observers, metrics,
 //!   resampling), the same numbers whatever the thread count;
-//! - [`hash`]: the 64-bit content hash (FNV-1a) recorded in outputs and fingerprints.
+//! - [`hash`]: the 64-bit content hash (FNV-1a) recorded in outputs and fingerprints;
+//! - [`process`]: the process's peak memory and CPU time, for reports.
 
 pub mod hash;
 pub mod lanes;
+pub mod process;
 pub mod seed;

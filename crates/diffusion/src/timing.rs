@@ -12,34 +12,7 @@ pub struct Phase {
     pub cpu_s: f64,
 }
 
-/// Peak resident memory of the process so far (Linux), in MiB; NaN elsewhere.
-pub fn peak_mib() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?.to_owned();
-            line.split_whitespace().nth(1)?.parse::<f64>().ok()
-        })
-        .map_or(f64::NAN, |kb| kb / 1024.0)
-}
-
-/// CPU time (user + system, all threads) of the process so far, in seconds; NaN where
-/// `/proc/self/stat` cannot be read (not Linux).
-pub fn process_cpu_secs() -> f64 {
-    /// The kernel's clock ticks per second (`USER_HZ`, 100 on Linux).
-    const TICKS_PER_SECOND: f64 = 100.0;
-    std::fs::read_to_string("/proc/self/stat")
-        .ok()
-        .and_then(|s| {
-            // After the command name (in parentheses): utime and stime are the 12th and 13th.
-            let rest = &s[s.rfind(')')? + 2..];
-            let mut fields = rest.split_whitespace().skip(11);
-            let user: f64 = fields.next()?.parse().ok()?;
-            let system: f64 = fields.next()?.parse().ok()?;
-            Some((user + system) / TICKS_PER_SECOND)
-        })
-        .unwrap_or(f64::NAN)
-}
+pub use meshgaze_core::process::{peak_mib, process_cpu_secs};
 
 /// Records phases into a list when there is one, and does nothing otherwise.
 pub(crate) struct Stopwatch<'a> {

@@ -37,14 +37,46 @@ pub fn build_map(topology: &Topology, face_density: &[f64], params: &MapParams) 
     );
     let vertex_saliency = normalize_min_max(&smoothed);
     let empty = face_density.iter().all(|&v| v == 0.0);
-    let colors = vertex_saliency
-        .iter()
-        .map(|&s| params.colormap.rgb8((s as f64).powf(params.gamma)))
-        .collect();
+    let colors = colors(&vertex_saliency, params);
     SaliencyMap {
         vertex_saliency,
         face_saliency,
         colors,
         empty,
+    }
+}
+
+/// Step 6's display colours: colormap(s ^ gamma) per vertex.
+fn colors(vertex_saliency: &[f32], params: &MapParams) -> Vec<[u8; 3]> {
+    vertex_saliency
+        .iter()
+        .map(|&s| params.colormap.rgb8((s as f64).powf(params.gamma)))
+        .collect()
+}
+
+impl SaliencyMap {
+    /// A map given per vertex in [0, 1] (a predictor's): each face the mean of its corners,
+    /// min-max normalized, and the colours of step 6, so that it is written like a ground truth.
+    pub fn from_vertex(
+        vertex_saliency: Vec<f32>,
+        faces: &[[u32; 3]],
+        params: &MapParams,
+    ) -> SaliencyMap {
+        let face: Vec<f64> = faces
+            .iter()
+            .map(|f| {
+                f.iter()
+                    .map(|&v| f64::from(vertex_saliency[v as usize]))
+                    .sum::<f64>()
+                    / 3.0
+            })
+            .collect();
+        let empty = vertex_saliency.iter().all(|&v| v == 0.0);
+        SaliencyMap {
+            face_saliency: normalize_min_max(&face),
+            colors: colors(&vertex_saliency, params),
+            vertex_saliency,
+            empty,
+        }
     }
 }

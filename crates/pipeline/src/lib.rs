@@ -7,6 +7,7 @@
 //! - [`ground_truth`]: hits on a `PreparedDiffusion` to a saliency map (steps 3-6);
 //! - [`consistency`]: internal consistency (Eq. 12, split halves);
 //! - [`compare`]: the six-pipeline comparison;
+//! - [`prediction`]: a saliency predictor's map of a mesh, written like a ground truth;
 //! - [`records`]: the JSON records they write (imports none of the above).
 
 pub mod acquisition;
@@ -17,6 +18,7 @@ pub mod evaluation;
 pub mod ground_truth;
 pub mod hits;
 pub mod inputs;
+pub mod prediction;
 pub mod progress;
 mod reach;
 pub mod records;

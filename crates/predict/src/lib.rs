@@ -1,9 +1,11 @@
 //! Saliency predictors for meshes, the baselines every mesh saliency paper reports: Lee et al.
 //! 2005 ([`lee2005`]), smoothed absolute mean curvature, and a uniform map as the floor. A
 //! prediction is a per-vertex map in [0, 1], like a ground truth's `vertex_saliency.npy`, so it
-//! is scored, rendered and viewed like one.
+//! is scored, rendered and viewed like one. The learned point-based regressors (PointNet, DGCNN)
+//! are in [`learned`].
 
 pub mod curvature;
+pub mod learned;
 pub mod lee2005;
 
 use kiddo::ImmutableKdTree;

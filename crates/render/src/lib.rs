@@ -22,6 +22,7 @@
 //! ```
 
 mod camera;
+pub mod figure;
 pub mod files;
 mod layout;
 mod overlay;

@@ -2,12 +2,14 @@
 //! simulates observers who follow a real attention field, acquires with SRS and VCS from the
 //! same recording, builds Direct, Euclidean and HCD maps, and scores each against the field; the
 //! coverage study (Table 2) compares the faces VCS and SRS reach, by mesh resolution. Both are
-//! seeded and resume after an interruption. See docs/results.md.
+//! seeded and resume after an interruption. The downstream study (Table 3) trains and scores
+//! saliency predictors on each pipeline's maps of a batch dataset. See docs/results.md.
 
 pub mod ablation;
 mod cell;
 pub mod coverage;
 pub mod demo;
+pub mod downstream;
 mod error;
 mod fields;
 mod figure;

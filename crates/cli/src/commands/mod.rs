@@ -10,6 +10,7 @@ pub mod eval;
 pub mod info;
 pub mod inspect;
 pub mod live;
+pub mod predict;
 pub mod rating;
 pub mod render;
 pub mod run;

@@ -26,6 +26,40 @@ enum Study {
     Ablation(Box<AblationArgs>),
     /// Table 2: VCS and SRS coverage by face-count bucket.
     Coverage(Box<CoverageArgs>),
+    /// Table 3: predictors trained on each pipeline's maps of a `meshgaze batch` dataset,
+    /// k-fold over meshes, scored against their own ground truth and the items' truth.
+    Downstream(Box<DownstreamArgs>),
+}
+
+#[derive(clap::Args)]
+struct DownstreamArgs {
+    /// A `meshgaze batch` output folder (its `index.json` and `items/*.npz`).
+    #[arg(long)]
+    dataset: PathBuf,
+    /// pointnet, dgcnn, lee2005, curvature, uniform [default: pointnet,lee2005].
+    #[arg(long, value_delimiter = ',')]
+    models: Option<Vec<String>>,
+    /// The dataset's pipelines [default: srs_euclidean,srs_hcd,vcs_euclidean,vcs_hcd].
+    #[arg(long, value_delimiter = ',')]
+    pipelines: Option<Vec<String>>,
+    /// Folds over meshes [default: 4].
+    #[arg(long)]
+    folds: Option<usize>,
+    /// Training epochs [default: 50].
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Surface points per shape [default: 4096].
+    #[arg(long)]
+    points: Option<usize>,
+    /// Width multiplier of the networks' layers [default: 1].
+    #[arg(long)]
+    width: Option<f32>,
+    /// Seed of the folds, weights, points and bootstrap [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Output folder; rerunning into it reuses the cells already finished.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(clap::Args)]
@@ -102,7 +136,29 @@ pub fn run(args: Args) -> Result<()> {
     match args.study {
         Study::Ablation(a) => ablation(*a),
         Study::Coverage(a) => coverage(*a),
+        Study::Downstream(a) => downstream(*a),
     }
+}
+
+fn downstream(a: DownstreamArgs) -> Result<()> {
+    let start = Instant::now();
+    let d = meshgaze_study::downstream::DownstreamParams::default();
+    let params = meshgaze_study::downstream::DownstreamParams {
+        models: a.models.unwrap_or(d.models.clone()),
+        pipelines: a.pipelines.unwrap_or(d.pipelines.clone()),
+        folds: a.folds.unwrap_or(d.folds),
+        epochs: a.epochs.unwrap_or(d.epochs),
+        points: a.points.unwrap_or(d.points),
+        width: a.width.unwrap_or(d.width),
+        seed: a.seed.unwrap_or(d.seed),
+        ..d
+    };
+    let table =
+        meshgaze_study::downstream::run_downstream(&a.dataset, &a.out, &params, &Bars::default())
+            .with_context(|| format!("study into {}", a.out.display()))?;
+    println!("\n{}", table.markdown());
+    println!("wrote {} in {:.1} s", a.out.display(), secs(start));
+    Ok(())
 }
 
 fn ablation(a: AblationArgs) -> Result<()> {
