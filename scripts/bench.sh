@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Benchmarks of the acquisition and ground-truth stages on the real meshes in ../shared/meshes
-# (see docs/performance.md). Usage: [CASES="acquisition gt gaze xdf batch"] scripts/bench.sh [OUT_DIR].
+# (see docs/performance.md). Usage: [CASES="acquisition gt gaze xdf batch predict"] scripts/bench.sh [OUT_DIR].
 # The batch case uses the 8 fields of ../shared/realdata/vr-fixations (REALDATA) and compares
 # with one map per process of OLD_BIN (default: this build).
 # Needs a release build.
@@ -143,5 +143,23 @@ for m in ["bunny", "dragon", "igea"]:
 print("  %s: largest difference to meshgaze diffuse: %.3g of the peak (9 maps)" % (mode, worst))
 assert worst <= 1e-5, worst
 PY
+done
+fi
+
+if [[ $CASES == *" predict "* ]]; then
+echo "== predict: the classic predictors on the real meshes, then one training epoch per network"
+for m in lt100k/stanford_bunny.ply 200k_300k/igea.ply 600k_900k/dragon_vrip.ply gt900k/igea_loop1.ply; do
+  name=$(basename "$m" .ply)
+  [ -f "$MESHES/$m" ] || continue
+  for method in lee2005 curvature; do
+    /usr/bin/time -f "  $name $method: wall %e s, peak RSS %M KB" \
+      $BIN predict --mesh "$MESHES/$m" --method $method --force --out "$OUT/$name-$method" >/dev/null
+  done
+done
+cargo build --release -q -p meshgaze-predict --example train_speed
+for arch in pointnet dgcnn; do
+  for width in 1 0.5; do
+    target/release/examples/train_speed $arch $width 4 | sed "s/^/  /"
+  done
 done
 fi

@@ -3,9 +3,12 @@
 Reads the training exports of a ``meshgaze batch`` (or ``python -m meshgaze.ray_batch``)
 output folder, ``OUT/items/<item>.npz``, each holding ``vertices`` (V, 3) float32, ``faces``
 (F, 3) uint32 and per pipeline ``<pipeline>/vertex_saliency`` (V,), ``<pipeline>/face_saliency``
-(F,) and, when the manifest asked for them, ``<pipeline>/subjects/<name>`` per-subject maps.
+(F,) and, when the manifest asked for them, ``<pipeline>/subjects/<name>`` per-subject maps; an
+item whose manifest entry gave a ``truth`` also holds ``truth/vertex_saliency`` (V,). After
+``meshgaze study downstream``, ``OUT/folds.json`` says which fold holds out each item, so a network
+of your own trains and tests on the same splits as the study's (``fold=K, split="train"|"test"``).
 
-    python examples/python/torch_dataset.py OUT [--pipeline vcs_hcd]
+    python examples/python/torch_dataset.py OUT [--pipeline vcs_hcd] [--fold 0 --split test]
 
 With PyTorch installed the class is a ``torch.utils.data.Dataset`` and items are tensors;
 without it, it behaves the same with NumPy arrays (meshes differ in size, so batch with
@@ -15,6 +18,7 @@ without it, it behaves the same with NumPy arrays (meshes differ in size, so bat
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional
@@ -37,9 +41,19 @@ def exports(root: Path) -> List[Path]:
 
 
 def pipelines(path: Path) -> List[str]:
-    """The pipelines of one export (`vcs_hcd`, `srs_euclidean`, ...)."""
+    """The pipelines of one export (`vcs_hcd`, `srs_euclidean`, ...); not the item's `truth`."""
     with np.load(path) as z:
-        return sorted({k.split("/")[0] for k in z.files if k.endswith("/vertex_saliency")})
+        names = {k.split("/")[0] for k in z.files if k.endswith("/vertex_saliency")}
+        return sorted(names - {"truth"})
+
+
+def folds(root: Path) -> Dict[str, int]:
+    """The fold of each item from `root/folds.json` (written by `meshgaze study downstream`)."""
+    path = root / "folds.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no folds (run `meshgaze study downstream` on {root})")
+    with open(path, encoding="utf-8") as f:
+        return {name: int(k) for name, k in json.load(f)["items"]}
 
 
 class SaliencyDataset(_Base):  # type: ignore[misc, valid-type]
@@ -47,11 +61,18 @@ class SaliencyDataset(_Base):  # type: ignore[misc, valid-type]
 
     ``pipeline`` picks the maps (default: the first pipeline of the first export);
     ``per_subject`` adds the per-subject maps as a ``(S, V)`` array under ``subjects`` with
-    their names under ``subject_names``.
+    their names under ``subject_names``; ``fold`` and ``split`` keep the items of one side of
+    fold ``fold`` of ``folds.json`` (``test``: the items it holds out).
     """
 
-    def __init__(self, root: str | Path, pipeline: Optional[str] = None, per_subject: bool = False):
+    def __init__(self, root: str | Path, pipeline: Optional[str] = None, per_subject: bool = False,
+                 fold: Optional[int] = None, split: str = "train"):
         self.paths = exports(Path(root))
+        if fold is not None:
+            if split not in ("train", "test"):
+                raise ValueError(f"split must be 'train' or 'test', not {split!r}")
+            of = folds(Path(root))
+            self.paths = [p for p in self.paths if p.stem in of and (of[p.stem] == fold) == (split == "test")]
         if not self.paths:
             raise FileNotFoundError(f"{root}: no .npz exports (expected OUT/items/<item>.npz)")
         known = pipelines(self.paths[0])
@@ -74,6 +95,8 @@ class SaliencyDataset(_Base):  # type: ignore[misc, valid-type]
                 "vertex_saliency": z[f"{p}/vertex_saliency"],
                 "face_saliency": z[f"{p}/face_saliency"],
             }
+            if "truth/vertex_saliency" in z.files:
+                item["truth"] = z["truth/vertex_saliency"]
             if self.per_subject:
                 prefix = f"{p}/subjects/"
                 names = sorted(k[len(prefix):] for k in z.files if k.startswith(prefix))
@@ -93,8 +116,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("root", type=Path, help="a batch output folder")
     ap.add_argument("--pipeline", help="which pipeline's maps (default: the first)")
     ap.add_argument("--per-subject", action="store_true")
+    ap.add_argument("--fold", type=int, help="keep one side of this fold of folds.json")
+    ap.add_argument("--split", choices=("train", "test"), default="train")
     args = ap.parse_args(argv)
-    ds = SaliencyDataset(args.root, args.pipeline, args.per_subject)
+    ds = SaliencyDataset(args.root, args.pipeline, args.per_subject, args.fold, args.split)
     print(f"{len(ds)} items, pipeline {ds.pipeline}, torch {'yes' if torch else 'no'}")
     for item in ds:
         extra = f", {len(item['subject_names'])} subjects" if args.per_subject else ""

@@ -1,7 +1,7 @@
 //! Time per training epoch (one step on one ~40k-face mesh, 4096 points) and peak memory, for
 //! one architecture and width per run, since peak memory (VmHWM) only grows within a process.
 //!
-//! `cargo run --release -p meshgaze-predict --example train_speed -- [pointnet|dgcnn] [width] [epochs]`
+//! `cargo run --release -p meshgaze-predict --example train_speed -- [pointnet|dgcnn] [width] [epochs] [points]`
 
 use meshgaze_mesh::procedural;
 use meshgaze_predict::learned::{train, Architecture, Provenance, TrainParams, TrainingMesh};
@@ -20,6 +20,7 @@ fn main() -> Result<(), String> {
     };
     let width = parse(1, 1.0)?;
     let epochs = parse(2, 4.0)? as usize;
+    let points = parse(3, 4096.0)? as usize;
     // A 142 x 142 grid (40328 faces) with a bump and a blob of saliency.
     let mut mesh = procedural::grid_plane(1.0, 142);
     for p in &mut mesh.positions {
@@ -34,6 +35,7 @@ fn main() -> Result<(), String> {
         architecture,
         width,
         epochs,
+        points,
         ..Default::default()
     };
     let set = [TrainingMesh {
@@ -47,16 +49,9 @@ fn main() -> Result<(), String> {
     // The first epoch includes allocation warm-up; report the mean of the rest.
     let rest = &records[1.min(records.len() - 1)..];
     let mean = rest.iter().map(|r| r.seconds).sum::<f64>() / rest.len() as f64;
-    let hwm = std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM"))
-                .map(str::to_owned)
-        })
-        .unwrap_or_else(|| "VmHWM unknown".into());
+    let hwm = meshgaze_core::process::peak_mib();
     println!(
-        "{architecture:?} width {width} faces {} points {}: {mean:.3} s/epoch, {hwm}",
+        "{architecture:?} width {width} faces {} points {}: {mean:.3} s/epoch, peak {hwm:.0} MiB",
         mesh.faces.len(),
         params.points
     );

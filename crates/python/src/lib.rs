@@ -35,6 +35,7 @@ fn _meshgaze(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pipeline::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::predict, m)?)?;
+    m.add_function(wrap_pyfunction!(pipeline::predict_model, m)?)?;
     m.add_function(wrap_pyfunction!(pipeline::defaults, m)?)?;
     m.add_function(wrap_pyfunction!(batch::batch_items, m)?)?;
     m.add_function(wrap_pyfunction!(batch::batch_run_item, m)?)?;

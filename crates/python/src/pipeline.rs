@@ -425,3 +425,30 @@ pub fn predict(
     arrays::frozen(py, &out)?;
     Ok(out)
 }
+
+/// A trained model's per-vertex saliency in [0, 1]: the model file of `meshgaze study
+/// downstream` (`models/*.safetensors`), its surface points drawn with `seed`.
+#[pyfunction]
+pub fn predict_model(
+    py: Python<'_>,
+    mesh: &PyMesh,
+    path: std::path::PathBuf,
+    seed: u64,
+) -> PyResult<Py<PyArray1<f32>>> {
+    let predictor = meshgaze_pipeline::prediction::Predictor::load(&path)
+        .map_err(|e| errors::input(format!("{e:#}")))?;
+    let prepared = mesh.prepared.clone();
+    let map = py
+        .detach(|| {
+            meshgaze_pipeline::prediction::predict_map(
+                &prepared,
+                &predictor,
+                &Default::default(),
+                seed,
+            )
+        })
+        .map_err(|e| errors::input(format!("{e:#}")))?;
+    let out = arrays::vec1(py, map.vertex_saliency);
+    arrays::frozen(py, &out)?;
+    Ok(out)
+}

@@ -36,3 +36,12 @@ def test_bad_methods_and_scales_are_parameter_errors(mesh):
         mg.predict(mesh, epsilon=0.0)
     with pytest.raises(mg.ParameterError, match="scales"):
         mg.predict(mesh, scales=[])
+
+
+def test_a_model_that_is_not_one_is_an_input_error_naming_the_file(mesh, tmp_path):
+    with pytest.raises(mg.InputError, match="missing.safetensors"):
+        mg.predict(mesh, model=tmp_path / "missing.safetensors")
+    junk = tmp_path / "junk.safetensors"
+    junk.write_bytes(b"not a model")
+    with pytest.raises(mg.InputError, match="junk.safetensors"):
+        mg.predict(mesh, model=junk)

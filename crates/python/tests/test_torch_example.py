@@ -39,8 +39,10 @@ def out(tmp_path_factory):
             arrays[f"{p}/face_saliency"] = gt.face_saliency
             for s in hits.subjects:
                 arrays[f"{p}/subjects/{s}"] = mg.diffuse(mesh, hits, subject=s, **kw).vertex_saliency
+        arrays["truth/vertex_saliency"] = np.full(len(mesh.vertices), float(k), np.float32)
         np.savez(items / f"item{k}.npz", **arrays)
     (items / ".item2.npz.tmp").write_bytes(b"partial")
+    (root / "folds.json").write_text('{"folds": 2, "seed": 0, "items": [["item0", 1], ["item1", 0]]}')
     return root
 
 
@@ -70,3 +72,18 @@ def test_script_runs(out):
     assert run.returncode == 0, run.stderr
     assert "2 items, pipeline vcs_euclidean" in run.stdout
     assert "item0:" in run.stdout and "2 subjects" in run.stdout
+
+
+def test_folds_and_truth(example, out):
+    """The splits of folds.json, and the item's truth beside the pipelines' maps."""
+    test = example.SaliencyDataset(out, fold=0, split="test")
+    train = example.SaliencyDataset(out, fold=0, split="train")
+    assert [p.stem for p in test.paths] == ["item1"]
+    assert [p.stem for p in train.paths] == ["item0"]
+    item = train[0]
+    truth = item["truth"].numpy() if example.torch is not None else item["truth"]
+    assert truth.shape == (len(item["vertices"]),) and float(truth.max()) == 0.0
+    with pytest.raises(ValueError):
+        example.SaliencyDataset(out, fold=0, split="validation")
+    with pytest.raises(FileNotFoundError, match="folds.json"):
+        example.SaliencyDataset(out / "items", fold=0)

@@ -265,8 +265,8 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
-/// A line chart of `series` with ticked axes, a title and a legend (non-finite points are
-/// skipped): the studies' training curves.
+/// A line chart of `series` with ticked axes, a title and a legend of the labelled series
+/// (non-finite points are skipped): the studies' training curves.
 pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Figure {
     let (width, height) = (900u32, 560u32);
     let (left, right, top, bottom) = (90.0, 640.0, 60.0, 480.0);
@@ -299,7 +299,7 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) 
         anchor,
         colour: BLACK,
     };
-    let mut shapes = vec![text(left, 16.0, title.to_string(), Anchor::Start)];
+    let mut shapes = vec![text(left, 8.0, title.to_string(), Anchor::Start)];
     let axis = |points| Shape::Line {
         points,
         colour: BLACK,
@@ -329,7 +329,8 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) 
         Anchor::Middle,
     ));
     shapes.push(text(left, top - 26.0, y_label.into(), Anchor::Start));
-    for (k, s) in series.iter().enumerate() {
+    let mut legend = 0;
+    for s in series {
         let points: Vec<(f64, f64)> = s
             .points
             .iter()
@@ -342,7 +343,11 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) 
             width: 2.0,
             dashed: false,
         });
-        let ly = top + 24.0 * k as f64;
+        if s.label.is_empty() {
+            continue;
+        }
+        let ly = top + 24.0 * legend as f64;
+        legend += 1;
         shapes.push(Shape::Line {
             points: vec![(right + 20.0, ly + 8.0), (right + 50.0, ly + 8.0)],
             colour: s.colour,

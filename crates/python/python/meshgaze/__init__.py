@@ -192,12 +192,18 @@ def predict(
     *,
     epsilon: float = 0.003,
     scales: Any = (2, 3, 4, 5, 6),
+    model: Optional[Union[str, "os.PathLike[str]"]] = None,
+    seed: int = 0,
 ) -> Any:
     """A classic saliency predictor's per-vertex map in [0, 1] (``(V,)`` float32), scored
     against a ground truth like any ``vertex_saliency``: ``lee2005`` (Lee, Varshney and Jacobs
     2005: mean curvature, center-surround at scales ``i * epsilon`` of the bounding-box
     diagonal for ``i`` in ``scales``), ``curvature`` (smoothed absolute mean curvature at 3
-    ``epsilon``) or ``uniform`` (ones, the floor)."""
+    ``epsilon``) or ``uniform`` (ones, the floor). With ``model``, a network trained by
+    ``meshgaze study downstream`` (its ``models/*.safetensors``) predicts instead, from surface
+    points drawn with ``seed``."""
+    if model is not None:
+        return _meshgaze.predict_model(mesh, os.fspath(model), int(seed))
     params = json.dumps({"epsilon": epsilon, "scales": [int(s) for s in scales]})
     return _meshgaze.predict(mesh, method, params)
 

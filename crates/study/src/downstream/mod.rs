@@ -16,6 +16,7 @@ use meshgaze_export::{write_json, write_npy};
 use meshgaze_mesh::PreparedMesh;
 use meshgaze_predict::learned::{self, Architecture, EpochRecord, Provenance, TrainParams};
 use meshgaze_predict::{Lee2005Params, Method};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use dataset::{read as read_dataset, Dataset, DatasetItem};
@@ -214,41 +215,45 @@ pub fn run_downstream(
         }
     }
     progress.start("downstream", plan.len() as u64);
-    let mut cells = Vec::with_capacity(plan.len());
-    for (name, predictor, pipeline, fold) in plan {
-        let id = cell_id(name, pipeline.map(|p| params.pipelines[p].as_str()), fold);
-        let path = out.join("cells").join(format!("{id}.json"));
-        let fingerprint = fingerprint(&data, &folds, params, name, pipeline, fold);
-        let reused = std::fs::read_to_string(&path)
-            .ok()
-            .and_then(|t| serde_json::from_str::<Cell>(&t).ok())
-            .filter(|c| c.fingerprint == fingerprint);
-        let cell = match reused {
-            Some(c) => {
-                progress.note(&format!("{id}: reused"));
-                c
-            }
-            None => {
-                let job = Job {
-                    data: &data,
-                    folds: &folds,
-                    params,
-                    out,
-                    id: &id,
-                    progress,
-                };
-                let mut c = match predictor {
-                    Predictor::Classic(method) => job.classic(name, method)?,
-                    Predictor::Learned(arch) => job.learned(name, arch, pipeline, fold)?,
-                };
-                c.fingerprint = fingerprint;
-                write_json(&path, &c)?;
-                c
-            }
-        };
-        progress.step(&id);
-        cells.push(cell);
-    }
+    // Cells run two at a time on two cores: a training step alone keeps about 1.3 of them
+    // busy, and each cell's numbers do not depend on what runs beside it.
+    let cells = plan
+        .into_par_iter()
+        .map(|(name, predictor, pipeline, fold)| {
+            let id = cell_id(name, pipeline.map(|p| params.pipelines[p].as_str()), fold);
+            let path = out.join("cells").join(format!("{id}.json"));
+            let fingerprint = fingerprint(&data, &folds, params, name, pipeline, fold);
+            let reused = std::fs::read_to_string(&path)
+                .ok()
+                .and_then(|t| serde_json::from_str::<Cell>(&t).ok())
+                .filter(|c| c.fingerprint == fingerprint);
+            let cell = match reused {
+                Some(c) => {
+                    progress.note(&format!("{id}: reused"));
+                    c
+                }
+                None => {
+                    let job = Job {
+                        data: &data,
+                        folds: &folds,
+                        params,
+                        out,
+                        id: &id,
+                        progress,
+                    };
+                    let mut c = match predictor {
+                        Predictor::Classic(method) => job.classic(name, method)?,
+                        Predictor::Learned(arch) => job.learned(name, arch, pipeline, fold)?,
+                    };
+                    c.fingerprint = fingerprint;
+                    write_json(&path, &c)?;
+                    c
+                }
+            };
+            progress.step(&id);
+            Ok(cell)
+        })
+        .collect::<Result<Vec<Cell>, StudyError>>()?;
     progress.finish();
     // === Tables and figures
     let table = Table3::build(&data, &folds, params, &cells);

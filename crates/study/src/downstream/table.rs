@@ -422,8 +422,10 @@ pub fn save_curves(path: &Path, model: &str, cells: &[Cell]) -> Result<(), Study
             pipelines.push(p);
         }
         let k = pipelines.iter().position(|x| *x == p).unwrap_or(0);
+        // One legend entry per pipeline: its folds share its colour.
+        let first = !series.iter().any(|s: &Series| s.colour == COLOURS[k % COLOURS.len()]);
         series.push(Series {
-            label: format!("{} f{}", label(p), c.fold.unwrap_or(0)),
+            label: if first { label(p) } else { String::new() },
             colour: COLOURS[k % COLOURS.len()],
             points: c
                 .curve
