@@ -3,14 +3,16 @@
 # fields of ../shared/realdata/vr-fixations (observers simulated from each field, the field kept
 # as the item's truth), every pipeline's maps by `meshgaze batch`, then `meshgaze study
 # downstream` on it. Usage: scripts/downstream.sh [OUT_DIR] [extra `study downstream` flags],
-# e.g. `scripts/downstream.sh /tmp/ds --models dgcnn --epochs 5`. Needs a release build; the
-# simulation and batch steps are skipped when their outputs exist (both resume anyway).
+# e.g. `STUDY=dgcnn scripts/downstream.sh /tmp/ds --models dgcnn --points 1024`: the study goes
+# to OUT_DIR/$STUDY (default table3). Needs a release build; the simulation is skipped when its
+# outputs exist, and the batch and the study resume.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FIELDS=${FIELDS:-../shared/realdata/vr-fixations}
 OUT=${1:-/tmp/meshgaze-downstream}
 shift || true
 BIN=${BIN:-target/release/meshgaze}
+STUDY=${STUDY:-table3}
 [ -d "$FIELDS" ] || { echo "no $FIELDS: nothing to run"; exit 0; }
 [ -x "$BIN" ] || cargo build --release -q -p meshgaze-cli
 FIELDS=$(cd "$FIELDS" && pwd)
@@ -50,4 +52,4 @@ echo "== batch: four pipelines per item"
 
 echo "== study downstream"
 /usr/bin/time -f "  study: wall %e s, peak RSS %M KB" \
-  $BIN study downstream --dataset "$OUT/dataset" --out "$OUT/table3" "$@"
+  $BIN study downstream --dataset "$OUT/dataset" --out "$OUT/$STUDY" "$@"

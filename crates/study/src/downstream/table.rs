@@ -369,7 +369,7 @@ impl Table3 {
                 );
             }
         }
-        s += "\n## Cost (2 threads unless set otherwise)\n\n| Model | Cells | s / epoch | Training s (all cells) | Peak MiB |\n|---|---|---|---|---|\n";
+        s += "\n## Cost (cells run two at a time; s / epoch is per cell)\n\n| Model | Cells | s / epoch | Training s (all cells) | Peak MiB |\n|---|---|---|---|---|\n";
         for c in &self.costs {
             s += &format!(
                 "| {} | {} | {} | {:.1} | {:.0} |\n",
@@ -423,7 +423,9 @@ pub fn save_curves(path: &Path, model: &str, cells: &[Cell]) -> Result<(), Study
         }
         let k = pipelines.iter().position(|x| *x == p).unwrap_or(0);
         // One legend entry per pipeline: its folds share its colour.
-        let first = !series.iter().any(|s: &Series| s.colour == COLOURS[k % COLOURS.len()]);
+        let first = !series
+            .iter()
+            .any(|s: &Series| s.colour == COLOURS[k % COLOURS.len()]);
         series.push(Series {
             label: if first { label(p) } else { String::new() },
             colour: COLOURS[k % COLOURS.len()],
