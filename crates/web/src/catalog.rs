@@ -179,7 +179,16 @@ impl Catalog {
             return;
         };
         let mut params = BTreeMap::new();
-        for key in ["diffusion", "map", "sampling", "hits"] {
+        // A predictor's map (`meshgaze predict`) shows which predictor made it.
+        for key in [
+            "diffusion",
+            "map",
+            "sampling",
+            "hits",
+            "predictor",
+            "lee2005",
+            "model",
+        ] {
             if let Some(v) = summary.get(key) {
                 params.insert(key.to_string(), v.clone());
             }

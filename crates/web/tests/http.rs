@@ -58,6 +58,12 @@ fn fixture() -> Fixture {
         let p = ablation.join(format!("maps/sphere/smooth_0.02/{name}.npy"));
         meshgaze_export::write_npy(&p, &vertex).unwrap();
     }
+    // A predictor's map (`meshgaze predict`): the predictor instead of a diffusion.
+    let predicted = runs.join("predicted");
+    write_run(&predicted, &mesh_path, &mesh, &vertex, &face);
+    let p = serde_json::json!({"mesh": {"path": mesh_path}, "predictor": "lee2005",
+        "lee2005": {"epsilon": 0.003, "scales": [2, 3, 4, 5, 6]}, "seed": 0});
+    std::fs::write(predicted.join("summary.json"), p.to_string()).unwrap();
     std::fs::write(dir.path().join("secret.txt"), SECRET).unwrap();
     meshgaze_export::write_npy(&dir.path().join("outside.npy"), &vertex).unwrap();
     #[cfg(unix)]
@@ -115,13 +121,16 @@ fn runs_are_listed_with_their_parameters_and_one_shared_mesh() {
         .iter()
         .map(|r| r["name"].as_str().unwrap())
         .collect();
-    assert_eq!(names.len(), if cfg!(unix) { 4 } else { 3 }, "{names:?}");
-    for n in ["runs/single", "runs/compare/vcs_hcd"] {
+    assert_eq!(names.len(), if cfg!(unix) { 5 } else { 4 }, "{names:?}");
+    for n in ["runs/single", "runs/compare/vcs_hcd", "runs/predicted"] {
         assert!(names.contains(&n), "{n} missing from {names:?}");
     }
     assert_eq!(c["meshes"].as_array().unwrap().len(), 1, "one mesh, shared");
     let single = run_id(&c, "runs/single");
     assert_eq!(c["runs"][single]["params"]["diffusion"]["method"], "hcd");
+    let predicted = run_id(&c, "runs/predicted");
+    assert_eq!(c["runs"][predicted]["params"]["predictor"], "lee2005");
+    assert_eq!(c["runs"][predicted]["params"]["lee2005"]["epsilon"], 0.003);
     let compare = run_id(&c, "runs/compare/vcs_hcd");
     assert_eq!(c["runs"][compare]["params"]["sampling"]["strategy"], "vcs");
     assert_eq!(
