@@ -185,6 +185,38 @@ fn table3_from_a_batch_dataset_with_both_protocols_and_resume() {
     assert_eq!(text.matches("reused").count(), 10, "{text}");
     assert_eq!(json(&out.join("table3.json")), table);
 
+    // === One cell's model depends on neither the thread count nor the study's other cells.
+    let alone = dir.join("alone");
+    let mut a = vec![
+        "--threads",
+        "1",
+        "study",
+        "downstream",
+        "--dataset",
+        s(&data),
+        "--out",
+        s(&alone),
+    ];
+    a.extend(&STUDY[2..]);
+    a.extend(["--models", "pointnet", "--pipelines", "vcs_hcd"]);
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_meshgaze"))
+        .args(&a)
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .expect("the binary runs");
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in 0..2 {
+        let name = format!("models/pointnet__vcs_hcd__fold{f}.safetensors");
+        let (x, y) = (
+            std::fs::read(out.join(&name)),
+            std::fs::read(alone.join(&name)),
+        );
+        assert!(
+            x.is_ok() && x.ok() == y.ok(),
+            "{name} differs on one thread"
+        );
+    }
+
     // === The trained model predicts through `meshgaze predict`, and `eval` scores it.
     let model = out.join("models/pointnet__vcs_hcd__fold0.safetensors");
     let mesh = dir.join("m1.ply");

@@ -27,7 +27,7 @@ pub struct Args {
     /// Lee 2005's epsilon, a fraction of the AABB diagonal [default: 0.003].
     #[arg(long)]
     epsilon: Option<f64>,
-    /// Seed of a model's surface points [default: 0].
+    /// Seed of a model's surface points.
     #[arg(long, default_value_t = 0)]
     seed: u64,
     // The output folder: vertex_saliency.npy, face_saliency.npy, saliency.ply, summary.json.

@@ -105,6 +105,15 @@ impl DownstreamParams {
         if self.pipelines.is_empty() {
             return Err("pipelines: give at least one".into());
         }
+        for (what, names) in [("models", &self.models), ("pipelines", &self.pipelines)] {
+            if let Some((i, n)) = names
+                .iter()
+                .enumerate()
+                .find(|(i, n)| names[..*i].contains(n))
+            {
+                return Err(format!("{what}: {n} is given twice (at {i})"));
+            }
+        }
         if self.folds < 2 {
             return Err(format!("folds: {} (give 2 or more)", self.folds));
         }
@@ -447,4 +456,25 @@ fn write_prediction(dir: &Path, mesh: &str, pred: &[f32]) -> Result<(), StudyErr
         .map_err(|e| StudyError::Output(format!("{}: {e}", dir.display())))?;
     write_npy(&dir.join(format!("{mesh}.npy")), pred)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameters_are_checked_by_name() {
+        assert!(DownstreamParams::default().check().is_ok());
+        let with = |f: &dyn Fn(&mut DownstreamParams)| {
+            let mut p = DownstreamParams::default();
+            f(&mut p);
+            p.check().unwrap_err()
+        };
+        assert!(with(&|p| p.models = vec!["pointnet".into(), "pointnet".into()]).contains("twice"));
+        assert!(with(&|p| p.pipelines.push("vcs_hcd".into())).contains("pipelines"));
+        assert!(with(&|p| p.models = vec!["resnet".into()]).contains("resnet"));
+        assert!(with(&|p| p.folds = 1).contains("folds"));
+        assert!(with(&|p| p.epochs = 0).contains("epochs"));
+        assert!(with(&|p| p.level = 1.0).contains("level"));
+    }
 }
