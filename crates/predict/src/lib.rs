@@ -26,6 +26,22 @@ pub enum Method {
     Uniform,
 }
 
+impl std::str::FromStr for Method {
+    type Err = String;
+
+    /// `lee2005`, `curvature` or `uniform`, as the CLI, Python and the studies name them.
+    fn from_str(name: &str) -> Result<Method, String> {
+        match name {
+            "lee2005" => Ok(Method::Lee2005),
+            "curvature" => Ok(Method::Curvature),
+            "uniform" => Ok(Method::Uniform),
+            other => Err(format!(
+                "method {other:?}: one of lee2005, curvature, uniform"
+            )),
+        }
+    }
+}
+
 /// The per-vertex prediction of `method` on `prepared`, min-max normalized to [0, 1] (the
 /// uniform map is 1 everywhere).
 pub fn predict(prepared: &PreparedMesh, method: Method, params: &Lee2005Params) -> Vec<f32> {

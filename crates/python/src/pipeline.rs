@@ -411,12 +411,7 @@ pub fn predict(
     method: &str,
     params_json: &str,
 ) -> PyResult<Py<PyArray1<f32>>> {
-    let method: meshgaze_predict::Method =
-        serde_json::from_value(serde_json::Value::String(method.to_string())).map_err(|_| {
-            errors::param(format!(
-                "method {method:?}: one of lee2005, curvature, uniform"
-            ))
-        })?;
+    let method: meshgaze_predict::Method = method.parse().map_err(errors::param)?;
     let p: meshgaze_predict::Lee2005Params = params(params_json, "predictor")?;
     p.check().map_err(errors::param)?;
     let prepared = mesh.prepared.clone();

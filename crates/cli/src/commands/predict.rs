@@ -45,11 +45,7 @@ pub fn run(args: Args) -> Result<()> {
     let predictor = match (&args.method, &args.model) {
         (_, Some(path)) => Predictor::load(path)?,
         (Some(m), None) => Predictor::Classic(
-            match m.as_str() {
-                "lee2005" => Method::Lee2005,
-                "curvature" => Method::Curvature,
-                _ => Method::Uniform,
-            },
+            m.parse::<Method>().map_err(anyhow::Error::msg)?,
             lee.clone(),
         ),
         (None, None) => anyhow::bail!("give --method or --model"),

@@ -78,18 +78,13 @@ pub enum Predictor {
 impl Predictor {
     /// `pointnet`, `dgcnn`, `lee2005`, `curvature` or `uniform`.
     pub fn parse(name: &str) -> Result<Predictor, String> {
-        Ok(match name {
-            "pointnet" => Predictor::Learned(Architecture::PointNet),
-            "dgcnn" => Predictor::Learned(Architecture::Dgcnn),
-            "lee2005" => Predictor::Classic(Method::Lee2005),
-            "curvature" => Predictor::Classic(Method::Curvature),
-            "uniform" => Predictor::Classic(Method::Uniform),
-            other => {
-                return Err(format!(
-                    "unknown model {other:?}: give pointnet, dgcnn, lee2005, curvature or uniform"
-                ))
-            }
-        })
+        match name {
+            "pointnet" => Ok(Predictor::Learned(Architecture::PointNet)),
+            "dgcnn" => Ok(Predictor::Learned(Architecture::Dgcnn)),
+            other => other.parse::<Method>().map(Predictor::Classic).map_err(|_| {
+                format!("unknown model {other:?}: give pointnet, dgcnn, lee2005, curvature or uniform")
+            }),
+        }
     }
 }
 
