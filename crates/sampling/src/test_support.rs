@@ -22,8 +22,9 @@ pub(crate) fn cone(rng: &mut Pcg64Mcg, axis: DVec3, half_angle: f64, n: usize) -
 /// not culled), one triangle at a time in scalar code: the distance of the hit of the ray
 /// `o + t d` (in `f32`, as the casters round them) with `t >= 0`, or infinity. The distance is
 /// the plane distance as obvhs' `Triangle::intersect` computes it. A test oracle for the lane
-/// kernel and the traversal, written from the paper independently of them.
-pub(crate) fn watertight(tri: &Triangle, o: DVec3, d: DVec3) -> f32 {
+/// kernel and the traversal, written from the paper independently of them. Also returns
+/// whether the ray sees the triangle's front (`(v1 - v0) x (v2 - v0)` against the ray).
+pub(crate) fn watertight(tri: &Triangle, o: DVec3, d: DVec3) -> (f32, bool) {
     let (o, d) = (Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()));
     let abs = d.abs();
     let kz = abs.max_position();
@@ -56,14 +57,15 @@ pub(crate) fn watertight(tri: &Triangle, o: DVec3, d: DVec3) -> f32 {
     }
     let outside = e.iter().any(|&x| x < 0.0) && e.iter().any(|&x| x > 0.0);
     if outside || e[0] + e[1] + e[2] == 0.0 {
-        return f32::INFINITY;
+        return (f32::INFINITY, false);
     }
     let n = (tri.v0 - tri.v1).cross(tri.v2 - tri.v0);
     let inv_det = 1.0 / n.dot(d);
     let t = n.dot(tri.v0 - o) * inv_det;
+    let front = (tri.v1 - tri.v0).cross(tri.v2 - tri.v0).dot(d) < 0.0;
     if inv_det != 0.0 && t >= 0.0 {
-        t
+        (t, front)
     } else {
-        f32::INFINITY
+        (f32::INFINITY, false)
     }
 }

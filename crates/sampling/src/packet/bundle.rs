@@ -6,7 +6,7 @@ use glam::DVec3;
 use meshgaze_core::lanes::Lanes;
 
 use super::layout::{Node, EMPTY, W};
-use super::ray_triangle::{LaneRay, Shear};
+use super::ray_triangle::{hit_id, LaneRay, Shear};
 use super::MAX_PACKET;
 
 /// Rays per lane group in the packet's box tests.
@@ -169,7 +169,7 @@ impl Bundle {
 
     pub(super) fn write_back(&self, out: &mut [(u32, f32)]) {
         for k in 0..self.n {
-            out[self.src[k] as usize] = (self.prim[k], self.tmax[k / GL][k % GL]);
+            out[self.src[k] as usize] = (hit_id(self.prim[k]), self.tmax[k / GL][k % GL]);
         }
     }
 

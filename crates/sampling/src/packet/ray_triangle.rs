@@ -96,8 +96,8 @@ struct Signs {
 }
 
 /// The watertight test of one ray against the run of `m` triangles from `slot`, keeping the
-/// closest hit in `[0, tmax)` in `(tmax, prim)`: strictly closer only, so the first of equal
-/// distances in slot order wins.
+/// closest hit in `[0, tmax]` in `(tmax, prim)` by the tie rule of [`closest_lane`], so that
+/// the result does not depend on the order in which triangles are tested.
 #[inline(always)]
 pub(super) fn tri_run<L: Lanes>(
     l: L,
@@ -146,8 +146,14 @@ pub(super) fn tri_run<L: Lanes>(
     }
     let (t, inv_det) = plane_distance(l, run, m, ray);
     let zero = l.splat(0.0);
-    let valid = l.ne(inv_det, zero) & l.ge(t, zero) & l.lt(t, l.splat(*tmax));
-    closest_lane(inside & valid, &l.to_array(t), tris, slot, m, tmax, prim);
+    let valid = l.ne(inv_det, zero) & l.ge(t, zero) & l.le(t, l.splat(*tmax));
+    let ok = inside & valid;
+    if ok == 0 {
+        return;
+    }
+    // `n` is the reverse of the winding normal: `n . d > 0` for a front face.
+    let front = l.lt(zero, inv_det);
+    closest_lane(ok, front, &l.to_array(t), tris, slot, m, tmax, prim);
 }
 
 /// Recomputes the signs of the lanes of `lanes` from the sheared vertices `p` in double
@@ -231,11 +237,31 @@ fn splat3<L: Lanes>(l: L, v: [f32; 3]) -> [L::F; 3] {
     [l.splat(v[0]), l.splat(v[1]), l.splat(v[2])]
 }
 
-/// Takes the closest of the lanes of `ok` (distances `ts`) of the run of `m` from `slot` if
-/// closer than `tmax`, the first of equal ones.
+/// Marks a back face's id in a ray's running closest hit ([`closest_lane`]); never set in an id
+/// the casts return (ids are below `2^30`).
+pub(super) const BACK: u32 = 1 << 31;
+
+/// The id a cast returns for a running closest hit `prim`: without its [`BACK`] mark.
 #[inline(always)]
+pub(super) fn hit_id(prim: u32) -> u32 {
+    if prim == u32::MAX {
+        prim
+    } else {
+        prim & !BACK
+    }
+}
+
+/// Takes the best of the lanes of `ok` (distances `ts`, front faces `front`) of the run of `m`
+/// from `slot` if better than `(tmax, prim)`. The tie rule: the smaller distance; at equal
+/// distances (a ray through an edge or vertex shared by faces) a front face before a back face;
+/// then the smaller id. The order is total, so the closest hit is the same whatever order
+/// the tree and the traversal test triangles in; `prim` holds the id with [`BACK`] set for a
+/// back face, which orders them so.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn closest_lane(
     mut ok: u32,
+    front: u32,
     ts: &[f32; RUN],
     tris: &[f32],
     slot: usize,
@@ -246,9 +272,10 @@ fn closest_lane(
     while ok != 0 {
         let i = ok.trailing_zeros() as usize;
         ok &= ok - 1;
-        if ts[i] < *tmax {
+        let id = run_id(tris, slot, m, i) | if front >> i & 1 == 1 { 0 } else { BACK };
+        if ts[i] < *tmax || (ts[i] == *tmax && id < *prim) {
             *tmax = ts[i];
-            *prim = run_id(tris, slot, m, i);
+            *prim = id;
         }
     }
 }

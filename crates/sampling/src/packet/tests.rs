@@ -34,21 +34,28 @@ fn build(tris: &[Triangle], params: BvhBuildParams) -> PacketBvh {
 }
 
 /// Every triangle tested with the scalar watertight test ([`watertight`]): the closest
-/// `(index, t)`, first index on ties.
+/// `(index, t)` by the tie rule, written out on its own: at equal distances a front face
+/// before a back face, then the smaller index.
 fn brute_force(tris: &[Triangle], o: DVec3, d: DVec3) -> Option<(u32, f32)> {
-    let mut best: Option<(u32, f32)> = None;
-    for (i, t) in tris.iter().enumerate() {
-        let h = watertight(t, o, d);
-        if h < best.map_or(f32::INFINITY, |b| b.1) {
-            best = Some((i as u32, h));
+    let mut best: Option<(u32, f32, bool)> = None;
+    for (i, tri) in tris.iter().enumerate() {
+        let (t, front) = watertight(tri, o, d);
+        if t == f32::INFINITY {
+            continue;
+        }
+        let better = match best {
+            None => true,
+            Some((_, bt, bfront)) => t < bt || (t == bt && front && !bfront),
+        };
+        if better {
+            best = Some((i as u32, t, front));
         }
     }
-    best
+    best.map(|(i, t, _)| (i, t))
 }
 
-/// The packet result for each ray matches brute force: the same distance, bit for bit,
-/// and the same triangle unless another triangle is hit at exactly that distance (a ray
-/// through a shared edge or vertex).
+/// The packet result for each ray is brute force's: the same distance, bit for bit, and the
+/// same triangle, ties at shared edges and vertices included.
 fn check_bundle(bvh: &PacketBvh, tris: &[Triangle], o: DVec3, dirs: &[DVec3]) {
     let mut got = vec![(0, 0.0); dirs.len()];
     let mut each = vec![(0, 0.0); dirs.len()];
@@ -57,6 +64,7 @@ fn check_bundle(bvh: &PacketBvh, tris: &[Triangle], o: DVec3, dirs: &[DVec3]) {
     for (i, &d) in dirs.iter().enumerate() {
         let want = brute_force(tris, o, d);
         let (f, t) = got[i];
+        assert_eq!(got[i].0, each[i].0, "packet vs single, ray {i}");
         assert_eq!(
             got[i].1.to_bits(),
             each[i].1.to_bits(),
@@ -65,15 +73,8 @@ fn check_bundle(bvh: &PacketBvh, tris: &[Triangle], o: DVec3, dirs: &[DVec3]) {
         match want {
             None => assert_eq!(f, u32::MAX, "ray {i} {o} {d} should miss"),
             Some((face, wt)) => {
-                assert_ne!(f, u32::MAX, "ray {i} {o} {d} should hit {face}");
+                assert_eq!(f, face, "ray {i} {o} {d}: face");
                 assert_eq!(t.to_bits(), wt.to_bits(), "ray {i} {o} {d}: t");
-                if f != face {
-                    assert_eq!(
-                        watertight(&tris[f as usize], o, d).to_bits(),
-                        wt.to_bits(),
-                        "ray {i}: face {f} instead of {face} is not a tie"
-                    );
-                }
             }
         }
     }
