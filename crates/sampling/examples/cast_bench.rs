@@ -100,6 +100,17 @@ fn old_sampling(
         .sum()
 }
 
+/// CPU seconds (user and system) of this process so far, from `/proc/self/stat` (Linux; in
+/// ticks of 10 ms): rays per CPU second hold up better than wall time on a shared machine.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name, which is in parentheses and may hold spaces.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split(' ').collect();
+    let ticks = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
 fn main() -> Result<(), Box<dyn Error>> {
     let args = parse_args()?;
     let prepared = PreparedMesh::open(args.mesh.as_ref(), &Default::default())?;
@@ -121,13 +132,17 @@ fn main() -> Result<(), Box<dyn Error>> {
     let caster = Caster::new(&prepared.mesh);
     println!("BVH build: {:.3} s", t.elapsed().as_secs_f64());
     let mut rates = Vec::new();
+    let mut cpu_rates = Vec::new();
     let mut kept = 0;
     for _ in 0..args.reps {
-        let t = Instant::now();
+        let (t, cpu) = (Instant::now(), cpu_seconds());
         let (hits, counts) =
             sample_recording(&prepared.mesh, &caster, subjects, &rays, &params, &|_| {});
         let s = t.elapsed().as_secs_f64();
         rates.push(counts.rays_cast as f64 / s);
+        if let (Some(a), Some(b)) = (cpu, cpu_seconds()) {
+            cpu_rates.push(counts.rays_cast as f64 / (b - a));
+        }
         kept = hits.face_hits.iter().map(|&h| u64::from(h)).sum::<u64>();
     }
     let new_rate = median(rates.clone());
@@ -138,6 +153,14 @@ fn main() -> Result<(), Box<dyn Error>> {
         rates.iter().copied().fold(f64::INFINITY, f64::min) / 1e6,
         rates.iter().copied().fold(0.0, f64::max) / 1e6,
     );
+    if !cpu_rates.is_empty() {
+        println!(
+            "  per CPU second: median {:.2} M rays/s (min {:.2}, max {:.2})",
+            median(cpu_rates.clone()) / 1e6,
+            cpu_rates.iter().copied().fold(f64::INFINITY, f64::min) / 1e6,
+            cpu_rates.iter().copied().fold(0.0, f64::max) / 1e6,
+        );
+    }
 
     if let Some(dir) = &args.dump {
         dump(dir, &prepared, &caster, &rays, &params)?;

@@ -4,7 +4,7 @@
 
 use glam::DVec3;
 use meshgaze_mesh::Mesh;
-use obvhs::{bvh2::builder::build_bvh2_from_tris, triangle::Triangle, BvhBuildParams};
+use obvhs::{triangle::Triangle, BvhBuildParams};
 use rayon::prelude::*;
 
 use crate::packet::{PacketBvh, MAX_PACKET};
@@ -57,13 +57,26 @@ pub struct Caster {
 }
 
 impl Caster {
-    /// Builds the BVH over the non-degenerate faces of `mesh` (degenerate faces cannot be hit).
-    /// Coordinates are in the mesh's own frame.
+    /// Builds the BVH over the non-degenerate faces of `mesh` (degenerate faces cannot be hit)
+    /// with [`Caster::BUILD`]. Coordinates are in the mesh's own frame.
     pub fn new(mesh: &Mesh) -> Caster {
-        Self::with_build_params(mesh, BvhBuildParams::fast_build())
+        Self::with_build_params(mesh, Self::BUILD)
     }
 
-    /// [`Caster::new`] with explicit BVH build settings (a quality/speed trade-off).
+    /// The BVH build of [`Caster::new`]: PLOC with the shortest search and no reinsertion,
+    /// leaves of up to 8 triangles collapsed by the SAH. Against obvhs' `fast_build` preset it
+    /// builds in about half the time for the same casting speed (docs/performance.md, "BVH");
+    /// hits do not depend on the build.
+    pub const BUILD: BvhBuildParams = BvhBuildParams {
+        ploc_search_distance: obvhs::ploc::PlocSearchDistance::Minimum,
+        search_depth_threshold: 0,
+        reinsertion_batch_ratio: 0.0,
+        ..BvhBuildParams::fast_build()
+    };
+
+    /// [`Caster::new`] with explicit BVH build settings (a quality/speed trade-off): PLOC's
+    /// search, depth threshold, sort precision and reinsertion, and the leaf collapse's
+    /// `max_prims_per_leaf` (at most 256) and `collapse_traversal_cost`.
     pub fn with_build_params(mesh: &Mesh, build: BvhBuildParams) -> Caster {
         let (tris, kept) = hittable_triangles(mesh);
         if tris.is_empty() {
@@ -71,10 +84,8 @@ impl Caster {
                 bvh: PacketBvh::default(),
             };
         }
-        let bvh2 = build_bvh2_from_tris(&tris, build, &mut std::time::Duration::default());
-        Caster {
-            bvh: PacketBvh::from_bvh2(&bvh2, &tris, &kept),
-        }
+        let bvh = PacketBvh::build(&tris, &kept, build);
+        Caster { bvh }
     }
 
     /// The closest hit of the ray `origin + t * direction`, `t > 0`, if any. `direction` need
@@ -84,6 +95,11 @@ impl Caster {
         let mut raw = [(u32::MAX, f32::INFINITY)];
         self.bvh.cast_each(origin, &[direction], &mut raw);
         self.hit(raw[0])
+    }
+
+    /// The faces in the order of the BVH's leaves (spatially coherent), each hittable face once.
+    pub fn face_order(&self) -> Vec<u32> {
+        self.bvh.ids_in_slot_order()
     }
 
     #[inline]
@@ -97,6 +113,19 @@ impl Caster {
     /// `hits` must be at least as long as `directions`. Each ray's hit depends on that ray
     /// alone.
     pub fn cast_bundle(&self, origin: DVec3, directions: &[DVec3], hits: &mut [Option<Hit>]) {
+        self.cast_bundle_within(origin, directions, f32::INFINITY, hits);
+    }
+
+    /// [`Caster::cast_bundle`] for hits within `t <= tmax` (in units of each direction's
+    /// length): the closest hit where it lies within `tmax`, else `None`. Culling what lies
+    /// beyond makes short rays (e.g. to a point) cheaper.
+    pub fn cast_bundle_within(
+        &self,
+        origin: DVec3,
+        directions: &[DVec3],
+        tmax: f32,
+        hits: &mut [Option<Hit>],
+    ) {
         assert!(
             hits.len() >= directions.len(),
             "hits shorter than directions"
@@ -106,7 +135,8 @@ impl Caster {
             .chunks(MAX_PACKET)
             .zip(hits.chunks_mut(MAX_PACKET))
         {
-            self.bvh.cast_packet(origin, dirs, &mut raw[..dirs.len()]);
+            self.bvh
+                .cast_packet_within(origin, dirs, tmax, &mut raw[..dirs.len()]);
             for (h, &r) in out.iter_mut().zip(&raw[..dirs.len()]) {
                 *h = self.hit(r);
             }

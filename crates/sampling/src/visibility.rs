@@ -19,6 +19,9 @@ pub const EYE_CELL: f64 = 0.01;
 /// A centroid counts as reached when the closest hit along the ray to it is its own face or
 /// lies within this fraction of the distance in front of it (coplanar or duplicate faces).
 const REACH_TOLERANCE: f32 = 1e-4;
+/// Casts to a centroid look for hits up to this distance (the centroid is at 1) first: the
+/// closest hit, when it lies there, is the one a whole cast finds.
+const REACH_LIMIT: f32 = 1.0 + 1e-3;
 /// Rays per packet cast from one eye.
 const PACKET: usize = 128;
 
@@ -130,31 +133,49 @@ pub fn visible_faces(
     let centroids = mesh.face_centroids();
     let normals = mesh.face_normals();
     let mut visible = known;
+    // Faces in the BVH's leaf order, so that each packet's rays go to nearby faces, then the
+    // faces the BVH leaves out (degenerate ones, which may still be reached).
+    let mut order = caster.face_order();
+    let mut listed = vec![false; visible.len()];
+    for &f in &order {
+        listed[f as usize] = true;
+    }
+    order.extend((0..visible.len() as u32).filter(|&f| !listed[f as usize]));
     for &eye in eyes {
-        let candidates: Vec<u32> = (0..visible.len() as u32)
-            .into_par_iter()
+        let candidates: Vec<u32> = order
+            .par_iter()
+            .copied()
             .filter(|&f| {
                 let f = f as usize;
+                if visible[f] {
+                    return false;
+                }
                 let d = (centroids[f].as_dvec3() - eye).normalize_or_zero();
-                !visible[f]
-                    && keep_hit(
-                        normals[f].as_dvec3(),
-                        d,
-                        params.grazing_threshold,
-                        params.two_sided,
-                    )
+                keep_hit(
+                    normals[f].as_dvec3(),
+                    d,
+                    params.grazing_threshold,
+                    params.two_sided,
+                )
             })
             .collect();
         let reached: Vec<u32> = candidates
             .par_chunks(PACKET)
             .flat_map_iter(|faces| {
-                // To each centroid, unnormalized: the centroid is at t = 1.
+                // To each centroid, unnormalized: the centroid is at t = 1. Only hits up to
+                // just past it decide, so the cast stops there; a ray with no hit that near
+                // (none in practice: its own face lies there) is cast again in full.
                 let dirs: Vec<DVec3> = faces
                     .iter()
                     .map(|&f| centroids[f as usize].as_dvec3() - eye)
                     .collect();
                 let mut hits = vec![None; dirs.len()];
-                caster.cast_bundle(eye, &dirs, &mut hits);
+                caster.cast_bundle_within(eye, &dirs, REACH_LIMIT, &mut hits);
+                for (h, &d) in hits.iter_mut().zip(&dirs) {
+                    if h.is_none() {
+                        *h = caster.closest_hit(eye, d);
+                    }
+                }
                 faces
                     .iter()
                     .zip(hits)

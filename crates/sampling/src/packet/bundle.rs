@@ -85,9 +85,10 @@ impl Bundle {
         }
     }
 
-    /// Loads a bundle (`dirs.len() <= MAX_PACKET`), overwriting only what it uses.
+    /// Loads a bundle (`dirs.len() <= MAX_PACKET`) whose hits are sought within `t <= tmax`,
+    /// overwriting only what it uses.
     #[inline(always)]
-    pub(super) fn load(&mut self, origin: DVec3, dirs: &[DVec3]) {
+    pub(super) fn load(&mut self, origin: DVec3, dirs: &[DVec3], tmax: f32) {
         let n = dirs.len();
         debug_assert!((1..=MAX_PACKET).contains(&n));
         self.n = n;
@@ -126,7 +127,7 @@ impl Bundle {
         self.load_ranges(groups);
         for (k, t) in self.tmax[..groups].iter_mut().flatten().enumerate() {
             // Lanes past the end of the last group can never hit.
-            *t = if k < n { f32::INFINITY } else { -1.0 };
+            *t = if k < n { tmax } else { -1.0 };
         }
         self.prim[..n].fill(u32::MAX);
     }
@@ -169,7 +170,13 @@ impl Bundle {
 
     pub(super) fn write_back(&self, out: &mut [(u32, f32)]) {
         for k in 0..self.n {
-            out[self.src[k] as usize] = (hit_id(self.prim[k]), self.tmax[k / GL][k % GL]);
+            let prim = self.prim[k];
+            let t = if prim == u32::MAX {
+                f32::INFINITY
+            } else {
+                self.tmax[k / GL][k % GL]
+            };
+            out[self.src[k] as usize] = (hit_id(prim), t);
         }
     }
 

@@ -1,11 +1,8 @@
-//! The memory layout of the packet BVH: 8-wide nodes, leaf references, leaf triangles stored
-//! coordinate by coordinate, and the flattening of an obvhs binary BVH into them.
+//! The memory layout of the packet BVH: 8-wide nodes, leaf references and leaf triangles stored
+//! coordinate by coordinate ([`super::build`] fills them).
 
 use glam::Vec3;
-use obvhs::{bvh2::Bvh2, triangle::Triangle};
-use rayon::prelude::*;
-
-use super::PacketBvh;
+use obvhs::triangle::Triangle;
 
 /// A node reference: an inner node index, or, with the `LEAF` bit, a leaf: its number of
 /// triangles less one in bits 32..40 and its first triangle slot in bits 0..32 (see
@@ -14,7 +11,7 @@ pub(super) type NodeRef = u64;
 pub(super) const LEAF: u64 = 1 << 63;
 pub(super) const EMPTY: u64 = u64::MAX;
 /// The low 32 bits of a leaf reference: its first slot.
-const SLOT_BITS: u64 = 0xffff_ffff;
+pub(super) const SLOT_BITS: u64 = 0xffff_ffff;
 
 /// Triangles tested together: a leaf is tested in runs of up to `RUN` (see [`FLOATS`]), one
 /// lane each.
@@ -25,7 +22,7 @@ pub(super) const W: usize = meshgaze_core::lanes::LANES;
 
 /// The reference of a leaf of `count` triangles from slot `first` (obvhs caps leaves at 255
 /// triangles).
-fn leaf_ref(first: usize, count: u32) -> NodeRef {
+pub(super) fn leaf_ref(first: usize, count: u32) -> NodeRef {
     assert!(
         first + (count as usize) <= ID_TAG as usize,
         "mesh too large for the BVH layout (over 1,073,741,824 triangles)"
@@ -61,12 +58,6 @@ impl Default for Node {
     }
 }
 
-/// The input triangle indices of bvh2 leaf `n2`.
-fn leaf_prims(bvh: &Bvh2, n2: u32) -> &[u32] {
-    let leaf = &bvh.nodes[n2 as usize];
-    &bvh.primitive_indices[leaf.first_index as usize..(leaf.first_index + leaf.prim_count) as usize]
-}
-
 /// Leaf triangles, ten values each (40 bytes), in runs of up to [`RUN`]: a run of `m`
 /// triangles from slot `s` holds, from `FLOATS * s`, the vertices `v0`, `v1`, `v2` as the mesh
 /// gives them, coordinate by coordinate: `m` values of `v0.x`, then `m` of `v0.y`, ..., `m` of
@@ -86,7 +77,7 @@ const ID_BLOCK: usize = 9;
 const ID_TAG: u32 = 1 << 30;
 
 /// Writes run `prims` (input triangle indices) into `out`, `FLOATS * prims.len()` values.
-fn write_run(tris: &[Triangle], ids: &[u32], prims: &[u32], out: &mut [f32]) {
+pub(super) fn write_run(tris: &[Triangle], ids: &[u32], prims: &[u32], out: &mut [f32]) {
     let m = prims.len();
     debug_assert!(m <= RUN && out.len() == FLOATS * m);
     for (lane, &i) in prims.iter().enumerate() {
@@ -113,11 +104,11 @@ const PAD_EXTENT: f32 = 1.0 / 4096.0;
 /// Box padding, relative to the largest coordinate magnitude (2^-20, a few `f32` ulps).
 const PAD_MAGNITUDE: f32 = 1.0 / 1_048_576.0;
 /// Box padding, relative to the root box's diagonal.
-const PAD_ROOT: f32 = 1e-6;
+pub(super) const PAD_ROOT: f32 = 1e-6;
 
 /// Widens a box a little so that slab tests, rounded in `f32`, never cull a ray that the
 /// triangle test accepts near the box's boundary.
-fn padded(min: Vec3, max: Vec3, abs_pad: f32) -> ([f32; 3], [f32; 3]) {
+pub(super) fn padded(min: Vec3, max: Vec3, abs_pad: f32) -> ([f32; 3], [f32; 3]) {
     let ext = (max - min).max_element();
     let mut lo = [0.0; 3];
     let mut hi = [0.0; 3];
@@ -128,135 +119,4 @@ fn padded(min: Vec3, max: Vec3, abs_pad: f32) -> ([f32; 3], [f32; 3]) {
         hi[a] = max[a] + pad;
     }
     (lo, hi)
-}
-
-/// The bvh2 nodes that become the children of the node made from inner bvh2 node `n2`: its
-/// two children, then repeatedly the largest (by surface area) inner one replaced by its two
-/// children, until there are `W` or only leaves. Returns them and their number.
-fn collapse(bvh: &Bvh2, n2: u32) -> ([u32; W], usize) {
-    let first = bvh.nodes[n2 as usize].first_index;
-    let mut kids = [first; W];
-    kids[1] = first + 1;
-    let mut nk = 2;
-    while nk < W {
-        let mut best: Option<(usize, f32)> = None;
-        for (i, &k) in kids[..nk].iter().enumerate() {
-            let node = &bvh.nodes[k as usize];
-            let area = node.aabb.half_area();
-            if !node.is_leaf() && best.is_none_or(|(_, a)| area > a) {
-                best = Some((i, area));
-            }
-        }
-        let Some((i, _)) = best else { break };
-        let first = bvh.nodes[kids[i] as usize].first_index;
-        kids[i] = first;
-        kids[nk] = first + 1;
-        nk += 1;
-    }
-    (kids, nk)
-}
-
-/// Assigns leaf triangle slots in the order leaves are met: bvh2 leaves in slot order, and
-/// the number of slots so far.
-struct Slots {
-    leaves: Vec<u32>,
-    count: usize,
-}
-
-impl Slots {
-    /// The reference of bvh2 leaf `n2`, given the next slots.
-    fn leaf(&mut self, bvh: &Bvh2, n2: u32) -> NodeRef {
-        let first = self.count;
-        let count = bvh.nodes[n2 as usize].prim_count;
-        self.count += count as usize;
-        self.leaves.push(n2);
-        leaf_ref(first, count)
-    }
-}
-
-impl PacketBvh {
-    /// Flattens an obvhs [`Bvh2`] built over `tris` (leaf primitive ranges index
-    /// `bvh.primitive_indices`) into a `W`-wide BVH, merging each node with its largest
-    /// descendants. Nodes and leaves are laid out depth first. The casts return `ids[i]` for a
-    /// hit on `tris[i]`; `u32::MAX` means a miss.
-    pub(crate) fn from_bvh2(bvh: &Bvh2, tris: &[Triangle], ids: &[u32]) -> PacketBvh {
-        assert_eq!(tris.len(), ids.len());
-        let mut out = PacketBvh::default();
-        if tris.is_empty() || bvh.nodes.is_empty() {
-            return out;
-        }
-        let mut slots = Slots {
-            leaves: Vec::with_capacity(tris.len() / 2 + 1),
-            count: 0,
-        };
-        let depth = if bvh.nodes[0].is_leaf() {
-            out.root = slots.leaf(bvh, 0);
-            0
-        } else {
-            out.root = 0;
-            out.flatten_nodes(bvh, &mut slots)
-        };
-        out.stack_len = (W - 1) * depth + 1;
-        out.tris = fill_triangles(bvh, tris, ids, &slots);
-        out.triangles = slots.count;
-        out
-    }
-
-    /// Builds the inner nodes from the inner bvh2 root down, depth first; returns the depth.
-    fn flatten_nodes(&mut self, bvh: &Bvh2, slots: &mut Slots) -> usize {
-        let root = &bvh.nodes[0];
-        let abs_pad = (root.aabb.max - root.aabb.min).length() * PAD_ROOT;
-        self.nodes.push(Node::default());
-        let mut depth = 0;
-        // (bvh2 node, node slot to fill, depth)
-        let mut todo: Vec<(u32, u64, usize)> = vec![(0, 0, 1)];
-        while let Some((n2, slot, level)) = todo.pop() {
-            depth = depth.max(level);
-            let (kids, nk) = collapse(bvh, n2);
-            let mut node = Node::default();
-            let mut inner = [(0u32, 0u64); W];
-            let mut ni = 0;
-            for (i, &k) in kids[..nk].iter().enumerate() {
-                let b = &bvh.nodes[k as usize];
-                let (lo, hi) = padded(b.aabb.min.into(), b.aabb.max.into(), abs_pad);
-                for a in 0..3 {
-                    node.planes[a][i] = lo[a];
-                    node.planes[a + 3][i] = hi[a];
-                }
-                node.child[i] = if b.is_leaf() {
-                    slots.leaf(bvh, k)
-                } else {
-                    let s = self.nodes.len() as u64;
-                    self.nodes.push(Node::default());
-                    inner[ni] = (k, s);
-                    ni += 1;
-                    s
-                };
-            }
-            self.nodes[slot as usize] = node;
-            // Depth-first layout: the first child's subtree follows its parent.
-            todo.extend(inner[..ni].iter().rev().map(|&(k, s)| (k, s, level + 1)));
-        }
-        depth
-    }
-}
-
-/// The triangle array (see [`FLOATS`]) of the leaves in `slots`, filled in parallel.
-fn fill_triangles(bvh: &Bvh2, tris: &[Triangle], ids: &[u32], slots: &Slots) -> Vec<f32> {
-    let mut floats = vec![0.0f32; FLOATS * slots.count + WINDOW];
-    let mut parts = Vec::with_capacity(slots.leaves.len());
-    let mut f_rest = &mut floats[..FLOATS * slots.count];
-    for &n2 in &slots.leaves {
-        let n = bvh.nodes[n2 as usize].prim_count as usize;
-        let (f, fr) = std::mem::take(&mut f_rest).split_at_mut(FLOATS * n);
-        f_rest = fr;
-        parts.push((n2, f));
-    }
-    parts.into_par_iter().for_each(|(n2, f)| {
-        let prims = leaf_prims(bvh, n2);
-        for (run, out) in prims.chunks(RUN).zip(f.chunks_mut(FLOATS * RUN)) {
-            write_run(tris, ids, run, out);
-        }
-    });
-    floats
 }

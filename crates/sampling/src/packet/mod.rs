@@ -24,6 +24,7 @@
 //! function of the tree and the bundle alone: the AVX2 and plain builds of each kernel
 //! ([`meshgaze_core::lanes`]) visit the same nodes in the same order and return the same hits.
 
+mod build;
 mod bundle;
 mod layout;
 mod ray_triangle;
@@ -92,27 +93,40 @@ thread_local! {
 }
 
 impl PacketBvh {
-    /// Closest hits of the rays `origin + t * dirs[i]`, `t >= 0`, written to `out[i]` as
-    /// `(id, t)` (`(u32::MAX, inf)` for a miss). `dirs.len() <= MAX_PACKET`; the result of each
-    /// ray does not depend on the others.
+    /// [`PacketBvh::cast_packet_within`] with no limit.
+    #[cfg(test)]
+    pub(crate) fn cast_packet(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
+        self.cast_packet_within(origin, dirs, f32::INFINITY, out);
+    }
+
+    /// Closest hits with `t <= tmax` of the rays `origin + t * dirs[i]`, `t >= 0`, written to
+    /// `out[i]` as `(id, t)` (`(u32::MAX, inf)` for a miss, or for a closest hit beyond
+    /// `tmax`). `dirs.len() <= MAX_PACKET`; the result of each ray does not depend on the
+    /// others.
     ///
     /// The bundle descends the tree as a packet while many of its rays share a node; below
     /// that, each ray finishes on its own.
-    pub(crate) fn cast_packet(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
+    pub(crate) fn cast_packet_within(
+        &self,
+        origin: DVec3,
+        dirs: &[DVec3],
+        tmax: f32,
+        out: &mut [(u32, f32)],
+    ) {
         assert!(dirs.len() <= MAX_PACKET && out.len() >= dirs.len());
         if self.triangles == 0 {
             out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
             return;
         }
         if dirs.len() < self.packet_min as usize {
-            return self.cast_each(origin, dirs, out);
+            return self.cast_each_within(origin, dirs, tmax, out);
         }
         SCRATCH.with_borrow_mut(|scratch| {
             let Scratch(b, pstack, rstack) = scratch.get_or_insert_with(Scratch::new);
             rstack.resize(self.stack_len, (0, 0.0));
             pstack.clear();
             with_lanes!(self.avx, |l| {
-                b.load(origin, dirs);
+                b.load(origin, dirs, tmax);
                 self.descend(l, b, pstack, rstack);
             });
             b.write_back(out);
@@ -122,6 +136,10 @@ impl PacketBvh {
     /// As [`PacketBvh::cast_packet`], tracing every ray on its own from the root: for single
     /// rays and small bundles, and the reference for the packet descent in tests.
     pub(crate) fn cast_each(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
+        self.cast_each_within(origin, dirs, f32::INFINITY, out);
+    }
+
+    fn cast_each_within(&self, origin: DVec3, dirs: &[DVec3], tmax: f32, out: &mut [(u32, f32)]) {
         assert!(out.len() >= dirs.len());
         if self.triangles == 0 {
             out.iter_mut().for_each(|o| *o = (u32::MAX, f32::INFINITY));
@@ -131,11 +149,30 @@ impl PacketBvh {
             let Scratch(b, _, stack) = scratch.get_or_insert_with(Scratch::new);
             stack.resize(self.stack_len, (0, 0.0));
             for (dirs, out) in dirs.chunks(MAX_PACKET).zip(out.chunks_mut(MAX_PACKET)) {
-                b.load(origin, dirs);
+                b.load(origin, dirs, tmax);
                 self.trace_mask(b, self.root, b.full, stack);
                 b.write_back(out);
             }
         });
+    }
+
+    /// The ids of the triangles in slot order: leaf by leaf, as the tree lays them out.
+    pub(crate) fn ids_in_slot_order(&self) -> Vec<u32> {
+        let mut leaves: Vec<NodeRef> = self
+            .nodes
+            .iter()
+            .flat_map(|n| n.child)
+            .chain(std::iter::once(self.root))
+            .filter(|&r| r != layout::EMPTY && r & layout::LEAF != 0)
+            .collect();
+        leaves.sort_unstable_by_key(|&r| r & layout::SLOT_BITS);
+        let mut ids = Vec::with_capacity(self.triangles);
+        for r in leaves {
+            for (slot, m) in layout::leaf_runs(r) {
+                ids.extend((0..m).map(|i| layout::run_id(&self.tris, slot, m, i)));
+            }
+        }
+        ids
     }
 
     /// Rays per node below which the packet splits into single rays.

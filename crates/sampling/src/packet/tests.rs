@@ -28,9 +28,8 @@ fn triangles(mesh: &Mesh) -> Vec<Triangle> {
 
 /// The casts return input triangle indices.
 fn build(tris: &[Triangle], params: BvhBuildParams) -> PacketBvh {
-    let bvh2 = build_bvh2_from_tris(tris, params, &mut std::time::Duration::default());
     let ids: Vec<u32> = (0..tris.len() as u32).collect();
-    PacketBvh::from_bvh2(&bvh2, tris, &ids)
+    PacketBvh::build(tris, &ids, params)
 }
 
 /// Every triangle tested with the scalar watertight test ([`watertight`]): the closest
@@ -61,6 +60,21 @@ fn check_bundle(bvh: &PacketBvh, tris: &[Triangle], o: DVec3, dirs: &[DVec3]) {
     let mut each = vec![(0, 0.0); dirs.len()];
     bvh.cast_packet(o, dirs, &mut got);
     bvh.cast_each(o, dirs, &mut each);
+    // Limited to the median hit distance: the same hit up to it, a miss beyond.
+    let mut ts: Vec<f32> = got.iter().map(|h| h.1).filter(|t| t.is_finite()).collect();
+    ts.sort_by(f32::total_cmp);
+    let limit = ts.get(ts.len() / 2).copied().unwrap_or(1.0);
+    let mut within = vec![(0, 0.0); dirs.len()];
+    bvh.cast_packet_within(o, dirs, limit, &mut within);
+    for (i, (&w, &g)) in within.iter().zip(&got).enumerate() {
+        let want = if g.1 <= limit {
+            g
+        } else {
+            (u32::MAX, f32::INFINITY)
+        };
+        assert_eq!(w.0, want.0, "ray {i} within {limit}");
+        assert_eq!(w.1.to_bits(), want.1.to_bits(), "ray {i} within {limit}");
+    }
     for (i, &d) in dirs.iter().enumerate() {
         let want = brute_force(tris, o, d);
         let (f, t) = got[i];
@@ -102,9 +116,15 @@ fn bundles_match_brute_force_on_procedural_meshes() {
         procedural::parallel_plates(1.0, 8, 0.01),
         procedural::grid_plane(1.0, 12),
     ];
-    for mesh in &meshes {
+    // The hits do not depend on the tree: the default build and obvhs' preset both give brute
+    // force's.
+    let builds = [crate::Caster::BUILD, BvhBuildParams::fast_build()];
+    for (mesh, params) in meshes
+        .iter()
+        .flat_map(|m| builds.iter().map(move |b| (m, *b)))
+    {
         let tris = triangles(mesh);
-        let bvh = build(&tris, BvhBuildParams::fast_build());
+        let bvh = build(&tris, params);
         for k in 0..60 {
             // Origins outside (looking at the mesh, across its silhouette, or away) and
             // inside it.
@@ -255,7 +275,7 @@ fn the_range_test_never_changes_a_mask() {
             random_unit(&mut rng)
         };
         let dirs = cone(&mut rng, axis, [1.0f64, 5.0, 30.0][k % 3].to_radians(), 128);
-        b.load(o, &dirs);
+        b.load(o, &dirs, f32::INFINITY);
         // Some rays with a closest hit already, to exercise the `tmax` bound.
         for (i, t) in b.tmax.iter_mut().flatten().enumerate().take(128) {
             if i % 3 == 0 {
@@ -322,4 +342,38 @@ proptest! {
         let dirs = cone(&mut rng, axis, half_deg.to_radians(), n);
         check_bundle(&bvh, &tris, o, &dirs);
     }
+}
+
+/// A ray through the ridge of a roof, seeing one slope from the front and the other from
+/// behind, hits both at the same distance when the two plane distances round alike: the tie
+/// rule then takes the front face, though the back face has the smaller id.
+#[test]
+fn at_a_shared_edge_the_front_face_wins_the_tie() {
+    let (a, b) = (DVec3::new(0.0, 0.0, 0.0), DVec3::new(0.0, 1.0, 0.0));
+    let (left, right) = (DVec3::new(-1.0, 0.5, -1.0), DVec3::new(1.0, 0.5, -1.0));
+    let tri = |p: DVec3, q: DVec3, r: DVec3| Triangle {
+        v0: p.as_vec3().into(),
+        v1: q.as_vec3().into(),
+        v2: r.as_vec3().into(),
+    };
+    // Face 0 the left slope, face 1 the right one, both wound to face up and out.
+    let tris = vec![tri(a, b, left), tri(b, a, right)];
+    let bvh = build(&tris, crate::Caster::BUILD);
+    let (mut ties, mut rays) = (0, 0);
+    for i in 1..200 {
+        let y = i as f64 / 200.0;
+        let o = DVec3::new(3.0, y + 0.013, -1.0);
+        let d = DVec3::new(0.0, y, 0.0) - o;
+        let ((t0, f0), (t1, f1)) = (watertight(&tris[0], o, d), watertight(&tris[1], o, d));
+        let mut out = [(0, 0.0)];
+        bvh.cast_packet(o, &[d], &mut out);
+        assert_eq!(Some(out[0]), brute_force(&tris, o, d), "ray {i}");
+        if t0 == t1 && t0.is_finite() {
+            assert!(f1 && !f0, "ray {i}: the right slope faces the ray");
+            assert_eq!(out[0].0, 1, "ray {i}: a tie goes to the front face");
+            ties += 1;
+        }
+        rays += 1;
+    }
+    assert!(ties > 10, "{ties} ties in {rays} rays");
 }
