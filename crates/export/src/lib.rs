@@ -11,7 +11,7 @@ pub use npy::{
     read_array, read_npy_f32, read_npy_u32, read_npz_arrays, read_npz_u32, read_values, write_npy,
     write_npz, Array, Values,
 };
-pub use output::{write_atomic, Existing, OutputDir};
+pub use output::{write_atomic, write_atomic_with, Existing, OutputDir};
 pub use ply::{write_mesh_ply, write_ply, PlyMesh};
 pub use ply_points::write_points_ply;
 

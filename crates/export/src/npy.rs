@@ -10,20 +10,20 @@ use std::str::FromStr;
 
 use npyz::{DType, NpyFile, NpyHeader, Order, TypeChar, WriterBuilder};
 
-use crate::{write_atomic, ExportError};
+use crate::{write_atomic_with, ExportError};
 
-fn npy_bytes<T: npyz::AutoSerialize + Copy>(data: &[T]) -> std::io::Result<Vec<u8>> {
-    let mut buf = Vec::with_capacity(128 + std::mem::size_of_val(data));
-    {
-        let mut w = npyz::WriteOptions::new()
-            .default_dtype()
-            .shape(&[data.len() as u64])
-            .writer(&mut buf)
-            .begin_nd()?;
-        w.extend(data.iter().copied())?;
-        w.finish()?;
-    }
-    Ok(buf)
+/// Writes `data` as a 1-D `.npy` into `w`.
+fn write_npy_to<T: npyz::AutoSerialize + Copy>(
+    w: &mut impl Write,
+    data: &[T],
+) -> std::io::Result<()> {
+    let mut npy = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(&[data.len() as u64])
+        .writer(w)
+        .begin_nd()?;
+    npy.extend(data.iter().copied())?;
+    npy.finish()
 }
 
 /// Writes a 1-D array (`u32` -> `<u4`, `f32` -> `<f4`, ...) to `path`, atomically.
@@ -31,31 +31,28 @@ pub fn write_npy<T: npyz::AutoSerialize + Copy>(
     path: &Path,
     data: &[T],
 ) -> Result<(), ExportError> {
-    let bytes = npy_bytes(data).map_err(ExportError::io(path))?;
-    write_atomic(path, &bytes)
+    write_atomic_with(path, |w| write_npy_to(w, data))
 }
 
 /// Writes named 1-D arrays into one `.npz` (uncompressed), atomically: `np.load(path)[name]`.
+/// Entries are streamed into the file, not gathered in memory first.
 pub fn write_npz<T: npyz::AutoSerialize + Copy>(
     path: &Path,
     arrays: &[(String, &[T])],
 ) -> Result<(), ExportError> {
-    let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Stored)
         .large_file(false);
-    let zerr = |e: zip::result::ZipError| ExportError::Format {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    };
-    for (name, data) in arrays {
-        zip.start_file(format!("{name}.npy"), options)
-            .map_err(zerr)?;
-        let bytes = npy_bytes(data).map_err(ExportError::io(path))?;
-        zip.write_all(&bytes).map_err(ExportError::io(path))?;
-    }
-    let bytes = zip.finish().map_err(zerr)?.into_inner();
-    write_atomic(path, &bytes)
+    write_atomic_with(path, |w| {
+        let mut zip = zip::ZipWriter::new(w);
+        for (name, data) in arrays {
+            zip.start_file(format!("{name}.npy"), options)
+                .map_err(std::io::Error::other)?;
+            write_npy_to(&mut zip, data)?;
+        }
+        zip.finish().map_err(std::io::Error::other)?;
+        Ok(())
+    })
 }
 
 /// The values of an [`Array`], flat, in C order (the last axis varies fastest).

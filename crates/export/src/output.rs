@@ -10,16 +10,30 @@ use crate::ExportError;
 
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ExportError> {
+    write_atomic_with(path, |w| w.write_all(bytes))
+}
+
+/// Writes `path` through a temporary file in the same folder, filled by `fill` through a
+/// buffered writer (which may seek), then synced and renamed into place: the file appears
+/// whole or not at all, and is never held in memory whole.
+pub fn write_atomic_with(
+    path: &Path,
+    fill: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), ExportError> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let mut tmp = tempfile::Builder::new()
+    let tmp = tempfile::Builder::new()
         .prefix(".meshgaze-")
         .suffix(".tmp")
         .tempfile_in(dir)
         .map_err(ExportError::io(path))?;
-    tmp.write_all(bytes).map_err(ExportError::io(path))?;
+    {
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, tmp.as_file());
+        fill(&mut w).map_err(ExportError::io(path))?;
+        w.flush().map_err(ExportError::io(path))?;
+    }
     mode::set(tmp.as_file(), mode::FILE).map_err(ExportError::io(path))?;
     tmp.as_file().sync_all().map_err(ExportError::io(path))?;
     tmp.persist(path).map_err(|e| ExportError::Io {

@@ -178,18 +178,22 @@ pub struct Cast {
 pub struct Acquisition {
     /// Seconds building the BVH (shared by all casts).
     pub bvh_s: f64,
+    /// Seconds computing the visibility masks, while the hits were handed to `write`.
+    pub masks_s: f64,
     pub casts: Vec<Cast>,
 }
 
 /// Casts `inputs` once per entry of `strategies` against one BVH, calling `checked` with each
 /// cast's summary as it ends (to print its alignment report, or stop under `--strict`), then
-/// computes the visibility masks of all of them with `visibility`'s parameters.
+/// computes the visibility masks of all of them with `visibility`'s parameters while `write`
+/// is given each cast's hits (to write them meanwhile, on another thread).
 pub fn acquire(
     inputs: &Inputs,
     strategies: Vec<SamplingParams>,
     visibility: &SamplingParams,
     progress: &dyn Progress,
     checked: &mut dyn FnMut(&SamplingSummary) -> Result<()>,
+    write: &(dyn Fn(&SamplingParams, &Hits) -> Result<()> + Sync),
 ) -> Result<Acquisition> {
     // === Build the BVH
     let t = Instant::now();
@@ -204,11 +208,19 @@ pub fn acquire(
         checked(&summary)?;
         casts.push((params, hits, summary, cast_s));
     }
-    // === Visibility
+    // === Visibility, while the hits are written
+    let t = Instant::now();
     let hits: Vec<&Hits> = casts.iter().map(|c| &c.1).collect();
     let mesh = &inputs.prepared.mesh;
     let shown = (&inputs.recording, &inputs.scene);
-    let (masks, records) = visibility_of(mesh, &caster, shown, visibility, &hits);
+    let (written, (masks, records)) = rayon::join(
+        || casts.iter().try_for_each(|c| write(&c.0, &c.1)),
+        || visibility_of(mesh, &caster, shown, visibility, &hits),
+    );
+    written?;
+    let masks_s = secs(t);
+    // Its memory is returned off the critical path.
+    meshgaze_core::process::drop_later(caster);
     let casts = casts
         .into_iter()
         .zip(masks.into_iter().zip(records))
@@ -223,7 +235,11 @@ pub fn acquire(
             },
         )
         .collect();
-    Ok(Acquisition { bvh_s, casts })
+    Ok(Acquisition {
+        bvh_s,
+        masks_s,
+        casts,
+    })
 }
 
 // === Hits by participant and sample parity (the studies)

@@ -136,16 +136,21 @@ pub fn sample_strategies(
     progress: &dyn Progress,
     checked: &mut dyn FnMut(&SamplingSummary) -> Result<()>,
 ) -> Result<Vec<Sampled>> {
-    let acquired = acquire(inputs, params, visibility, progress, checked)?;
+    let names = &inputs.recording.subjects;
+    let write = |p: &SamplingParams, hits: &Hits| {
+        let sub = dir.join(hits_folder(p.strategy));
+        std::fs::create_dir_all(&sub)?;
+        hits.write(&sub, names)
+    };
+    let acquired = acquire(inputs, params, visibility, progress, checked, &write)?;
     let bvh_s = acquired.bvh_s;
     let mut out = Vec::new();
     for a in acquired.casts {
         let strategy = a.params.strategy;
         let folder = hits_folder(strategy);
         let sub = dir.join(&folder);
-        std::fs::create_dir_all(&sub)?;
         let record = sources.record(inputs, &a.summary, bvh_s, a.cast_s, a.visibility_record);
-        write_hits(&sub, &a.hits, &record)?;
+        write_json(&sub.join("summary.json"), &record)?;
         write_visibility(&sub, &a.visibility)?;
         let source = sources.hits_source(&Path::new("..").join(&folder), &a.params);
         out.push(Sampled {
@@ -253,20 +258,30 @@ pub fn sample_into(
     progress: &dyn Progress,
     checked: &mut dyn FnMut(&SamplingSummary) -> Result<()>,
 ) -> Result<SampledInto> {
-    let acquired = acquire(inputs, vec![params.clone()], params, progress, checked)?;
-    let bvh_s = acquired.bvh_s;
+    let write = |_: &SamplingParams, hits: &Hits| hits.write(dir, &inputs.recording.subjects);
+    let acquired = acquire(
+        inputs,
+        vec![params.clone()],
+        params,
+        progress,
+        checked,
+        &write,
+    )?;
+    let (bvh_s, masks_s) = (acquired.bvh_s, acquired.masks_s);
     let Some(a) = acquired.casts.into_iter().next() else {
         anyhow::bail!("nothing was cast");
     };
     let record = sources.record(inputs, &a.summary, bvh_s, a.cast_s, a.visibility_record);
     let t = std::time::Instant::now();
-    write_hits(dir, &a.hits, &record)?;
+    write_json(&dir.join("summary.json"), &record)?;
     write_visibility(dir, &a.visibility)?;
     let rays_per_s = record.timings_s.rays_per_s;
+    // The hits' memory is returned off the critical path.
+    meshgaze_core::process::drop_later(a.hits);
     Ok(SampledInto {
         bvh_s,
         cast_s: a.cast_s,
-        visibility_s: a.visibility_record.time_s,
+        visibility_s: masks_s,
         write_s: crate::secs(t),
         rays_per_s,
         summary: a.summary,

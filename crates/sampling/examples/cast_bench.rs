@@ -18,6 +18,7 @@
 use std::error::Error;
 use std::time::Instant;
 
+use meshgaze_core::process::process_cpu_secs;
 use meshgaze_export::write_npy;
 use meshgaze_gaze::{Recording, Scene};
 use meshgaze_mesh::PreparedMesh;
@@ -100,17 +101,6 @@ fn old_sampling(
         .sum()
 }
 
-/// CPU seconds (user and system) of this process so far, from `/proc/self/stat` (Linux; in
-/// ticks of 10 ms): rays per CPU second hold up better than wall time on a shared machine.
-fn cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the command name, which is in parentheses and may hold spaces.
-    let rest = &stat[stat.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split(' ').collect();
-    let ticks = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
-    Some(ticks / 100.0)
-}
-
 fn main() -> Result<(), Box<dyn Error>> {
     let args = parse_args()?;
     let prepared = PreparedMesh::open(args.mesh.as_ref(), &Default::default())?;
@@ -135,13 +125,14 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mut cpu_rates = Vec::new();
     let mut kept = 0;
     for _ in 0..args.reps {
-        let (t, cpu) = (Instant::now(), cpu_seconds());
+        let (t, cpu) = (Instant::now(), process_cpu_secs());
         let (hits, counts) =
             sample_recording(&prepared.mesh, &caster, subjects, &rays, &params, &|_| {});
         let s = t.elapsed().as_secs_f64();
         rates.push(counts.rays_cast as f64 / s);
-        if let (Some(a), Some(b)) = (cpu, cpu_seconds()) {
-            cpu_rates.push(counts.rays_cast as f64 / (b - a));
+        let cpu = process_cpu_secs() - cpu;
+        if cpu > 0.0 {
+            cpu_rates.push(counts.rays_cast as f64 / cpu);
         }
         kept = hits.face_hits.iter().map(|&h| u64::from(h)).sum::<u64>();
     }
