@@ -75,15 +75,22 @@ impl Part {
     /// recording.
     pub fn open(self, load: &LoadOptions, load_s: f64, progress: &dyn Progress) -> Result<Inputs> {
         let start = std::time::Instant::now();
-        Ok(Inputs {
-            prepared: open_mesh(&self.mesh, load, progress)?,
+        let prepared = open_mesh(&self.mesh, load, progress)?;
+        Ok(self.with_mesh(prepared, load_s + crate::secs(start)))
+    }
+
+    /// The part's inputs with its mesh already opened (e.g. while the recording was read);
+    /// `load_s` is the time spent loading both.
+    pub fn with_mesh(self, prepared: PreparedMesh, load_s: f64) -> Inputs {
+        Inputs {
+            prepared,
             recording: self.recording,
             scene: self.scene,
-            load_s: load_s + crate::secs(start),
+            load_s,
             fixations: None,
             weights: None,
             gaze_check: self.gaze_check,
-        })
+        }
     }
 }
 

@@ -8,7 +8,8 @@ use meshgaze_pipeline::records::{Provenance, SessionEntry, SessionRecord};
 use meshgaze_pipeline::run::{file_hash, sample_into};
 use meshgaze_sampling::{SamplingParams, SamplingSummary};
 
-use meshgaze_pipeline::inputs::Part;
+use meshgaze_pipeline::inputs::open_mesh;
+use meshgaze_pipeline::Inputs;
 
 use crate::args::SampleArgs as Args;
 use crate::progress::{Bars, Stages};
@@ -19,14 +20,29 @@ pub fn run(args: Args) -> Result<()> {
     args.sampling.check_for(args.strategy.into())?;
     let params = args.sampling.params(args.strategy.into())?;
     let session = args.gaze_format.stimulus.is_none() && args.mesh.mesh.is_none();
-    let (parts, load_s) = args.parts(session)?;
+    // With --mesh, the mesh is opened while the recording is read and hashed.
+    let start = std::time::Instant::now();
+    let ((parts, hash), mesh) = rayon::join(
+        || (args.parts(session), file_hash(&args.gaze)),
+        || {
+            let load = args.mesh.load.options();
+            (args.mesh.mesh.as_ref()).map(|p| open_mesh(p, &load, &Bars::default()))
+        },
+    );
+    let (parts, load_s) = parts?;
+    let mut mesh = mesh.transpose()?;
     let out = args.out.open()?;
-    let hash = file_hash(&args.gaze);
     if !session {
         let mut rays_per_s = 0.0;
         for part in parts {
+            let mesh_path = part.mesh.clone();
+            let inputs = match mesh.take() {
+                Some(prepared) => part.with_mesh(prepared, crate::args::secs(start)),
+                None => args.open(part, load_s)?,
+            };
+            let dir = out.path();
             rays_per_s =
-                sample_part(&args, &params, part, load_s, out.path(), &hash, &mut stages)?.1;
+                sample_part(&args, &params, inputs, &mesh_path, dir, &hash, &mut stages)?.1;
         }
         let dir = out.commit()?;
         println!(
@@ -51,8 +67,9 @@ pub fn run(args: Args) -> Result<()> {
         let samples = part.recording.samples.len();
         let dir = out.path().join(&name);
         std::fs::create_dir_all(&dir)?;
+        let inputs = args.open(part, load_s)?;
         let (summary, rays_per_s) =
-            sample_part(&args, &params, part, load_s, &dir, &hash, &mut stages)?;
+            sample_part(&args, &params, inputs, &mesh, &dir, &hash, &mut stages)?;
         println!("{:.2} M rays/s", rays_per_s / 1e6);
         load_s = 0.0;
         entries.push(SessionEntry::new(&name, &mesh, samples, &summary));
@@ -78,22 +95,20 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// Casts one part of the recording into `dir` (staged), adding its stages; returns its
-/// sampling summary and casting speed (rays/s).
+/// Casts one part of the recording (its inputs, its mesh from `mesh_path`) into `dir`
+/// (staged), adding its stages; returns its sampling summary and casting speed (rays/s).
 fn sample_part(
     args: &Args,
     params: &SamplingParams,
-    part: Part,
-    load_s: f64,
+    mut inputs: Inputs,
+    mesh_path: &Path,
     dir: &Path,
     recording_hash: &Option<String>,
     stages: &mut Stages,
 ) -> Result<(SamplingSummary, f64)> {
-    let mesh_path = part.mesh.clone();
-    let mut inputs = args.open(part, load_s)?;
     crate::print::fixations(&mut inputs, &args.fixations)?;
     let strict = args.gaze_format.strict;
-    let sources = args.sources(&mesh_path, recording_hash);
+    let sources = args.sources(mesh_path, recording_hash);
     let run = sample_into(dir, &inputs, params, &sources, &Bars::default(), &mut |s| {
         crate::print::cast(s, strict)
     })?;
