@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Benchmarks of the acquisition and ground-truth stages on the real meshes in ../shared/meshes
-# (see docs/performance.md). Usage: [CASES="acquisition gt gaze xdf batch predict"] scripts/bench.sh [OUT_DIR].
+# (see docs/performance.md). Usage: [CASES="acquisition gt gaze xdf batch predict peer"] scripts/bench.sh [OUT_DIR].
+# The peer case alternates `sample` of OLD_BIN, of this build and scripts/peer_sample.py (PEER_PYTHON,
+# a Python with numpy, trimesh and embreex) on dragon_vrip, ROUNDS times.
 # The batch case uses the 8 fields of ../shared/realdata/vr-fixations (REALDATA) and compares
 # with one map per process of OLD_BIN (default: this build).
 # Needs a release build.
@@ -143,6 +145,29 @@ for m in ["bunny", "dragon", "igea"]:
 print("  %s: largest difference to meshgaze diffuse: %.3g of the peak (9 maps)" % (mode, worst))
 assert worst <= 1e-5, worst
 PY
+done
+fi
+
+if [[ $CASES == *" peer "* ]] && [ -f "$MESHES/600k_900k/dragon_vrip.ply" ]; then
+echo "== peer: sample (VCS, 22 x 2250 samples) on dragon_vrip, the release before, this one and trimesh + Embree"
+OLD_BIN=${OLD_BIN:-$BIN}
+PEER_PYTHON=${PEER_PYTHON:-python3}
+m="$MESHES/600k_900k/dragon_vrip.ply"
+P="$OUT/peer"
+mkdir -p "$P"
+$BIN simulate --mesh "$m" --seed 1 --force --out "$P/sim" >/dev/null
+cargo build --release -q -p meshgaze-sampling --example cast_bench
+target/release/examples/cast_bench "$m" "$P/sim/recording.csv" "$P/sim/scene.toml" --reps 1 --dump "$P/rays" >/dev/null
+wall() { /usr/bin/time -f "%e" "$@" 2>&1 >/dev/null | tail -1; }
+for round in $(seq "${ROUNDS:-3}"); do
+  old=$(wall "$OLD_BIN" sample --mesh "$m" --gaze "$P/sim/recording.csv" --scene "$P/sim/scene.toml" --force --out "$P/old")
+  new=$(wall "$BIN" sample --mesh "$m" --gaze "$P/sim/recording.csv" --scene "$P/sim/scene.toml" --force --out "$P/new")
+  peer=$(wall "$PEER_PYTHON" scripts/peer_sample.py "$m" "$P/rays" "$P/peer")
+  stages=$(python3 -c "import json,sys; t=json.load(open(sys.argv[1]))['timings_s']; print(', '.join('%s %.2f' % (k, v) for k, v in t.items() if k != 'rays_per_s'))" "$P/new/summary.json")
+  echo "  round $round: before $old s, this $new s, peer $peer s; peer / this $(echo "$peer / $new" | bc -l | cut -c1-4), before / this $(echo "$old / $new" | bc -l | cut -c1-4) ($stages)"
+done
+for f in "$P"/new/*.npy "$P"/new/*.npz; do
+  cmp -s "$f" "$P/old/$(basename "$f")" || echo "  $(basename "$f") differs from the release before"
 done
 fi
 

@@ -388,7 +388,24 @@ pub(crate) struct GeodesicKernel<'a> {
     cached_bytes: AtomicUsize,
     /// Maps begun.
     maps: AtomicUsize,
+    /// Built for one map ([`GeodesicKernel::for_one_map`]): searches reach only what that map
+    /// needs (plus `one_map_margin`, in mesh units) and none is kept.
+    one_map: bool,
+    one_map_margin: f64,
 }
+
+/// Relative margin on the radius of a search that reaches only what its map needs: the offsets
+/// the sums read are single precision, so a face counts as within the cut-off up to a relative
+/// 1e-7 beyond it.
+const ONE_MAP_RADIUS_MARGIN: f64 = 1e-6;
+
+/// The margin beyond that, in steps of the mesh's longest link (centroid to edge midpoint to
+/// centroid): a step lowers the unfolded distance by at most its length, so a face that the
+/// cell's longer search reaches within the cut-off only from beyond the margin needs a path
+/// that comes back by more than that many such steps. Without the margin, 396 faces of
+/// igea_loop1's VCS map differ from the longer searches' (by 1.1e-3 of the peak at most); with
+/// it, none there nor on the 8 real 40k-face fields.
+const ONE_MAP_MARGIN_STEPS: f64 = 2.0;
 
 impl<'a> GeodesicKernel<'a> {
     /// The kernel of Eq. 9 with sigma = `sigma_length`, `cutoff` and the cluster scale
@@ -436,16 +453,46 @@ impl<'a> GeodesicKernel<'a> {
             searches,
             cached_bytes: AtomicUsize::new(0),
             maps: AtomicUsize::new(0),
+            one_map: false,
+            one_map_margin: 0.0,
         }
     }
 
-    /// The search from cell `k`'s seed, made with `search`; with `keep`, kept while the cache
-    /// has room.
-    fn search(&self, k: usize, search: &mut FaceDijkstra, keep: bool) -> Cow<'_, Reached> {
+    /// This kernel for a single map (a lone `diffuse`): each cluster's search reaches only as
+    /// far as that map's sums read, the cut-off for a cluster summed by its expansion and the
+    /// cut-off plus its farthest hit member's tangent offset for one summed member by member,
+    /// rather than the cut-off plus the farthest member of the whole cell, which serves every
+    /// map of the mesh when searches are kept. Faces the shorter search settles get the same
+    /// distances as in the longer one (a face's distance is final once settled, and faces are
+    /// settled in the same order up to the shorter radius); what it misses is a face that the
+    /// longer search reaches within the cut-off only through faces beyond it (the unfolded
+    /// metric is not exactly monotone along a path).
+    pub(crate) fn for_one_map(mut self) -> Self {
+        let longest = self
+            .graph
+            .links
+            .par_iter()
+            .map(|l| f64::from(l.to_mid) + f64::from(l.from_mid))
+            .filter(|d| d.is_finite())
+            .reduce(|| 0.0, f64::max);
+        self.one_map = true;
+        self.one_map_margin = ONE_MAP_MARGIN_STEPS * longest;
+        self
+    }
+
+    /// The search from cell `k`'s seed to `radius`, made with `search`; with `keep` (only with
+    /// the cell's own radius), kept while the cache has room.
+    fn search(
+        &self,
+        k: usize,
+        search: &mut FaceDijkstra,
+        radius: f64,
+        keep: bool,
+    ) -> Cow<'_, Reached> {
         let cell = &self.cells[k];
         let (centroids, [e1, e2]) = (&self.graph.centroids, cell.frame);
         let cs = centroids[cell.seed as usize];
-        search.run(cell.seed, cell.radius);
+        search.run(cell.seed, radius);
         let offsets = search
             .reached
             .iter()
@@ -498,7 +545,7 @@ impl<'a> GeodesicKernel<'a> {
         let (sigma, cutoff) = (self.sigma_length, self.cutoff);
         let nf = values.len();
         // A single map gains nothing from kept searches: the first keeps none.
-        let keep = self.maps.fetch_add(1, Ordering::Relaxed) > 0;
+        let keep = self.maps.fetch_add(1, Ordering::Relaxed) > 0 && !self.one_map;
         let hit = |f: u32| {
             let v = values.get(f as usize).copied().unwrap_or(0.0);
             (v.is_finite() && v > 0.0).then_some(v)
@@ -523,10 +570,25 @@ impl<'a> GeodesicKernel<'a> {
         // The degrees of [`expansion_order`] hold for targets within 3 sigma of the seed (the
         // paper's cut-off); with a longer cut-off every cluster is summed member by member.
         let may_expand = cutoff <= REACH_SIGMAS * sigma * (1.0 + 1e-9);
+        let expands = |members: &Sources| may_expand && members.len() > EXPANSION_MIN_MEMBERS;
+        // How far cell `k`'s search must reach for `members`: the cell's radius, or, for a
+        // kernel built for one map, only as far as this map's sums read.
+        let radius = |k: usize, members: &Sources| {
+            let full = self.cells[k].radius;
+            if !self.one_map {
+                return full;
+            }
+            let reach = if expands(members) {
+                0.0
+            } else {
+                members.radius()
+            };
+            ((cutoff + reach) * (1.0 + ONE_MAP_RADIUS_MARGIN) + self.one_map_margin).min(full)
+        };
         let evaluate = |members: &Sources, reached: &Reached| -> Vec<(u32, f64)> {
             let within = reached.faces.iter().zip(&reached.offsets);
             let mut part = Vec::with_capacity(reached.faces.len());
-            if may_expand && members.len() > EXPANSION_MIN_MEMBERS {
+            if expands(members) {
                 // One Taylor expansion instead of a sum over members, evaluated where the seed's
                 // distance is within the cut-off.
                 let order = self.orders.order(members.radius() / sigma);
@@ -570,7 +632,7 @@ impl<'a> GeodesicKernel<'a> {
                                 .unwrap_or_else(|poisoned| poisoned.into_inner());
                             let search =
                                 guard.get_or_insert_with(|| FaceDijkstra::new(&self.graph));
-                            self.search(*k, search, keep)
+                            self.search(*k, search, radius(*k, members), keep)
                         }
                     };
                     evaluate(members, &reached)

@@ -43,7 +43,8 @@ pub fn diffuse_with_progress(
     params: &DiffusionParams,
     progress: &dyn Fn(u64, u64),
 ) -> Vec<f64> {
-    PreparedDiffusion::new(mesh, topology, params).diffuse_with_progress(face_hits, progress)
+    PreparedDiffusion::for_one_map(mesh, topology, params)
+        .diffuse_with_progress(face_hits, progress)
 }
 
 /// Eq. 9's kernel on one mesh with one set of parameters, with everything that does not depend
@@ -51,8 +52,10 @@ pub fn diffuse_with_progress(
 /// partition of the faces into clusters and each cluster's truncated search (kept from the
 /// second map on); for HCD heat each face's kernel mass and the whole mesh's cotangent
 /// Laplacian and Cholesky factorisation (made by the first map that needs them). Each map
-/// equals [`diffuse`]'s bit for bit ([`diffuse`] is this, built for one map). `Sync`: maps of
-/// one mesh may be built in parallel from one `PreparedDiffusion`.
+/// equals [`diffuse`]'s bit for bit ([`diffuse`] is this, built for one map by
+/// [`PreparedDiffusion::for_one_map`], whose geodesic searches reach only what that map reads;
+/// see there for the rare exception). `Sync`: maps of one mesh may be built in parallel from
+/// one `PreparedDiffusion`.
 pub struct PreparedDiffusion<'a> {
     params: DiffusionParams,
     kernel: Kernel<'a>,
@@ -101,6 +104,20 @@ impl<'a> PreparedDiffusion<'a> {
             params: params.clone(),
             kernel,
         }
+    }
+
+    /// [`PreparedDiffusion::new`] for a single map (a lone ground truth, as [`diffuse`]): HCD
+    /// geodesic's searches then reach only as far as that map's sums read (the cut-off, plus
+    /// for a cluster summed member by member its farthest hit member) instead of serving every
+    /// map of the mesh, and none is kept. Its maps equal those of [`PreparedDiffusion::new`]
+    /// except, rarely, near the cut-off: a face that the longer search reaches within it only
+    /// through faces beyond it. Other methods are as [`PreparedDiffusion::new`] builds them.
+    pub fn for_one_map(mesh: &'a Mesh, topology: &'a Topology, params: &DiffusionParams) -> Self {
+        let mut prepared = PreparedDiffusion::new(mesh, topology, params);
+        if let Kernel::Geodesic(kernel) = prepared.kernel {
+            prepared.kernel = Kernel::Geodesic(kernel.for_one_map());
+        }
+        prepared
     }
 
     /// The parameters it was built for.

@@ -11,6 +11,7 @@ pub use params::MapParams;
 pub use smooth::{face_to_vertex, laplacian_smooth, normalize_min_max};
 
 use meshgaze_mesh::Topology;
+use rayon::prelude::*;
 
 /// The ground truth of one mesh.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,8 +28,19 @@ pub struct SaliencyMap {
 
 /// Steps 4-6 of the GT pipeline, shared by HCD and both baselines.
 pub fn build_map(topology: &Topology, face_density: &[f64], params: &MapParams) -> SaliencyMap {
-    let face_saliency = normalize_min_max(face_density);
-    let vertex = face_to_vertex(topology, face_density);
+    // The face values and the vertex rows the mapping reads (built on first use, the 1-ring from
+    // the vertex-face incidence) are independent: built side by side.
+    let (face_saliency, vertex) = rayon::join(
+        || normalize_min_max(face_density),
+        || {
+            let _ = &*topology.vertex_faces;
+            let (vertex, _) = rayon::join(
+                || face_to_vertex(topology, face_density),
+                || &*topology.vertex_neighbors,
+            );
+            vertex
+        },
+    );
     let smoothed = laplacian_smooth(
         topology,
         &vertex,
@@ -46,10 +58,11 @@ pub fn build_map(topology: &Topology, face_density: &[f64], params: &MapParams) 
     }
 }
 
-/// Step 6's display colours: colormap(s ^ gamma) per vertex.
+/// Step 6's display colours: colormap(s ^ gamma) per vertex (in parallel: each vertex's colour
+/// is its own).
 fn colors(vertex_saliency: &[f32], params: &MapParams) -> Vec<[u8; 3]> {
     vertex_saliency
-        .iter()
+        .par_iter()
         .map(|&s| params.colormap.rgb8((s as f64).powf(params.gamma)))
         .collect()
 }

@@ -39,33 +39,52 @@ impl<T> Csr<T> {
 }
 
 /// Vertex-indexed rows of a [`Topology`] that only some stages read (the vertex-face
-/// incidence, the 1-ring): built from the faces on first access, then kept.
+/// incidence, the 1-ring): built from the faces on first access, then kept. The 1-ring is read
+/// off the incidence (the other corners of each vertex's faces), which both rows of one
+/// topology share, so that a stage reading both builds the incidence once.
 #[derive(Clone)]
 pub struct LazyCsr {
     faces: Arc<[[u32; 3]]>,
     vertices: usize,
-    build: fn(usize, &[[u32; 3]]) -> Csr<u32>,
+    rows: VertexRows,
+    /// The vertex-face incidence, shared by the rows of one topology.
+    incidence: Arc<OnceLock<Csr<u32>>>,
+    /// The 1-ring, for [`VertexRows::Neighbors`].
     cell: OnceLock<Csr<u32>>,
+}
+
+/// Which rows a [`LazyCsr`] holds.
+#[derive(Clone, Copy, Debug)]
+enum VertexRows {
+    Faces,
+    Neighbors,
 }
 
 impl LazyCsr {
     fn new(
         faces: Arc<[[u32; 3]]>,
         vertices: usize,
-        build: fn(usize, &[[u32; 3]]) -> Csr<u32>,
+        rows: VertexRows,
+        incidence: Arc<OnceLock<Csr<u32>>>,
     ) -> Self {
         LazyCsr {
             faces,
             vertices,
-            build,
+            rows,
+            incidence,
             cell: OnceLock::new(),
         }
+    }
+
+    fn incidence(&self) -> &Csr<u32> {
+        self.incidence
+            .get_or_init(|| vertex_faces(self.vertices, &self.faces))
     }
 }
 
 impl Default for LazyCsr {
     fn default() -> Self {
-        LazyCsr::new(Arc::from([]), 0, vertex_faces)
+        LazyCsr::new(Arc::from([]), 0, VertexRows::Faces, Arc::default())
     }
 }
 
@@ -73,16 +92,21 @@ impl Deref for LazyCsr {
     type Target = Csr<u32>;
 
     fn deref(&self) -> &Csr<u32> {
-        self.cell
-            .get_or_init(|| (self.build)(self.vertices, &self.faces))
+        match self.rows {
+            VertexRows::Faces => self.incidence(),
+            VertexRows::Neighbors => self
+                .cell
+                .get_or_init(|| vertex_neighbors(&self.faces, self.incidence())),
+        }
     }
 }
 
 impl std::fmt::Debug for LazyCsr {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LazyCsr")
-            .field("rows", &self.vertices)
-            .field("built", &self.cell.get())
+            .field("vertices", &self.vertices)
+            .field("rows", &self.rows)
+            .field("built", &self.cell.get().or(self.incidence.get()))
             .finish()
     }
 }
@@ -302,11 +326,6 @@ fn edges_of(
     })
 }
 
-/// The distinct edges of `uses`, as [`edges_of`] lists them.
-fn edges(uses: &Csr<EdgeUse>) -> impl Iterator<Item = ([u32; 2], &[EdgeUse])> {
-    edges_of(uses, 0..uses.rows())
-}
-
 /// `values` cut at the ascending positions `cuts` (the first cut at 0), so that the parts can
 /// be processed in parallel.
 fn cut<T>(values: &mut [T], cuts: impl IntoIterator<Item = usize>) -> Vec<&mut [T]> {
@@ -359,16 +378,57 @@ fn vertex_faces(nv: usize, faces: &[[u32; 3]]) -> Csr<u32> {
     Csr::grouped(nv, || vertex_face_pairs(faces), |_| {})
 }
 
-/// [`Topology::vertex_neighbors`]: the 1-ring of each vertex, ascending. Edges in ascending
-/// order put each vertex's 1-ring in ascending order: first the smaller neighbours (edges met
-/// at their own vertex), then the larger ones.
-fn vertex_neighbors(nv: usize, faces: &[[u32; 3]]) -> Csr<u32> {
-    let uses = edge_uses(nv, faces);
-    Csr::grouped(
-        nv,
-        || edges(&uses).flat_map(|([lo, hi], _)| [(lo, hi), (hi, lo)]),
-        |_| {},
-    )
+/// Vertices handed to one rayon task when reading the 1-rings.
+const RING_CHUNK: usize = 4096;
+
+/// [`Topology::vertex_neighbors`]: the 1-ring of each vertex, ascending: the other corners of
+/// its faces (`incidence`, [`vertex_faces`]), each once. In a triangle every two distinct
+/// corners share an edge, so these are the vertices sharing an edge with it (edges with a
+/// repeated vertex left out). Rows are independent, read in parallel over chunks of vertices.
+fn vertex_neighbors(faces: &[[u32; 3]], incidence: &Csr<u32>) -> Csr<u32> {
+    let nv = incidence.rows();
+    let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..nv.div_ceil(RING_CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let range = c * RING_CHUNK..((c + 1) * RING_CHUNK).min(nv);
+            let mut lens = Vec::with_capacity(range.len());
+            let mut items = Vec::with_capacity(range.len() * 7);
+            for v in range {
+                let start = items.len();
+                for &f in incidence.row(v) {
+                    if let Some(face) = faces.get(f as usize) {
+                        items.extend(face.iter().copied().filter(|&u| u as usize != v));
+                    }
+                }
+                let row = &mut items[start..];
+                row.sort_unstable();
+                let mut k = 0;
+                for i in 0..row.len() {
+                    if i == 0 || row[i] != row[k - 1] {
+                        row[k] = row[i];
+                        k += 1;
+                    }
+                }
+                items.truncate(start + k);
+                lens.push(k as u32);
+            }
+            (lens, items)
+        })
+        .collect();
+    let mut offsets = Vec::with_capacity(nv + 1);
+    offsets.push(0u32);
+    let mut total = 0u32;
+    for (lens, _) in &chunks {
+        for &l in lens {
+            total += l;
+            offsets.push(total);
+        }
+    }
+    let mut items = Vec::with_capacity(total as usize);
+    for (_, part) in &chunks {
+        items.extend_from_slice(part);
+    }
+    Csr { offsets, items }
 }
 
 /// Calls `visit` with every neighbour of face `f` across its edges, in the order of the rows
@@ -612,12 +672,13 @@ impl Topology {
         let face_neighbors = face_neighbors(&uses, &opposite, faces);
         drop((uses, opposite));
         let (face_component, components) = face_components(&face_neighbors);
+        let incidence = Arc::new(OnceLock::new());
         stats.components = components;
         stats.isolated_vertices = isolated;
         Topology {
             face_neighbors,
-            vertex_faces: LazyCsr::new(shared.clone(), nv, vertex_faces),
-            vertex_neighbors: LazyCsr::new(shared, nv, vertex_neighbors),
+            vertex_faces: LazyCsr::new(shared.clone(), nv, VertexRows::Faces, incidence.clone()),
+            vertex_neighbors: LazyCsr::new(shared, nv, VertexRows::Neighbors, incidence),
             face_component,
             stats,
         }

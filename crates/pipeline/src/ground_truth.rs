@@ -101,7 +101,7 @@ pub fn ground_truth_once(
     map: &MapParams,
     progress: &dyn Progress,
 ) -> Result<(SaliencyMap, GtTimings)> {
-    let kernel = PreparedDiffusion::new(&prepared.mesh, &prepared.topology, diffusion);
+    let kernel = PreparedDiffusion::for_one_map(&prepared.mesh, &prepared.topology, diffusion);
     ground_truth(prepared, &kernel, face_hits, map, progress)
 }
 

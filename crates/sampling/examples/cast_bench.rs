@@ -3,10 +3,13 @@
 //!
 //! ```text
 //! cargo run --release -p meshgaze-sampling --example cast_bench -- \
-//!     MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--dump DIR]
+//!     MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--builds] [--dump DIR]
 //! ```
 //!
-//! The thread count is rayon's (`RAYON_NUM_THREADS`). `--compare` also times the previous
+//! The thread count is rayon's (`RAYON_NUM_THREADS`). `--builds` alternates the default BVH
+//! build ([`Caster::BUILD`]) with obvhs' `fast_build` preset (the build before it), `--reps`
+//! rounds of a build and a cast each, so that a faster build is seen not to cost casting
+//! speed. `--compare` also times the previous
 //! caster (one ray at a time through an obvhs CWBVH, samples in recording order, as the
 //! sampling stage used to run) and checks that both give every ray the same face. `--dump`
 //! writes every VCS ray and its closest hit as `.npy` files into DIR, for casting the same rays
@@ -34,14 +37,15 @@ struct Args {
     scene: String,
     reps: usize,
     compare: bool,
+    builds: bool,
     dump: Option<std::path::PathBuf>,
 }
 
 fn parse_args() -> Result<Args, Box<dyn Error>> {
     let usage =
-        "usage: cast_bench MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--dump DIR]";
+        "usage: cast_bench MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--builds] [--dump DIR]";
     let mut positional = Vec::new();
-    let (mut reps, mut compare, mut dump) = (5, false, None);
+    let (mut reps, mut compare, mut builds, mut dump) = (5, false, false, None);
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -53,6 +57,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
                     .map_err(|e| format!("--reps: {e}"))?;
             }
             "--compare" => compare = true,
+            "--builds" => builds = true,
             "--dump" => dump = Some(it.next().ok_or(usage)?.into()),
             _ => positional.push(a),
         }
@@ -64,6 +69,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         scene,
         reps: reps.max(1),
         compare,
+        builds,
         dump,
     })
 }
@@ -99,6 +105,42 @@ fn old_sampling(
             kept
         })
         .sum()
+}
+
+/// Alternates the default build and obvhs' `fast_build` preset, `reps` rounds of a build and a
+/// cast each; prints each round and checks that both give the same hits.
+fn compare_builds(
+    prepared: &PreparedMesh,
+    rays: &[SampleRay],
+    params: &SamplingParams,
+    subjects: usize,
+    reps: usize,
+) {
+    let builds = [
+        ("default", Caster::BUILD),
+        ("obvhs fast_build", obvhs::BvhBuildParams::fast_build()),
+    ];
+    let mut first = None;
+    for round in 1..=reps {
+        for (name, build) in builds {
+            let t = Instant::now();
+            let caster = Caster::with_build_params(&prepared.mesh, build);
+            let build_s = t.elapsed().as_secs_f64();
+            let (t, cpu) = (Instant::now(), process_cpu_secs());
+            let (hits, counts) =
+                sample_recording(&prepared.mesh, &caster, subjects, rays, params, &|_| {});
+            let (wall, cpu) = (t.elapsed().as_secs_f64(), process_cpu_secs() - cpu);
+            println!(
+                "round {round}, {name}: build {build_s:.3} s, cast {:.2} M rays/s ({:.2} per CPU second)",
+                counts.rays_cast as f64 / wall / 1e6,
+                counts.rays_cast as f64 / cpu / 1e6,
+            );
+            match &first {
+                None => first = Some(hits),
+                Some(f) => assert!(*f == hits, "{name}: the hits differ"),
+            }
+        }
+    }
 }
 
 fn main() -> Result<(), Box<dyn Error>> {
@@ -151,6 +193,10 @@ fn main() -> Result<(), Box<dyn Error>> {
             cpu_rates.iter().copied().fold(f64::INFINITY, f64::min) / 1e6,
             cpu_rates.iter().copied().fold(0.0, f64::max) / 1e6,
         );
+    }
+
+    if args.builds {
+        compare_builds(&prepared, &rays, &params, subjects, args.reps);
     }
 
     if let Some(dir) = &args.dump {

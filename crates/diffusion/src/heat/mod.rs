@@ -95,7 +95,8 @@ pub(crate) enum Integrator {
 /// 1.1 % of its peak).
 ///
 /// The phases [`diffuse_with_options`] reports: support, operators, kernel masses and
-/// analysis, factorisation, solves, face values.
+/// analysis, factorisation, solves, face values (when the operators are made, they and the
+/// kernel masses and analysis run beside each other and end together).
 pub(crate) const PHASES: u64 = 6;
 
 /// Each face's S_raw goes to its three vertices (1/3 each), diffuses for t = sigma^2 / 2 with
@@ -237,7 +238,8 @@ impl<'a> HeatKernel<'a> {
         } else {
             None
         };
-        // === Kernel masses (once per mesh), beside the ordering and the symbolic analysis
+        // === Kernel masses (once per mesh), beside the operator, the ordering and the symbolic
+        // analysis
         let fresh;
         let (operator, z) = match cached {
             Some(operator) => {
@@ -249,13 +251,30 @@ impl<'a> HeatKernel<'a> {
                 (operator, z)
             }
             None => {
-                let laplacian =
-                    CotanLaplacian::assemble(mesh, &topology.face_component, region.as_deref());
-                clock.lap("cotan Laplacian, lumped mass");
+                // The kernel masses depend on neither the operator nor its analysis: they run
+                // beside both, whose critical path is mostly sequential (faer's symbolic
+                // analysis, the top levels of the ordering). The vertex rows of the topology
+                // that the map stage reads next (Eqs. 10-11; built once, on first use) are
+                // built on that side too, where a thread would otherwise wait.
+                let (z, (laplacian, analysed)) = rayon::join(
+                    || {
+                        let z = self.kernel_masses();
+                        let _ = (&*topology.vertex_faces, &*topology.vertex_neighbors);
+                        z
+                    },
+                    || {
+                        let laplacian = CotanLaplacian::assemble(
+                            mesh,
+                            &topology.face_component,
+                            region.as_deref(),
+                        );
+                        let analysed = analyse(mesh, &laplacian, tau);
+                        (laplacian, analysed)
+                    },
+                );
+                // One phase of the stopwatch for the two of the progress report.
+                clock.lap("kernel masses | cotan Laplacian, ordering, symbolic analysis");
                 progress(2, PHASES);
-                let (z, analysed) =
-                    rayon::join(|| self.kernel_masses(), || analyse(mesh, &laplacian, tau));
-                clock.lap("kernel masses | ordering, symbolic analysis");
                 progress(3, PHASES);
                 // === Numeric factorisation: the whole mesh's is kept for the next maps.
                 let made = Operator {

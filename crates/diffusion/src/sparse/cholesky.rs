@@ -49,9 +49,12 @@ pub(crate) struct Cholesky {
     tree: Tree,
 }
 
-/// The symbolic factorisation of a matrix in a given order, and the matrix in that order.
+/// The symbolic factorisation of a matrix in a given order, its supernodal elimination tree
+/// (`None` for a simplicial analysis, which is not factorised here) and the matrix in that
+/// order.
 pub(crate) struct Analysis {
     symbolic: SymbolicCholesky<u32>,
+    tree: Option<Tree>,
     permuted: LowerCsc,
 }
 
@@ -67,15 +70,31 @@ impl Analysis {
             supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
             ..Default::default()
         };
-        let symbolic = factorize_symbolic_cholesky(
-            pattern,
-            Side::Lower,
-            SymmetricOrdering::Custom(PermRef::new_checked(order, &inverse, n)),
-            params,
-        )
-        .ok()?;
-        let permuted = permuted_lower(matrix, &inverse);
-        Some(Analysis { symbolic, permuted })
+        // faer's analysis is sequential: the matrix is permuted beside it, and the elimination
+        // tree built as soon as it is done.
+        let (analysed, permuted) = rayon::join(
+            || {
+                let symbolic = factorize_symbolic_cholesky(
+                    pattern,
+                    Side::Lower,
+                    SymmetricOrdering::Custom(PermRef::new_checked(order, &inverse, n)),
+                    params,
+                )
+                .ok()?;
+                let tree = match symbolic.raw() {
+                    SymbolicCholeskyRaw::Supernodal(supernodal) => Some(Tree::of(supernodal)),
+                    SymbolicCholeskyRaw::Simplicial(_) => None,
+                };
+                Some((symbolic, tree))
+            },
+            || permuted_lower(matrix, &inverse),
+        );
+        let (symbolic, tree) = analysed?;
+        Some(Analysis {
+            symbolic,
+            permuted,
+            tree,
+        })
     }
 
     /// The numeric factorisation; `None` on a non-positive pivot or when memory runs out.
@@ -86,10 +105,11 @@ impl Analysis {
     /// [`Analysis::factorize`] with the supernodes of at least `wide` columns updated in
     /// parallel.
     fn factorize_with(self, wide: usize) -> Option<Cholesky> {
-        let SymbolicCholeskyRaw::Supernodal(supernodal) = self.symbolic.raw() else {
+        let (SymbolicCholeskyRaw::Supernodal(supernodal), Some(tree)) =
+            (self.symbolic.raw(), self.tree)
+        else {
             return None;
         };
-        let tree = Tree::of(supernodal);
         let values = factorize_numeric(supernodal, &self.permuted, &tree, wide)?;
         Some(Cholesky {
             symbolic: self.symbolic,
