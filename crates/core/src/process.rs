@@ -32,14 +32,10 @@ pub fn process_cpu_secs() -> f64 {
 
 /// Drops `value` on a thread of its own, so that returning a large structure's memory (page
 /// by page, to the system) does not hold up the caller; a process that exits first leaves that
-/// to the system. Falls back to dropping it here if no thread can be started.
+/// to the system. If no thread can be started, the closure, and `value` with it, is dropped
+/// here.
 pub fn drop_later<T: Send + 'static>(value: T) {
-    let mut slot = Some(value);
-    let spawned = std::thread::Builder::new().name("drop".into()).spawn({
-        let value = slot.take();
-        move || drop(value)
-    });
-    if spawned.is_err() {
-        drop(slot);
-    }
+    let _ = std::thread::Builder::new()
+        .name("drop".into())
+        .spawn(move || drop(value));
 }

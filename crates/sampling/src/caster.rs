@@ -65,8 +65,8 @@ impl Caster {
 
     /// The BVH build of [`Caster::new`]: PLOC with the shortest search and no reinsertion,
     /// leaves of up to 8 triangles collapsed by the SAH. Against obvhs' `fast_build` preset it
-    /// builds in about half the time for the same casting speed (docs/performance.md, "BVH");
-    /// hits do not depend on the build.
+    /// builds in about three quarters of the time for about the same casting speed
+    /// (docs/performance.md, "BVH"); hits do not depend on the build.
     pub const BUILD: BvhBuildParams = BvhBuildParams {
         ploc_search_distance: obvhs::ploc::PlocSearchDistance::Minimum,
         search_depth_threshold: 0,

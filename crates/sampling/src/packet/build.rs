@@ -119,9 +119,10 @@ impl PacketBvh {
             }
         }
         out.root = if top.nodes.is_empty() { refs[0] } else { 0 };
+        let top_len = top.nodes.len();
         let mut nodes = top.nodes;
         nodes.resize(node_base as usize, Node::default());
-        let (_, mut rest) = nodes.split_at_mut(bases.first().map_or(0, |b| b.0 as usize));
+        let (_, mut rest) = nodes.split_at_mut(top_len);
         let mut parts = Vec::with_capacity(flats.len());
         for f in &flats {
             let (part, r) = std::mem::take(&mut rest).split_at_mut(f.nodes.len());

@@ -20,9 +20,10 @@
 //! shared by faces hits one of them. Node boxes are padded so that rounding in the box tests
 //! never culls a triangle hit.
 //!
-//! The visiting order, and so the choice between faces at exactly the same distance, is a
-//! function of the tree and the bundle alone: the AVX2 and plain builds of each kernel
-//! ([`meshgaze_core::lanes`]) visit the same nodes in the same order and return the same hits.
+//! Between faces at exactly the same distance the tie rule of [`ray_triangle`] chooses (a front
+//! face, then the smaller id), and nothing at or before a ray's closest hit is culled, so a
+//! ray's hit does not depend on the tree, the visiting order or the kernels' lane width
+//! ([`meshgaze_core::lanes`]).
 
 mod build;
 mod bundle;
@@ -133,8 +134,9 @@ impl PacketBvh {
         });
     }
 
-    /// As [`PacketBvh::cast_packet`], tracing every ray on its own from the root: for single
-    /// rays and small bundles, and the reference for the packet descent in tests.
+    /// As [`PacketBvh::cast_packet_within`] with no limit, tracing every ray on its own from the
+    /// root: for single rays and small bundles, and the reference for the packet descent in
+    /// tests.
     pub(crate) fn cast_each(&self, origin: DVec3, dirs: &[DVec3], out: &mut [(u32, f32)]) {
         self.cast_each_within(origin, dirs, f32::INFINITY, out);
     }

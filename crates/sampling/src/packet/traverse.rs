@@ -9,7 +9,7 @@ use super::ray_triangle::{tri_run, LaneRay};
 use super::PacketBvh;
 
 impl PacketBvh {
-    /// The packet descent of [`PacketBvh::cast_packet`]: each node visited carries the mask of
+    /// The packet descent of [`PacketBvh::cast_packet_within`]: each node visited carries the mask of
     /// the bundle's rays still in it; leaves, and nodes shared by fewer than `packet_min` rays,
     /// are finished ray by ray.
     #[inline(always)]
