@@ -1,12 +1,12 @@
 //! The live server: sources (UDP, WebSocket, LSL) decode messages on their own threads and
-//! queue them to one casting thread, which owns the [`Session`]: samples are cast in arrival
-//! order, one at a time, and commands (status, snapshot, stop) run between two samples, so a
-//! snapshot holds every sample accepted before it.
+//! queue them to one casting thread, which owns the [`Session`]: samples are taken in arrival
+//! order, those queued together cast as one batch, and commands (status, snapshot, stop) run
+//! between two batches, so a snapshot holds every sample accepted before it.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, RecvTimeoutError};
+use std::sync::mpsc::{self, RecvTimeoutError, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use meshgaze_sampling::SamplingParams;
 
+use crate::protocol::WireSample;
 use crate::publish::{Published, PUBLISH_EVERY};
 use crate::session::{Routes, Session, Status};
 use crate::snapshot::{SnapshotWriter, Snapshots};
@@ -91,12 +92,17 @@ pub fn start(config: Config) -> Result<Running> {
         .spawn(move || {
             let mut last_snapshot = Instant::now();
             let mut last_publish = Instant::now();
+            // An event taken from the queue while gathering a batch, handled next.
+            let mut next = None;
             loop {
-                match rx.recv_timeout(PUBLISH_EVERY) {
+                match next
+                    .take()
+                    .unwrap_or_else(|| rx.recv_timeout(PUBLISH_EVERY))
+                {
                     Ok(Event::Samples(samples, received)) => {
-                        for s in &samples {
-                            session.accept(s, received);
-                        }
+                        let mut batch = vec![(samples, received)];
+                        next = gather(&rx, &mut batch);
+                        session.accept_all(&batch);
                     }
                     Ok(Event::Malformed(why, source)) => session.reject(&why, source),
                     Ok(Event::Status(reply)) => {
@@ -136,6 +142,32 @@ pub fn start(config: Config) -> Result<Running> {
         stop,
         sources,
     })
+}
+
+/// Most samples cast as one batch: what has queued up by the time a batch starts joins it (up
+/// to this many), so that under load the samples of many participants are cast in a spatial
+/// order; a lone sample is cast at once.
+const MAX_BATCH: usize = 512;
+
+/// Appends the sample messages already queued to `batch`, up to [`MAX_BATCH`] samples; returns
+/// the first other event met (a command, or the queue's end), to be handled after the batch.
+fn gather(
+    rx: &mpsc::Receiver<Event>,
+    batch: &mut Vec<(Vec<WireSample>, Instant)>,
+) -> Option<Result<Event, RecvTimeoutError>> {
+    let mut n: usize = batch.iter().map(|(s, _)| s.len()).sum();
+    while n < MAX_BATCH {
+        match rx.try_recv() {
+            Ok(Event::Samples(s, received)) => {
+                n += s.len();
+                batch.push((s, received));
+            }
+            Ok(other) => return Some(Ok(other)),
+            Err(TryRecvError::Empty) => return None,
+            Err(TryRecvError::Disconnected) => return Some(Err(RecvTimeoutError::Disconnected)),
+        }
+    }
+    None
 }
 
 impl Running {

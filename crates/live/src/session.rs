@@ -11,7 +11,8 @@ use std::time::{Duration, Instant};
 use meshgaze_gaze::{GazeSample, MeshRay, Recording, Scene};
 use meshgaze_mesh::{io::LoadOptions, PreparedMesh};
 use meshgaze_sampling::{
-    acquisition_summary, AlignmentReport, Caster, RunningHits, SamplingParams, SamplingSummary,
+    acquisition_summary, AlignmentReport, Caster, RayCounts, RunningHits, SamplingParams,
+    SamplingSummary, SpatialOrder,
 };
 use serde::Serialize;
 
@@ -67,6 +68,8 @@ pub struct Part {
     pub rays: Vec<MeshRay>,
     /// The mesh's AABB diagonal (for the scene's `mesh_size`), computed once.
     diagonal: f64,
+    /// The order in which a batch of this part's samples is cast.
+    spatial: SpatialOrder,
     /// (arrival, rays cast, rays hit) of the samples of the last [`MISS_WINDOW`].
     window: VecDeque<(Instant, u64, u64)>,
 }
@@ -76,6 +79,7 @@ impl Part {
         let running = RunningHits::new(&mesh.prepared.mesh, params);
         Part {
             diagonal: mesh.prepared.mesh.aabb_diagonal() as f64,
+            spatial: SpatialOrder::new(&mesh.prepared.mesh),
             recording: Recording {
                 stimuli: stimulus.iter().cloned().collect(),
                 ..Recording::default()
@@ -89,8 +93,9 @@ impl Part {
         }
     }
 
-    /// Appends one sample and casts it as `meshgaze sample` would at this place in a file.
-    fn add(&mut self, w: &WireSample, params: &SamplingParams, now: Instant) {
+    /// Appends one sample, numbered as `meshgaze sample` would number it at this place in a
+    /// file; returns its gaze ray, to be cast by [`Part::cast`] (none for an invalid sample).
+    fn number(&mut self, w: &WireSample) -> Option<MeshRay> {
         let (subject, index) = self.numbers.next(&mut self.recording.subjects, &w.subject);
         let sample = w.gaze_sample(subject, index, self.stimulus.as_ref().map(|_| 0));
         // The ray through the one code path `sample` uses: a one-sample recording of this
@@ -103,15 +108,37 @@ impl Part {
             }],
             stimuli: Vec::new(),
         };
-        let m = &self.mesh;
         self.recording.samples.push(sample);
-        if let Some(mut ray) = one.mesh_rays(&m.scene, self.diagonal).pop() {
-            ray.subject = subject;
-            ray.index = index;
-            let c = self.running.add(&m.caster, &ray, params);
-            self.rays.push(ray);
-            self.window.push_back((now, c.rays_cast, c.rays_hit));
+        let mut ray = one.mesh_rays(&self.mesh.scene, self.diagonal).pop()?;
+        ray.subject = subject;
+        ray.index = index;
+        self.rays.push(ray);
+        Some(ray)
+    }
+
+    /// Casts numbered samples into the running hits, in [`SpatialOrder`] (the sums do not
+    /// depend on the order); calls `done(k, counts)` for `rays[k]` as soon as it is cast.
+    fn cast(
+        &mut self,
+        rays: &[MeshRay],
+        params: &SamplingParams,
+        mut done: impl FnMut(usize, RayCounts),
+    ) {
+        let caster = &self.mesh.caster;
+        let order: Vec<u32> = if rays.len() > 1 {
+            self.spatial.order(caster, rays)
+        } else {
+            (0..rays.len() as u32).collect()
+        };
+        for k in order {
+            let k = k as usize;
+            done(k, self.running.add(caster, &rays[k], params));
         }
+    }
+
+    /// Counts a cast sample received at `now` in the rolling miss rate.
+    fn note(&mut self, now: Instant, c: RayCounts) {
+        self.window.push_back((now, c.rays_cast, c.rays_hit));
         while self
             .window
             .front()
@@ -360,29 +387,63 @@ impl Session {
         }
     }
 
-    /// Takes one sample received at `received`: routed to its stimulus's part, cast, counted.
-    pub fn accept(&mut self, w: &WireSample, received: Instant) {
+    /// Takes the samples of `batch` (messages in arrival order, each with the time it was
+    /// received): each routed to its stimulus's part, numbered and recorded in arrival order,
+    /// then cast part by part in [`SpatialOrder`], so that a batch of many participants'
+    /// samples reuses what the cache holds; the hits are those of casting them one by one.
+    pub fn accept_all(&mut self, batch: &[(Vec<WireSample>, Instant)]) {
+        // === Route, number and record, in arrival order
+        // Per part: its rays and, for each, when its sample was received.
+        let mut pending: Vec<(Vec<MeshRay>, Vec<Instant>)> = Vec::new();
+        for (samples, received) in batch {
+            for w in samples {
+                let Some(at) = self.part_of(w) else {
+                    continue;
+                };
+                let ray = self.parts[at].number(w);
+                self.record(w);
+                self.status.accepted += 1;
+                match ray {
+                    Some(ray) => {
+                        pending.resize_with(pending.len().max(at + 1), Default::default);
+                        pending[at].0.push(ray);
+                        pending[at].1.push(*received);
+                    }
+                    None => self.latencies.add(received.elapsed().as_secs_f64() * 1e6),
+                }
+            }
+        }
+        // === Cast, part by part
+        for (at, (rays, received)) in pending.into_iter().enumerate() {
+            let mut counts = vec![RayCounts::default(); rays.len()];
+            let latencies = &mut self.latencies;
+            self.parts[at].cast(&rays, &self.params, |k, c| {
+                latencies.add(received[k].elapsed().as_secs_f64() * 1e6);
+                counts[k] = c;
+            });
+            for (&t, c) in received.iter().zip(counts) {
+                self.parts[at].note(t, c);
+            }
+        }
+    }
+
+    /// The part of `w`'s stimulus (made on its first sample), counting its sequence number;
+    /// none for a sample without a mesh.
+    fn part_of(&mut self, w: &WireSample) -> Option<usize> {
         let Some(mesh) = self.routes.route(w.stimulus.as_deref()).cloned() else {
             self.status.unrouted += 1;
-            return;
+            return None;
         };
         self.count_sequence(w);
-        let at = match self
+        let found = self
             .parts
             .iter()
-            .position(|p| p.stimulus == w.stimulus && Arc::ptr_eq(&p.mesh, &mesh))
-        {
-            Some(i) => i,
-            None => {
-                let part = Part::new(w.stimulus.clone(), mesh, &self.params);
-                self.parts.push(part);
-                self.parts.len() - 1
-            }
-        };
-        self.parts[at].add(w, &self.params, received);
-        self.record(w);
-        self.status.accepted += 1;
-        self.latencies.add(received.elapsed().as_secs_f64() * 1e6);
+            .position(|p| p.stimulus == w.stimulus && Arc::ptr_eq(&p.mesh, &mesh));
+        Some(found.unwrap_or_else(|| {
+            self.parts
+                .push(Part::new(w.stimulus.clone(), mesh, &self.params));
+            self.parts.len() - 1
+        }))
     }
 
     /// Counts a dropped message.
@@ -441,6 +502,84 @@ impl Session {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use meshgaze_gaze::SampleGaze;
+
+    /// A session over an icosphere at the origin, without a scene.
+    fn sphere_session() -> Session {
+        let prepared = PreparedMesh::procedural(meshgaze_mesh::procedural::icosphere(0.5, 4));
+        let caster = Caster::new(&prepared.mesh);
+        let mesh = Arc::new(StimulusMesh {
+            mesh_path: PathBuf::from("icosphere"),
+            load: LoadOptions::default(),
+            prepared,
+            caster,
+            scene: Scene::default(),
+            scene_path: None,
+        });
+        let routes = Routes {
+            default: Some(mesh),
+            stimuli: BTreeMap::new(),
+            any_stimulus_to_default: true,
+        };
+        Session::new(SamplingParams::default(), routes)
+    }
+
+    /// `subjects` observers around the sphere, `ticks` samples each, interleaved as a live
+    /// session receives them (every subject's sample of a tick, then the next tick); every
+    /// seventh sample is flagged invalid.
+    fn interleaved(subjects: usize, ticks: usize) -> Vec<WireSample> {
+        let mut out = Vec::new();
+        for tick in 0..ticks {
+            for k in 0..subjects {
+                let a = k as f64 * 2.4 + tick as f64 * 0.01;
+                let origin = glam::DVec3::new(2.0 * a.cos(), 0.3 * (k % 3) as f64, 2.0 * a.sin());
+                let aim = glam::DVec3::new(0.2 * (a * 3.0).sin(), 0.1 * (k as f64).cos(), 0.0);
+                out.push(WireSample {
+                    subject: format!("P{k:02}"),
+                    stimulus: None,
+                    sequence: Some(tick as u32),
+                    t: tick as f64 / 90.0,
+                    valid: (tick * subjects + k) % 7 != 3,
+                    gaze: SampleGaze::World(meshgaze_gaze::Ray {
+                        origin,
+                        direction: (aim - origin).normalize(),
+                    }),
+                    model_yaw_deg: None,
+                });
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_batch_gives_the_hits_of_its_samples_one_by_one() {
+        let samples = interleaved(12, 25);
+        let now = Instant::now();
+        let mut one_by_one = sphere_session();
+        for w in &samples {
+            one_by_one.accept_all(&[(vec![w.clone()], now)]);
+        }
+        let mut batched = sphere_session();
+        // Messages of several samples, all queued at once.
+        let messages: Vec<(Vec<WireSample>, Instant)> =
+            samples.chunks(5).map(|c| (c.to_vec(), now)).collect();
+        batched.accept_all(&messages);
+        let (a, b) = (&one_by_one.parts[0], &batched.parts[0]);
+        assert!(a.running.counts.rays_kept > 10_000, "the sphere is hit");
+        assert!(a.running.hits == b.running.hits);
+        assert_eq!(a.running.counts, b.running.counts);
+        assert_eq!(a.rays, b.rays);
+        assert_eq!(a.recording.samples, b.recording.samples);
+        assert_eq!(a.recording.subjects, b.recording.subjects);
+        assert_eq!(a.window, b.window);
+        assert_eq!(one_by_one.all.samples, batched.all.samples);
+        assert_eq!(one_by_one.status.accepted, samples.len() as u64);
+        assert_eq!(batched.status.accepted, samples.len() as u64);
+        assert_eq!(batched.latencies.count, samples.len() as u64);
+        // The batch is cast in another order than it arrived in.
+        let arrival: Vec<u32> = (0..b.rays.len() as u32).collect();
+        assert_ne!(b.spatial.order(&b.mesh.caster, &b.rays), arrival);
+    }
 
     #[test]
     fn latency_quantiles_come_from_the_bins() {

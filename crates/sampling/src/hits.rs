@@ -155,8 +155,10 @@ fn cast_buckets(
     key: &(dyn Fn(usize, &SampleRay) -> u32 + Sync),
 ) -> (Vec<(FaceBuckets, RayCounts)>, usize) {
     let nf = mesh.faces.len();
-    let (normals, order) =
-        rayon::join(|| mesh.face_normals(), || spatial_order(mesh, caster, rays));
+    let (normals, order) = rayon::join(
+        || mesh.face_normals(),
+        || SpatialOrder::new(mesh).order(caster, rays),
+    );
     // Kept hits are bucketed by face range so that the ranges can be summed in parallel; the
     // counts do not depend on how the work is split.
     // At most this many face ranges, whatever the thread count.
@@ -395,31 +397,50 @@ where
     (hits, total)
 }
 
-/// Positions in `rays` ordered so that samples looking at the same part of the mesh follow each
-/// other (a Morton curve over where each gaze ray hits, or ends up near the mesh if it misses):
+/// Orders samples so that those looking at the same part of the mesh follow each other (a
+/// Morton curve over where each gaze ray hits, or ends up near the mesh if it misses):
 /// consecutive bundles then reuse the BVH nodes and triangles already in cache. Only the order
-/// of work changes; every sample's hits are the same.
-fn spatial_order(mesh: &Mesh, caster: &Caster, rays: &[SampleRay]) -> Vec<u32> {
-    let (lo, hi) = mesh.aabb();
-    let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
-    let centre = (lo + hi) * 0.5;
-    let scale = (hi - lo).max_element().max(f64::MIN_POSITIVE);
-    let mut keyed: Vec<(u64, u32)> = rays
-        .par_iter()
-        .enumerate()
-        .map(|(i, s)| {
-            let (o, d) = (s.ray.origin, s.ray.direction);
-            let p = match caster.closest_hit(o, d) {
-                Some(h) => o + d * h.t as f64,
-                None => o + d * (centre - o).length(),
-            };
-            let q = ((p - lo) / scale).clamp(DVec3::ZERO, DVec3::ONE)
-                * ((1u64 << MORTON_BITS) - 1) as f64;
-            (morton3(q.x as u64, q.y as u64, q.z as u64), i as u32)
-        })
-        .collect();
-    keyed.par_sort_unstable();
-    keyed.into_iter().map(|(_, i)| i).collect()
+/// of work changes; every sample's hits are the same. Made once per mesh (its bounds).
+#[derive(Debug, Clone, Copy)]
+pub struct SpatialOrder {
+    lo: DVec3,
+    centre: DVec3,
+    scale: f64,
+}
+
+impl SpatialOrder {
+    pub fn new(mesh: &Mesh) -> SpatialOrder {
+        let (lo, hi) = mesh.aabb();
+        let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
+        SpatialOrder {
+            lo,
+            centre: (lo + hi) * 0.5,
+            scale: (hi - lo).max_element().max(f64::MIN_POSITIVE),
+        }
+    }
+
+    /// Positions in `rays` in curve order (ties by position).
+    pub fn order(&self, caster: &Caster, rays: &[SampleRay]) -> Vec<u32> {
+        let mut keyed: Vec<(u64, u32)> = rays
+            .par_iter()
+            .enumerate()
+            .map(|(i, s)| (self.key(caster, s), i as u32))
+            .collect();
+        keyed.par_sort_unstable();
+        keyed.into_iter().map(|(_, i)| i).collect()
+    }
+
+    /// The Morton code of where the gaze ray of `s` hits, or passes the mesh's centre.
+    fn key(&self, caster: &Caster, s: &SampleRay) -> u64 {
+        let (o, d) = (s.ray.origin, s.ray.direction);
+        let p = match caster.closest_hit(o, d) {
+            Some(h) => o + d * h.t as f64,
+            None => o + d * (self.centre - o).length(),
+        };
+        let q = ((p - self.lo) / self.scale).clamp(DVec3::ZERO, DVec3::ONE)
+            * ((1u64 << MORTON_BITS) - 1) as f64;
+        morton3(q.x as u64, q.y as u64, q.z as u64)
+    }
 }
 
 /// Bits per coordinate of a 3-D Morton code in a `u64`.

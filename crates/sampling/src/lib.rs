@@ -21,7 +21,7 @@ pub use caster::{Caster, Hit};
 pub use hits::{
     acquire, acquire_weighted, acquisition_summary, cast_sample, sample_recording,
     sample_recording_weighted, BundleScratch, FaceHits, RayCounts, RunningHits, SampleRay,
-    SamplingSummary,
+    SamplingSummary, SpatialOrder,
 };
 pub use params::{SamplingParams, Spread, Strategy};
 pub use visibility::{
