@@ -142,14 +142,17 @@ pub fn visible_faces(
     }
     order.extend((0..visible.len() as u32).filter(|&f| !listed[f as usize]));
     for &eye in eyes {
+        // Only the faces not yet visible are looked at again: most are, from the first eyes
+        // on (the order of the others is kept).
+        order = order
+            .into_par_iter()
+            .filter(|&f| !visible[f as usize])
+            .collect();
         let candidates: Vec<u32> = order
             .par_iter()
             .copied()
             .filter(|&f| {
                 let f = f as usize;
-                if visible[f] {
-                    return false;
-                }
                 let d = (centroids[f].as_dvec3() - eye).normalize_or_zero();
                 keep_hit(
                     normals[f].as_dvec3(),
