@@ -4,7 +4,10 @@
 //!
 //! The search (`FaceDijkstra`) keeps what a step across each edge needs precomputed per
 //! neighbour entry (`Link`: the unfolding as a plane motion between the two faces' frames, in
-//! single precision), and each face is settled once.
+//! single precision), and each face is settled once. It walks the faces in a layout of their
+//! own (along a Morton curve), so that a search's working set is compact in memory, and asks
+//! for a face's links as soon as it is queued; faces still come out by their mesh index, in the
+//! order of their mesh index among equal distances.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -14,12 +17,26 @@ use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
 /// Per-face geometry the searches need, computed once per mesh.
+///
+/// The searches walk the faces in their own layout: faces renumbered along a Morton curve
+/// through their centroids ([`FaceGraph::order`]), so that a search's faces, and their links,
+/// lie close together in memory whatever the mesh file's face order. Searches still report
+/// faces by their index in the mesh and break ties in distance by it.
 pub(crate) struct FaceGraph<'a> {
     pub(crate) mesh: &'a Mesh,
     pub(crate) topology: &'a Topology,
     pub(crate) centroids: Vec<DVec3>,
     pub(crate) normals: Vec<DVec3>,
-    /// Per entry of `topology.face_neighbors.items`: how a search steps across that edge.
+    /// The faces in search layout: `order[i]` is the face at position `i`.
+    pub(crate) order: Vec<u32>,
+    /// Each face's position in `order`.
+    pub(crate) position: Vec<u32>,
+    /// Per position, where its entries begin in `next` and `links` (and the next position's
+    /// end them), in the order of `topology.face_neighbors`' row.
+    offsets: Vec<u32>,
+    /// Per entry, the neighbour's position.
+    next: Vec<u32>,
+    /// Per entry, how a search steps across that edge into the neighbour.
     pub(crate) links: Vec<Link>,
 }
 
@@ -33,8 +50,6 @@ const CROSSING_SLACK: f64 = 1e-6;
 /// origin.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Link {
-    /// The neighbour `g`.
-    pub(crate) face: u32,
     /// Whether both faces have a normal and the edge a length (else the step takes the graph
     /// length).
     pub(crate) planar: bool,
@@ -61,6 +76,7 @@ impl<'a> FaceGraph<'a> {
                 .get(i as usize)
                 .map_or(DVec3::ZERO, |p| p.as_dvec3())
         };
+        let order = search_layout(&centroids);
         let corners: Vec<[DVec2; 3]> = (0..mesh.faces.len())
             .into_par_iter()
             .map(|f| {
@@ -105,12 +121,28 @@ impl<'a> FaceGraph<'a> {
                 .and_then(|face| face.iter().position(|&w| w == v))
                 .unwrap_or(0)
         };
-        let (cs, ns, corners) = (&centroids, &normals, &corners);
+        let mut position = vec![0u32; order.len()];
+        for (i, &f) in order.iter().enumerate() {
+            position[f as usize] = i as u32;
+        }
+        let row = |f: usize| if f < nb.rows() { nb.row(f) } else { &[] };
+        let mut offsets = Vec::with_capacity(order.len() + 1);
+        offsets.push(0u32);
+        for &f in &order {
+            let end = offsets[offsets.len() - 1] as usize + row(f as usize).len();
+            offsets.push(end as u32);
+        }
+        let (cs, ns, corners, at) = (&centroids, &normals, &corners, &position);
         let corner_of = &corner_of;
-        let links: Vec<Link> = (0..nb.rows())
-            .into_par_iter()
-            .flat_map_iter(|f| {
-                nb.row(f).iter().map(move |n| {
+        let next: Vec<u32> = order
+            .par_iter()
+            .flat_map_iter(|&f| row(f as usize).iter().map(|n| at[n.face as usize]))
+            .collect();
+        let links: Vec<Link> = order
+            .par_iter()
+            .flat_map_iter(|&f| {
+                let f = f as usize;
+                row(f).iter().map(move |n| {
                     let g = n.face as usize;
                     let af = corners[f][corner_of(f, n.edge[0])];
                     let bf = corners[f][corner_of(f, n.edge[1])];
@@ -127,7 +159,6 @@ impl<'a> FaceGraph<'a> {
                     let shift = ag - DVec2::new(c * af.x - s * af.y, s * af.x + c * af.y);
                     let f32s = |v: DVec2| [v.x as f32, v.y as f32];
                     Link {
-                        face: n.face,
                         planar,
                         rot: [c as f32, s as f32],
                         shift: f32s(shift),
@@ -145,9 +176,114 @@ impl<'a> FaceGraph<'a> {
             topology,
             centroids,
             normals,
+            order,
+            position,
+            offsets,
+            next,
             links,
         }
     }
+
+    /// Asks the processor to start loading the links of the face at position `i`.
+    #[inline]
+    pub(crate) fn prefetch(&self, i: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let k = self.offsets[i] as usize;
+            let link = self.links[k..].as_ptr().cast::<i8>();
+            // SAFETY: a prefetch only hints the cache; it reads nothing and never faults.
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(self.next[k..].as_ptr().cast::<i8>());
+                _mm_prefetch::<_MM_HINT_T0>(link);
+                _mm_prefetch::<_MM_HINT_T0>(link.wrapping_add(64));
+                _mm_prefetch::<_MM_HINT_T0>(link.wrapping_add(128));
+            }
+        }
+    }
+
+    /// The neighbours' positions of the face at position `i`, and the links to them.
+    #[inline]
+    pub(crate) fn links_at(&self, i: usize) -> (&[u32], &[Link]) {
+        let r = self.offsets[i] as usize..self.offsets[i + 1] as usize;
+        (&self.next[r.clone()], &self.links[r])
+    }
+}
+
+/// Interleaves the bits of three 21-bit cell coordinates (a Morton code).
+pub(crate) fn morton(x: u64, y: u64, z: u64) -> u64 {
+    fn spread(mut v: u64) -> u64 {
+        v &= 0x1f_ffff;
+        v = (v | v << 32) & 0x1f_0000_0000_ffff;
+        v = (v | v << 16) & 0x1f_0000_ff00_00ff;
+        v = (v | v << 8) & 0x100f_00f0_0f00_f00f;
+        v = (v | v << 4) & 0x10c3_0c30_c30c_30c3;
+        v = (v | v << 2) & 0x1249_2492_4924_9249;
+        v
+    }
+    spread(x) | spread(y) << 1 | spread(z) << 2
+}
+
+/// An exact min-priority queue of search entries `(distance, face, position)`, ordered by
+/// distance (its bits: distances are never negative), then face: a binary heap of the entries
+/// packed into `u128` keys, which compare in one step.
+#[derive(Default)]
+pub(crate) struct SearchQueue {
+    heap: BinaryHeap<Reverse<u128>>,
+}
+
+impl SearchQueue {
+    #[inline]
+    pub(crate) fn push(&mut self, dist: f64, face: u32, position: u32) {
+        let key =
+            (u128::from(dist.to_bits()) << 64) | (u128::from(face) << 32) | u128::from(position);
+        self.heap.push(Reverse(key));
+    }
+
+    /// The smallest entry, removed.
+    #[inline]
+    pub(crate) fn pop(&mut self) -> Option<(f64, u32, u32)> {
+        let Reverse(key) = self.heap.pop()?;
+        Some((
+            f64::from_bits((key >> 64) as u64),
+            (key >> 32) as u32,
+            key as u32,
+        ))
+    }
+
+    /// Empties the queue, yielding its entries' positions.
+    pub(crate) fn drain(&mut self) -> impl Iterator<Item = u32> + '_ {
+        self.heap.drain().map(|Reverse(key)| key as u32)
+    }
+}
+
+/// The faces along a Morton curve through their centroids (on a 2^21 grid over their bounding
+/// box; ties, and faces without a finite centroid, in face order).
+fn search_layout(centroids: &[DVec3]) -> Vec<u32> {
+    let finite = || centroids.iter().filter(|c| c.is_finite());
+    let lo = finite().fold(DVec3::splat(f64::INFINITY), |m, &c| m.min(c));
+    let hi = finite().fold(DVec3::splat(f64::NEG_INFINITY), |m, &c| m.max(c));
+    let cells = ((1u64 << 21) - 1) as f64;
+    let scale = (hi - lo).max_element();
+    let scale = if scale > 0.0 && scale.is_finite() {
+        cells / scale
+    } else {
+        0.0
+    };
+    let key = |f: usize| {
+        let c = centroids[f];
+        if !c.is_finite() {
+            return u64::MAX;
+        }
+        let q = ((c - lo) * scale).clamp(DVec3::ZERO, DVec3::splat(cells));
+        morton(q.x as u64, q.y as u64, q.z as u64)
+    };
+    let mut keyed: Vec<(u64, u32)> = (0..centroids.len())
+        .into_par_iter()
+        .map(|f| (key(f), f as u32))
+        .collect();
+    keyed.par_sort_unstable();
+    keyed.into_par_iter().map(|(_, f)| f).collect()
 }
 
 /// A reusable truncated Dijkstra over the face graph that unfolds the surface as it goes.
@@ -163,37 +299,46 @@ impl<'a> FaceGraph<'a> {
 /// crossed by graph lengths only.
 pub(crate) struct FaceDijkstra<'g, 'a> {
     graph: &'g FaceGraph<'a>,
-    /// Per face: distance and virtual source.
-    node: Vec<Node>,
+    /// Per position: the distance found so far, `-inf` once settled (so that one comparison
+    /// tells both), and the virtual source.
+    dist: Vec<f64>,
+    vs: Vec<DVec2>,
     /// Faces settled by the last search, in order of distance.
     pub(crate) reached: Vec<u32>,
-    heap: BinaryHeap<Reverse<(u64, u32)>>,
+    /// Their positions and distances.
+    reached_at: Vec<u32>,
+    reached_dist: Vec<f64>,
+    queue: SearchQueue,
 }
 
 impl<'g, 'a> FaceDijkstra<'g, 'a> {
     pub(crate) fn new(graph: &'g FaceGraph<'a>) -> Self {
-        let n = graph.centroids.len();
+        let n = graph.order.len();
         FaceDijkstra {
             graph,
-            node: vec![Node::UNREACHED; n],
+            dist: vec![f64::INFINITY; n],
+            vs: vec![DVec2::ZERO; n],
             reached: Vec::new(),
-            heap: BinaryHeap::new(),
+            reached_at: Vec::new(),
+            reached_dist: Vec::new(),
+            queue: SearchQueue::default(),
         }
     }
 
-    /// Distance of `f` in the last search (infinite if not reached).
-    #[inline]
-    pub(crate) fn distance(&self, f: u32) -> f64 {
-        self.node[f as usize].dist
+    /// The faces settled by the last search with their distances, in order of distance.
+    pub(crate) fn reached_distances(&self) -> impl Iterator<Item = (u32, f64)> + '_ {
+        self.reached
+            .iter()
+            .copied()
+            .zip(self.reached_dist.iter().copied())
     }
 
     /// The candidate distance and virtual source of `link.face` reached from a settled face
     /// in state `from` across `link`'s edge.
     #[inline]
-    fn step(from: Node, link: &Link) -> (f64, DVec2) {
+    fn step(df: f64, from: DVec2, link: &Link) -> (f64, DVec2) {
         let v = |a: [f32; 2]| DVec2::new(a[0] as f64, a[1] as f64);
         let (start, edge) = (v(link.start), v(link.edge));
-        let df = from.dist;
         let fallback = || {
             // Along the line from c_g (the frame's origin) through the midpoint.
             let (to_mid, from_mid) = (link.to_mid as f64, link.from_mid as f64);
@@ -209,7 +354,7 @@ impl<'g, 'a> FaceDijkstra<'g, 'a> {
             return fallback();
         }
         let (c, s) = (link.rot[0] as f64, link.rot[1] as f64);
-        let p = from.vs;
+        let p = from;
         let vs = v(link.shift) + DVec2::new(c * p.x - s * p.y, s * p.x + c * p.y);
         // In g's plane: does the segment vs -> c_g (the origin) cross the edge? (Along and
         // across it in units of its length.)
@@ -234,68 +379,56 @@ impl<'g, 'a> FaceDijkstra<'g, 'a> {
 
     /// Distances from `source` to every face within `radius`; results in [`Self::reached`].
     pub(crate) fn run(&mut self, source: u32, radius: f64) {
-        for &f in &self.reached {
-            self.node[f as usize] = Node::UNREACHED;
-        }
-        for Reverse((_, f)) in self.heap.drain() {
-            self.node[f as usize] = Node::UNREACHED;
-        }
-        self.reached.clear();
-        let s = source as usize;
-        self.node[s] = Node {
-            dist: 0.0,
-            vs: DVec2::ZERO,
-            settled: false,
-        };
-        self.heap.push(Reverse((0f64.to_bits(), source)));
-        let offsets = &self.graph.topology.face_neighbors.offsets;
-        let links = &self.graph.links;
-        while let Some(Reverse((bits, f))) = self.heap.pop() {
-            let d = f64::from_bits(bits);
-            let from = self.node[f as usize];
-            if from.settled || d > from.dist {
-                continue; // a stale entry: f was settled at a smaller distance
+        self.clear();
+        let graph = self.graph;
+        let s = graph.position[source as usize];
+        self.dist[s as usize] = 0.0;
+        self.vs[s as usize] = DVec2::ZERO;
+        self.queue.push(0.0, source, s);
+        while let Some((d, f, i)) = self.queue.pop() {
+            let i = i as usize;
+            if d > self.dist[i] {
+                continue; // settled, or a stale entry: f was reached at a smaller distance
             }
             // Settled once and for all: the unfolded metric is not exactly monotone along a
             // path, and rounding would otherwise let a loop around a vertex lower a distance
             // again and again.
-            self.node[f as usize].settled = true;
+            self.dist[i] = f64::NEG_INFINITY;
             self.reached.push(f);
-            let r = offsets[f as usize] as usize..offsets[f as usize + 1] as usize;
-            for link in &links[r] {
-                let g = link.face as usize;
-                let to = self.node[g];
-                if to.settled || to.dist <= d {
-                    continue;
+            self.reached_at.push(i as u32);
+            self.reached_dist.push(d);
+            let from = self.vs[i];
+            let (next, links) = graph.links_at(i);
+            for (&j, link) in next.iter().zip(links) {
+                let j = j as usize;
+                let to = self.dist[j];
+                if to <= d {
+                    continue; // settled, or already as close
                 }
-                let (nd, vs) = Self::step(from, link);
-                if nd <= radius && nd < to.dist {
-                    self.node[g] = Node {
-                        dist: nd,
-                        vs,
-                        settled: false,
-                    };
-                    self.heap.push(Reverse((nd.to_bits(), link.face)));
+                let (nd, vs) = Self::step(d, from, link);
+                if nd <= radius && nd < to {
+                    self.dist[j] = nd;
+                    self.vs[j] = vs;
+                    self.queue.push(nd, graph.order[j], j as u32);
+                    // Its links are read when it is taken from the queue.
+                    graph.prefetch(j);
                 }
             }
         }
     }
-}
 
-/// Search state of one face.
-#[derive(Debug, Clone, Copy)]
-struct Node {
-    dist: f64,
-    vs: DVec2,
-    settled: bool,
-}
-
-impl Node {
-    const UNREACHED: Node = Node {
-        dist: f64::INFINITY,
-        vs: DVec2::ZERO,
-        settled: false,
-    };
+    /// Forgets the last search.
+    fn clear(&mut self) {
+        for &i in &self.reached_at {
+            self.dist[i as usize] = f64::INFINITY;
+        }
+        for i in self.queue.drain() {
+            self.dist[i as usize] = f64::INFINITY;
+        }
+        self.reached.clear();
+        self.reached_at.clear();
+        self.reached_dist.clear();
+    }
 }
 
 #[cfg(test)]
@@ -313,9 +446,8 @@ mod tests {
         s.run(src as u32, 0.3);
         let c = m.face_centroids();
         let mut worst: f64 = 0.0;
-        for &f in &s.reached {
+        for (f, d) in s.reached_distances() {
             let e = (c[f as usize] - c[src]).length() as f64;
-            let d = s.distance(f);
             assert!(d >= e - 1e-6, "paths are never shorter than straight lines");
             if e > 0.1 {
                 worst = worst.max(d / e - 1.0);
@@ -339,13 +471,13 @@ mod tests {
         let c = m.face_centroids();
         let c0 = c[0].as_dvec3().normalize();
         let mut worst: f64 = 0.0;
-        for &f in &s.reached {
+        for (f, d) in s.reached_distances() {
             let g = c0
                 .dot(c[f as usize].as_dvec3().normalize())
                 .clamp(-1.0, 1.0)
                 .acos();
             if g > 0.1 {
-                worst = worst.max((s.distance(f) / g - 1.0).abs());
+                worst = worst.max((d / g - 1.0).abs());
             }
         }
         // Stated tolerance: within 2% of the great-circle distance beyond a few faces.

@@ -30,8 +30,6 @@
 //! The search is [`crate::face_graph`]'s; a map reuses one search buffer per thread.
 
 use std::borrow::Cow;
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
 
@@ -39,7 +37,7 @@ use glam::{DVec2, DVec3};
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
-use crate::face_graph::{FaceDijkstra, FaceGraph};
+use crate::face_graph::{morton, FaceDijkstra, FaceGraph, SearchQueue};
 use crate::kernel::{add_parts, Sources, REACH_SIGMAS};
 
 /// Largest remainder of the tangent-plane Taylor expansion used for clusters, as a fraction of
@@ -128,20 +126,6 @@ struct Cluster {
     members: Sources,
 }
 
-/// Interleaves the bits of three 21-bit cell coordinates (a Morton code).
-fn morton(x: u64, y: u64, z: u64) -> u64 {
-    fn spread(mut v: u64) -> u64 {
-        v &= 0x1f_ffff;
-        v = (v | v << 32) & 0x1f_0000_0000_ffff;
-        v = (v | v << 16) & 0x1f_0000_ff00_00ff;
-        v = (v | v << 8) & 0x100f_00f0_0f00_f00f;
-        v = (v | v << 4) & 0x10c3_0c30_c30c_30c3;
-        v = (v | v << 2) & 0x1249_2492_4924_9249;
-        v
-    }
-    spread(x) | spread(y) << 1 | spread(z) << 2
-}
-
 /// The hit faces (positive, finite values) in the order seeds are tried: along a Morton curve
 /// through cells of side `r` (ties in face order), or in face order when `r` is 0.
 fn seed_order(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<u32> {
@@ -188,14 +172,14 @@ fn clusters_greedy(graph: &FaceGraph, values: &[f64], r: f64, assigned: &[bool])
         let mut reach: f64 = 0.0;
         if r > 0.0 {
             search.run(s as u32, r);
-            for &c in &search.reached {
+            for (c, d) in search.reached_distances() {
                 let c = c as usize;
                 if !assigned[c] && values[c].is_finite() && values[c] > 0.0 {
                     assigned[c] = true;
                     let v = centroids[c] - cs;
                     members.push((v - n * v.dot(n)).to_array(), values[c]);
                     faces.push(c as u32);
-                    reach = search.distance(c as u32).max(reach);
+                    reach = d.max(reach);
                 }
             }
         } else {
@@ -217,35 +201,43 @@ fn clusters_greedy(graph: &FaceGraph, values: &[f64], r: f64, assigned: &[bool])
 /// within `limit` of a seed gets the index of its nearest seed and that distance (`u32::MAX`
 /// and infinity beyond).
 fn nearest_seeds(graph: &FaceGraph, seeds: &[u32], limit: f64) -> (Vec<u32>, Vec<f64>) {
+    // By position in the search layout; the heap's entries break ties by face.
     let n = graph.centroids.len();
     let mut label = vec![u32::MAX; n];
     let mut dist = vec![f64::INFINITY; n];
-    let mut heap = BinaryHeap::new();
+    let mut queue = SearchQueue::default();
     for (k, &s) in seeds.iter().enumerate() {
-        label[s as usize] = k as u32;
-        dist[s as usize] = 0.0;
-        heap.push(Reverse((0f64.to_bits(), s)));
+        let i = graph.position[s as usize] as usize;
+        label[i] = k as u32;
+        dist[i] = 0.0;
+        queue.push(0.0, s, i as u32);
     }
-    let offsets = &graph.topology.face_neighbors.offsets;
     let mut done = vec![false; n];
-    while let Some(Reverse((bits, f))) = heap.pop() {
-        let f = f as usize;
-        if done[f] || f64::from_bits(bits) > dist[f] {
+    while let Some((d, _, i)) = queue.pop() {
+        let i = i as usize;
+        if done[i] || d > dist[i] {
             continue;
         }
-        done[f] = true;
-        let d = dist[f];
-        for link in &graph.links[offsets[f] as usize..offsets[f + 1] as usize] {
-            let g = link.face as usize;
+        done[i] = true;
+        let d = dist[i];
+        let (next, links) = graph.links_at(i);
+        for (&j, link) in next.iter().zip(links) {
+            let j = j as usize;
             let nd = d + link.to_mid as f64 + link.from_mid as f64;
-            if nd <= limit && nd < dist[g] {
-                dist[g] = nd;
-                label[g] = label[f];
-                heap.push(Reverse((nd.to_bits(), g as u32)));
+            if nd <= limit && nd < dist[j] {
+                dist[j] = nd;
+                label[j] = label[i];
+                queue.push(nd, graph.order[j], j as u32);
+                graph.prefetch(j);
             }
         }
     }
-    (label, dist)
+    // Back to face order.
+    graph
+        .position
+        .par_iter()
+        .map(|&i| (label[i as usize], dist[i as usize]))
+        .unzip()
 }
 
 /// Groups hit faces into clusters around seeds that tile the hit region about as tightly as
@@ -494,10 +486,8 @@ impl<'a> GeodesicKernel<'a> {
         let cs = centroids[cell.seed as usize];
         search.run(cell.seed, radius);
         let offsets = search
-            .reached
-            .iter()
-            .map(|&f| {
-                let d = search.distance(f);
+            .reached_distances()
+            .map(|(f, d)| {
                 let v = centroids[f as usize] - cs;
                 let t = DVec2::new(v.dot(e1), v.dot(e2));
                 let len = t.length();

@@ -506,8 +506,10 @@ mod tests {
             for source in (0..mesh.faces.len() as u32).step_by(97) {
                 old.run(source, 3.0 * sigma);
                 new.run(source, 3.0 * sigma);
+                let found: FxHashMap<u32, f64> = new.reached_distances().collect();
                 for &f in &old.reached {
-                    let (a, b) = (old.distance(f), new.distance(f));
+                    let a = old.distance(f);
+                    let b = found.get(&f).copied().unwrap_or(f64::INFINITY);
                     if b.is_finite() {
                         worst = worst.max((a - b).abs());
                         sum += (a - b).abs();
