@@ -3,13 +3,15 @@
 //!
 //! ```text
 //! cargo run --release -p meshgaze-sampling --example cast_bench -- \
-//!     MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--builds] [--dump DIR]
+//!     MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--builds] [--visibility] [--dump DIR]
 //! ```
 //!
 //! The thread count is rayon's (`RAYON_NUM_THREADS`). `--builds` alternates the default BVH
 //! build ([`Caster::BUILD`]) with obvhs' `fast_build` preset (the build before it), `--reps`
 //! rounds of a build and a cast each, so that a faster build is seen not to cost casting
-//! speed. `--compare` also times the previous
+//! speed. `--visibility` times the visibility masks of the recording (`recording_visibility`,
+//! with the hit faces known visible, as `meshgaze sample` computes them), `--reps` times.
+//! `--compare` also times the previous
 //! caster (one ray at a time through an obvhs CWBVH, samples in recording order, as the
 //! sampling stage used to run) and checks that both give every ray the same face. `--dump`
 //! writes every VCS ray and its closest hit as `.npy` files into DIR, for casting the same rays
@@ -26,8 +28,8 @@ use meshgaze_export::write_npy;
 use meshgaze_gaze::{Recording, Scene};
 use meshgaze_mesh::PreparedMesh;
 use meshgaze_sampling::{
-    grazing::keep_hit, reference::CwbvhCaster, sample_recording, view_cone::sample_bundle, Caster,
-    SampleRay, SamplingParams,
+    grazing::keep_hit, recording_visibility, reference::CwbvhCaster, sample_recording,
+    view_cone::sample_bundle, Caster, SampleRay, SamplingParams,
 };
 use rayon::prelude::*;
 
@@ -38,14 +40,16 @@ struct Args {
     reps: usize,
     compare: bool,
     builds: bool,
+    visibility: bool,
     dump: Option<std::path::PathBuf>,
 }
 
 fn parse_args() -> Result<Args, Box<dyn Error>> {
     let usage =
-        "usage: cast_bench MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--builds] [--dump DIR]";
+        "usage: cast_bench MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--builds] [--visibility] [--dump DIR]";
     let mut positional = Vec::new();
-    let (mut reps, mut compare, mut builds, mut dump) = (5, false, false, None);
+    let (mut reps, mut compare, mut builds, mut visibility, mut dump) =
+        (5, false, false, false, None);
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -58,6 +62,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
             }
             "--compare" => compare = true,
             "--builds" => builds = true,
+            "--visibility" => visibility = true,
             "--dump" => dump = Some(it.next().ok_or(usage)?.into()),
             _ => positional.push(a),
         }
@@ -70,6 +75,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         reps: reps.max(1),
         compare,
         builds,
+        visibility,
         dump,
     })
 }
@@ -166,6 +172,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mut rates = Vec::new();
     let mut cpu_rates = Vec::new();
     let mut kept = 0;
+    let mut hit_faces = Vec::new();
     for _ in 0..args.reps {
         let (t, cpu) = (Instant::now(), process_cpu_secs());
         let (hits, counts) =
@@ -177,6 +184,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             cpu_rates.push(counts.rays_cast as f64 / cpu);
         }
         kept = hits.face_hits.iter().map(|&h| u64::from(h)).sum::<u64>();
+        hit_faces = hits.face_hits.iter().map(|&h| h > 0).collect();
     }
     let new_rate = median(rates.clone());
     println!(
@@ -197,6 +205,26 @@ fn main() -> Result<(), Box<dyn Error>> {
 
     if args.builds {
         compare_builds(&prepared, &rays, &params, subjects, args.reps);
+    }
+
+    if args.visibility {
+        for _ in 0..args.reps {
+            let (t, cpu) = (Instant::now(), process_cpu_secs());
+            let (v, eyes) = recording_visibility(
+                &prepared.mesh,
+                &caster,
+                &recording,
+                &scene,
+                &params,
+                hit_faces.clone(),
+            );
+            println!(
+                "visibility masks: {:.3} s wall, {:.2} s CPU; {eyes} eyes, {} faces visible",
+                t.elapsed().as_secs_f64(),
+                process_cpu_secs() - cpu,
+                v.faces.iter().filter(|&&f| f).count()
+            );
+        }
     }
 
     if let Some(dir) = &args.dump {
