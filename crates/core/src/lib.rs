@@ -6,9 +6,11 @@
 //! - [`seed`]: every random stream derived from a seed (samples, observers, metrics,
 //!   resampling), the same numbers whatever the thread count;
 //! - [`hash`]: the 64-bit content hash (FNV-1a) recorded in outputs and fingerprints;
+//! - [`morton`]: the 3-D Morton curve that orders work spatially;
 //! - [`process`]: the process's peak memory and CPU time, for reports.
 
 pub mod hash;
 pub mod lanes;
+pub mod morton;
 pub mod process;
 pub mod seed;

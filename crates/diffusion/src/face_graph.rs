@@ -13,6 +13,7 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use glam::{DVec2, DVec3};
+use meshgaze_core::morton::{self, morton3};
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
@@ -210,20 +211,6 @@ impl<'a> FaceGraph<'a> {
     }
 }
 
-/// Interleaves the bits of three 21-bit cell coordinates (a Morton code).
-pub(crate) fn morton(x: u64, y: u64, z: u64) -> u64 {
-    fn spread(mut v: u64) -> u64 {
-        v &= 0x1f_ffff;
-        v = (v | v << 32) & 0x1f_0000_0000_ffff;
-        v = (v | v << 16) & 0x1f_0000_ff00_00ff;
-        v = (v | v << 8) & 0x100f_00f0_0f00_f00f;
-        v = (v | v << 4) & 0x10c3_0c30_c30c_30c3;
-        v = (v | v << 2) & 0x1249_2492_4924_9249;
-        v
-    }
-    spread(x) | spread(y) << 1 | spread(z) << 2
-}
-
 /// An exact min-priority queue of search entries `(distance, face, position)`, ordered by
 /// distance (its bits: distances are never negative), then face: a binary heap of the entries
 /// packed into `u128` keys, which compare in one step.
@@ -263,7 +250,7 @@ fn search_layout(centroids: &[DVec3]) -> Vec<u32> {
     let finite = || centroids.iter().filter(|c| c.is_finite());
     let lo = finite().fold(DVec3::splat(f64::INFINITY), |m, &c| m.min(c));
     let hi = finite().fold(DVec3::splat(f64::NEG_INFINITY), |m, &c| m.max(c));
-    let cells = ((1u64 << 21) - 1) as f64;
+    let cells = ((1u64 << morton::BITS) - 1) as f64;
     let scale = (hi - lo).max_element();
     let scale = if scale > 0.0 && scale.is_finite() {
         cells / scale
@@ -276,7 +263,7 @@ fn search_layout(centroids: &[DVec3]) -> Vec<u32> {
             return u64::MAX;
         }
         let q = ((c - lo) * scale).clamp(DVec3::ZERO, DVec3::splat(cells));
-        morton(q.x as u64, q.y as u64, q.z as u64)
+        morton3(q.x as u64, q.y as u64, q.z as u64)
     };
     let mut keyed: Vec<(u64, u32)> = (0..centroids.len())
         .into_par_iter()

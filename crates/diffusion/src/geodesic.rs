@@ -34,10 +34,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
 
 use glam::{DVec2, DVec3};
+use meshgaze_core::morton::{self, morton3};
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
-use crate::face_graph::{morton, FaceDijkstra, FaceGraph, SearchQueue};
+use crate::face_graph::{FaceDijkstra, FaceGraph, SearchQueue};
 use crate::kernel::{add_parts, Sources, REACH_SIGMAS};
 
 /// Largest remainder of the tangent-plane Taylor expansion used for clusters, as a fraction of
@@ -141,8 +142,8 @@ fn seed_order(graph: &FaceGraph, values: &[f64], r: f64) -> Vec<u32> {
             .fold(DVec3::splat(f64::INFINITY), |m, &f| m.min(c[f as usize]));
         let key = |f: u32| {
             let q = ((c[f as usize] - lo) / r).floor().max(DVec3::ZERO);
-            let q = q.min(DVec3::splat(((1u64 << 21) - 1) as f64));
-            morton(q.x as u64, q.y as u64, q.z as u64)
+            let q = q.min(DVec3::splat(((1u64 << morton::BITS) - 1) as f64));
+            morton3(q.x as u64, q.y as u64, q.z as u64)
         };
         order.par_sort_by_cached_key(|&f| (key(f), f));
     }
@@ -734,15 +735,6 @@ mod tests {
         assert!(first.iter().any(|&v| v > 0.0));
         assert_eq!(first, second);
         assert_eq!(first, third);
-    }
-
-    #[test]
-    fn morton_interleaves_bits() {
-        assert_eq!(morton(1, 0, 0), 1);
-        assert_eq!(morton(0, 1, 0), 2);
-        assert_eq!(morton(0, 0, 1), 4);
-        assert_eq!(morton(3, 0, 0), 9);
-        assert_eq!(morton((1 << 21) - 1, 0, 0) >> 60, 1);
     }
 
     #[test]

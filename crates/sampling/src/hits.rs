@@ -1,6 +1,7 @@
 //! Eq. 8: per-face gaze density, accumulated from the kept hits of every ray of every sample.
 
 use glam::{DVec3, Vec3};
+use meshgaze_core::morton::{self, morton3};
 use meshgaze_gaze::{MeshRay, Recording, Scene};
 use meshgaze_mesh::Mesh;
 use rayon::prelude::*;
@@ -438,27 +439,9 @@ impl SpatialOrder {
             None => o + d * (self.centre - o).length(),
         };
         let q = ((p - self.lo) / self.scale).clamp(DVec3::ZERO, DVec3::ONE)
-            * ((1u64 << MORTON_BITS) - 1) as f64;
+            * ((1u64 << morton::BITS) - 1) as f64;
         morton3(q.x as u64, q.y as u64, q.z as u64)
     }
-}
-
-/// Bits per coordinate of a 3-D Morton code in a `u64`.
-const MORTON_BITS: u32 = 21;
-
-/// Interleaves the low `MORTON_BITS` bits of `x`, `y` and `z` (the standard "binary magic
-/// numbers" spread).
-fn morton3(x: u64, y: u64, z: u64) -> u64 {
-    fn spread(mut v: u64) -> u64 {
-        v &= 0x1f_ffff;
-        v = (v | (v << 32)) & 0x001f_0000_0000_ffff;
-        v = (v | (v << 16)) & 0x001f_0000_ff00_00ff;
-        v = (v | (v << 8)) & 0x100f_00f0_0f00_f00f;
-        v = (v | (v << 4)) & 0x10c3_0c30_c30c_30c3;
-        v = (v | (v << 2)) & 0x1249_2492_4924_9249;
-        v
-    }
-    spread(x) | (spread(y) << 1) | (spread(z) << 2)
 }
 
 /// The whole acquisition stage for one recording: gaze rays into the mesh frame with the
