@@ -6,7 +6,7 @@
 //! - [`seed`]: every random stream derived from a seed (samples, observers, metrics,
 //!   resampling), the same numbers whatever the thread count;
 //! - [`hash`]: the 64-bit content hash (FNV-1a) recorded in outputs and fingerprints;
-//! - [`morton`]: the 3-D Morton curve that orders work spatially;
+//! - [`morton`]: the Morton curve (2-D and 3-D) that orders work spatially;
 //! - [`process`]: the process's peak memory and CPU time, for reports.
 
 pub mod hash;

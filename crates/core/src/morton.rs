@@ -1,5 +1,5 @@
-//! 3-D Morton codes: the space-filling curve that orders work spatially (samples by where they
-//! look, faces for the geodesic searches).
+//! Morton codes: the space-filling curve that orders work spatially (in 3-D, samples by where
+//! they look and faces for the geodesic searches; in 2-D, the rays of a bundle).
 
 /// Bits per coordinate of a code in a `u64`.
 pub const BITS: u32 = 21;
@@ -19,6 +19,19 @@ pub fn morton3(x: u64, y: u64, z: u64) -> u64 {
     spread(x) | (spread(y) << 1) | (spread(z) << 2)
 }
 
+/// Interleaves the low 16 bits of `x` and `y` (x in bit 0, y in bit 1).
+pub fn morton2(x: u32, y: u32) -> u32 {
+    fn spread(mut v: u32) -> u32 {
+        v &= 0xffff;
+        v = (v | (v << 8)) & 0x00ff_00ff;
+        v = (v | (v << 4)) & 0x0f0f_0f0f;
+        v = (v | (v << 2)) & 0x3333_3333;
+        v = (v | (v << 1)) & 0x5555_5555;
+        v
+    }
+    spread(x) | (spread(y) << 1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -30,5 +43,9 @@ mod tests {
         assert_eq!(morton3(0, 0, 1), 4);
         assert_eq!(morton3(3, 0, 0), 9);
         assert_eq!(morton3((1 << 21) - 1, 0, 0) >> 60, 1);
+        assert_eq!(morton2(1, 0), 1);
+        assert_eq!(morton2(0, 1), 2);
+        assert_eq!(morton2(3, 0), 5);
+        assert_eq!(morton2(0xffff, 0xffff), u32::MAX);
     }
 }

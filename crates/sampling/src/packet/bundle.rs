@@ -4,6 +4,7 @@
 
 use glam::DVec3;
 use meshgaze_core::lanes::Lanes;
+use meshgaze_core::morton::morton2;
 
 use super::layout::{Node, EMPTY, W};
 use super::ray_triangle::{hit_id, LaneRay, Shear};
@@ -350,17 +351,4 @@ fn morton_order(
         count[cell as usize] += 1;
     }
     axis
-}
-
-/// Interleaves the low 16 bits of `x` and `y` (the standard "binary magic numbers" spread).
-fn morton2(x: u32, y: u32) -> u32 {
-    fn spread(mut v: u32) -> u32 {
-        v &= 0xffff;
-        v = (v | (v << 8)) & 0x00ff_00ff;
-        v = (v | (v << 4)) & 0x0f0f_0f0f;
-        v = (v | (v << 2)) & 0x3333_3333;
-        v = (v | (v << 1)) & 0x5555_5555;
-        v
-    }
-    spread(x) | (spread(y) << 1)
 }
