@@ -48,7 +48,11 @@ pub fn write_npz<T: npyz::AutoSerialize + Copy>(
         for (name, data) in arrays {
             zip.start_file(format!("{name}.npy"), options)
                 .map_err(std::io::Error::other)?;
-            write_npy_to(&mut zip, data)?;
+            // Buffered, so that the zip writer (and its CRC) sees large writes rather than one
+            // value at a time.
+            let mut entry = std::io::BufWriter::with_capacity(1 << 16, &mut zip);
+            write_npy_to(&mut entry, data)?;
+            entry.flush()?;
         }
         zip.finish().map_err(std::io::Error::other)?;
         Ok(())

@@ -3,7 +3,8 @@
 //!
 //! ```text
 //! cargo run --release -p meshgaze-sampling --example cast_bench -- \
-//!     MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--builds] [--visibility] [--dump DIR]
+//!     MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--builds] [--visibility] [--orders]
+//!     [--dump DIR]
 //! ```
 //!
 //! The thread count is rayon's (`RAYON_NUM_THREADS`). `--builds` alternates the default BVH
@@ -11,6 +12,10 @@
 //! rounds of a build and a cast each, so that a faster build is seen not to cost casting
 //! speed. `--visibility` times the visibility masks of the recording (`recording_visibility`,
 //! with the hit faces known visible, as `meshgaze sample` computes them), `--reps` times.
+//! `--orders` times casting alone on the calling thread with the samples in three orders
+//! (spatial, as `sample_recording` casts them; the recording's; and arrival order, tick by
+//! tick, as a live server receives many participants), checking that every order gives the
+//! same hits.
 //! `--compare` also times the previous
 //! caster (one ray at a time through an obvhs CWBVH, samples in recording order, as the
 //! sampling stage used to run) and checks that both give every ray the same face. `--dump`
@@ -41,15 +46,16 @@ struct Args {
     compare: bool,
     builds: bool,
     visibility: bool,
+    orders: bool,
     dump: Option<std::path::PathBuf>,
 }
 
 fn parse_args() -> Result<Args, Box<dyn Error>> {
     let usage =
-        "usage: cast_bench MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--builds] [--visibility] [--dump DIR]";
+        "usage: cast_bench MESH RECORDING.csv SCENE.toml [--reps N] [--compare] [--builds] [--visibility] [--orders] [--dump DIR]";
     let mut positional = Vec::new();
-    let (mut reps, mut compare, mut builds, mut visibility, mut dump) =
-        (5, false, false, false, None);
+    let (mut reps, mut compare, mut builds, mut visibility, mut orders, mut dump) =
+        (5, false, false, false, false, None);
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -63,6 +69,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
             "--compare" => compare = true,
             "--builds" => builds = true,
             "--visibility" => visibility = true,
+            "--orders" => orders = true,
             "--dump" => dump = Some(it.next().ok_or(usage)?.into()),
             _ => positional.push(a),
         }
@@ -76,6 +83,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         compare,
         builds,
         visibility,
+        orders,
         dump,
     })
 }
@@ -227,6 +235,10 @@ fn main() -> Result<(), Box<dyn Error>> {
         }
     }
 
+    if args.orders {
+        cast_orders(&caster, &prepared, &rays, &params, args.reps);
+    }
+
     if let Some(dir) = &args.dump {
         dump(dir, &prepared, &caster, &rays, &params)?;
     }
@@ -277,6 +289,64 @@ fn main() -> Result<(), Box<dyn Error>> {
         );
     }
     Ok(())
+}
+
+/// Casting alone (`cast_bundle`, bundles made beforehand), in three sample orders: the
+/// spatial order of `sample_recording`, the recording's (subject by subject), and arrival
+/// order (tick by tick, the subjects of a tick one after the other, as a live server gets
+/// them). Prints nanoseconds of CPU per ray, `reps` alternating rounds.
+fn cast_orders(
+    caster: &Caster,
+    prepared: &PreparedMesh,
+    rays: &[SampleRay],
+    params: &SamplingParams,
+    reps: usize,
+) {
+    let spatial = meshgaze_sampling::SpatialOrder::new(&prepared.mesh).order(caster, rays);
+    let recording: Vec<u32> = (0..rays.len() as u32).collect();
+    let mut arrival = recording.clone();
+    arrival.sort_by_key(|&i| (rays[i as usize].index, rays[i as usize].subject));
+    let bundles: Vec<Vec<_>> = rays
+        .par_iter()
+        .map(|s| {
+            let mut dirs = Vec::new();
+            sample_bundle(s, params, &mut dirs);
+            dirs
+        })
+        .collect();
+    let total: usize = bundles.iter().map(Vec::len).sum();
+    let mut hits = vec![None; params.rays() as usize];
+    let mut reference: Option<Vec<u64>> = None;
+    for round in 1..=reps {
+        for (name, order) in [
+            ("spatial", &spatial),
+            ("recording", &recording),
+            ("arrival", &arrival),
+        ] {
+            let cpu = process_cpu_secs();
+            let mut digest = vec![0u64; rays.len()];
+            for &i in order {
+                let (s, dirs) = (&rays[i as usize], &bundles[i as usize]);
+                hits.resize(dirs.len(), None);
+                caster.cast_bundle(s.ray.origin, dirs, &mut hits);
+                digest[i as usize] = hits.iter().fold(0u64, |a, h| {
+                    a.rotate_left(7)
+                        ^ h.map_or(u64::MAX, |h| {
+                            u64::from(h.face) << 32 | u64::from(h.t.to_bits())
+                        })
+                });
+            }
+            let cpu = process_cpu_secs() - cpu;
+            println!(
+                "round {round}, {name} order: {:.0} ns of CPU per ray (one thread)",
+                cpu / total as f64 * 1e9
+            );
+            match &reference {
+                None => reference = Some(digest),
+                Some(r) => assert!(*r == digest, "{name}: the hits differ"),
+            }
+        }
+    }
 }
 
 /// Writes the mesh, every VCS ray of the recording and its closest hit into `dir` (see the
