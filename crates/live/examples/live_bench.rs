@@ -5,8 +5,15 @@
 //! receive-to-hits latency (p50, p99, max). Figures go to docs/performance.md.
 //!
 //! `cargo run --release -p meshgaze-live --example live_bench -- MESHGAZE MESH SIM_DIR
-//! [--transport udp|ws] [--speeds 1,2,4] [--core 0]`, where SIM_DIR holds `recording.csv` and
-//! `scene.toml` of `meshgaze simulate`.
+//! [--transport udp|ws] [--speeds 1,2,4] [--core 0] [--clocks shared|own]`, where SIM_DIR holds
+//! `recording.csv` and `scene.toml` of `meshgaze simulate`.
+//!
+//! `--clocks shared` (the default) sends every participant's sample of a tick at the same
+//! moment, as the simulation's common clock has them: a burst of one sample per participant
+//! every tick, the worst case for latency. `--clocks own` gives each participant a headset
+//! clock of its own: its samples are sent a fixed fraction of a sample period later, the
+//! fraction drawn per participant (seeded, the same every run), as headsets that are not
+//! synchronised tick at unrelated phases.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream, UdpSocket};
@@ -126,10 +133,32 @@ fn stream(server: &Server, transport: &str, records: &[(f64, Vec<u8>)], speed: f
     Ok(start.elapsed().as_secs_f64())
 }
 
+/// The median time between a participant's consecutive samples (1 / 90 s for the simulator).
+fn sample_period(rec: &Recording) -> f64 {
+    let mut dt: Vec<f64> = rec
+        .samples
+        .windows(2)
+        .filter(|w| w[0].subject == w[1].subject && w[1].t > w[0].t)
+        .map(|w| w[1].t - w[0].t)
+        .collect();
+    dt.sort_by(f64::total_cmp);
+    dt.get(dt.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// Participant `subject`'s clock phase as a fraction of a sample period, in `[0, 1)`: the top
+/// bits of a SplitMix64 step of its number.
+fn phase(subject: u32) -> f64 {
+    let mut z = u64::from(subject).wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.len() < 3 {
-        bail!("usage: live_bench MESHGAZE MESH SIM_DIR [--transport udp|ws] [--speeds 1,2,4] [--core 0]");
+        bail!("usage: live_bench MESHGAZE MESH SIM_DIR [--transport udp|ws] [--speeds 1,2,4] [--core 0] [--clocks shared|own]");
     }
     let (bin, mesh, sim) = (
         PathBuf::from(&args[0]),
@@ -149,19 +178,34 @@ fn main() -> Result<()> {
         .split(',')
         .map(|s| s.parse().context("--speeds: numbers"))
         .collect::<Result<_>>()?;
+    let own_clocks = match flag("--clocks", "shared").as_str() {
+        "shared" => false,
+        "own" => true,
+        c => bail!("--clocks {c}: shared or own"),
+    };
     let rec = Recording::load(&sim.join("recording.csv"))?;
+    let period = sample_period(&rec);
     let mut records: Vec<(f64, Vec<u8>)> = meshgaze_live::wire_samples(&rec)
         .iter()
-        .map(|s| (s.t, meshgaze_live::encode_binary(s)))
+        .zip(&rec.samples)
+        .map(|(s, r)| {
+            let shift = if own_clocks {
+                phase(r.subject) * period
+            } else {
+                0.0
+            };
+            (s.t + shift, meshgaze_live::encode_binary(s))
+        })
         .collect();
     // All participants at once: the samples in time order.
     records.sort_by(|a, b| a.0.total_cmp(&b.0));
     let span = records.last().map_or(0.0, |r| r.0) - records.first().map_or(0.0, |r| r.0);
     println!(
-        "{} samples of {} participants over {span:.1} s ({:.0} samples/s in real time), {transport}",
+        "{} samples of {} participants over {span:.1} s ({:.0} samples/s in real time), {transport}, {} clocks",
         records.len(),
         rec.subjects.len(),
-        records.len() as f64 / span.max(1e-9)
+        records.len() as f64 / span.max(1e-9),
+        if own_clocks { "own" } else { "shared" }
     );
     println!(
         "| speed-up | sent (samples/s) | accepted | dropped | p50 (ms) | p99 (ms) | max (ms) | server CPU per sample (us) |"
