@@ -9,11 +9,14 @@ VCS rays of a recording and meshgaze's closest hits:
 
 then, with `pip install open3d-cpu numpy` (Open3D's wheel needs libusb-1.0-0 on Debian):
 
-    python3 scripts/embree_reference.py DIR [--reps 3]
+    python3 scripts/embree_reference.py DIR [--reps 3] [--order recording|spatial]
 
 It prints Embree's scene build time and rays/s on 1 and 2 threads, and how many rays get a
 different face from meshgaze, split into those at the same distance (a ray through a shared
-edge or vertex, where both faces are right) and real disagreements.
+edge or vertex, where both faces are right) and real disagreements. `--order spatial` casts the
+rays in the order meshgaze's sampling casts them (`ray_order.npy`: samples along a Morton curve
+of where they look), so that both casters get the same coherent order; cast_bench prints
+meshgaze's own rate in both orders.
 """
 
 import argparse
@@ -28,6 +31,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("dir", help="directory written by cast_bench --dump")
     ap.add_argument("--reps", type=int, default=3, help="casts per thread count (median)")
+    ap.add_argument(
+        "--order",
+        choices=["recording", "spatial"],
+        default="recording",
+        help="ray order: as dumped, or meshgaze's spatial order (ray_order.npy)",
+    )
     args = ap.parse_args()
     load = lambda name: np.load(os.path.join(args.dir, name))
     vertices = load("vertices.npy").reshape(-1, 3).astype(np.float32)
@@ -35,7 +44,10 @@ def main():
     rays = load("rays.npy").reshape(-1, 6).astype(np.float32)
     ours_face = load("hit_faces.npy")
     ours_t = load("hit_t.npy")
-    print(f"{len(triangles)} faces, {len(rays)} rays; Open3D {o3d.__version__}")
+    order = load("ray_order.npy").astype(np.int64) if args.order == "spatial" else None
+    print(
+        f"{len(triangles)} faces, {len(rays)} rays in {args.order} order; Open3D {o3d.__version__}"
+    )
 
     t0 = time.perf_counter()
     scene = o3d.t.geometry.RaycastingScene()
@@ -44,7 +56,7 @@ def main():
     scene.cast_rays(o3d.core.Tensor(rays[:1]))
     print(f"Embree scene build (first query): {time.perf_counter() - t0:.3f} s")
 
-    rays_t = o3d.core.Tensor(rays)
+    rays_t = o3d.core.Tensor(np.ascontiguousarray(rays if order is None else rays[order]))
     result = None
     for threads in (1, 2):
         times = []
@@ -59,8 +71,12 @@ def main():
         )
 
     theirs_face = result["primitive_ids"].numpy().astype(np.uint32)
-    theirs_face[~np.isfinite(result["t_hit"].numpy())] = np.iinfo(np.uint32).max
     theirs_t = result["t_hit"].numpy()
+    if order is not None:
+        back_face, back_t = np.empty_like(theirs_face), np.empty_like(theirs_t)
+        back_face[order], back_t[order] = theirs_face, theirs_t
+        theirs_face, theirs_t = back_face, back_t
+    theirs_face[~np.isfinite(theirs_t)] = np.iinfo(np.uint32).max
     differ = ours_face != theirs_face
     both = differ & np.isfinite(ours_t) & np.isfinite(theirs_t)
     rel = np.abs(ours_t[both] - theirs_t[both]) / np.maximum(np.abs(theirs_t[both]), 1e-30)

@@ -22,8 +22,10 @@
 //! writes every VCS ray and its closest hit as `.npy` files into DIR, for casting the same rays
 //! with another ray tracer (`scripts/embree_reference.py`): `vertices.npy` (f32, 3 per vertex),
 //! `triangles.npy` (u32, 3 per face), `rays.npy` (f32, origin and direction per ray),
-//! `hit_faces.npy` (u32, the face hit, `u32::MAX` for a miss) and `hit_t.npy` (f32, the distance
-//! in units of the direction, infinity for a miss).
+//! `hit_faces.npy` (u32, the face hit, `u32::MAX` for a miss), `hit_t.npy` (f32, the distance
+//! in units of the direction, infinity for a miss) and `ray_order.npy` (u32, the rays in the
+//! spatial order of `sample_recording`, for casting them in that order); it also times
+//! `cast_bundle` alone over all rays in the recording's order and in the spatial order.
 
 use std::error::Error;
 use std::time::Instant;
@@ -370,23 +372,50 @@ fn dump(
             dirs
         })
         .collect();
-    // Casting alone, bundles in recording order, as another ray tracer gets them.
-    let t = Instant::now();
-    let all_hits: Vec<Vec<_>> = rays
-        .par_iter()
-        .zip(&bundles)
-        .map(|(s, dirs)| {
-            let mut hits = vec![None; dirs.len()];
-            caster.cast_bundle(s.ray.origin, dirs, &mut hits);
-            hits
-        })
-        .collect();
-    let secs = t.elapsed().as_secs_f64();
+    // Casting alone, bundles in recording order, as another ray tracer gets them, then in the
+    // spatial order `sample_recording` casts them in.
+    let cast_all = |order: &[u32]| -> (f64, Vec<(u32, Vec<Option<meshgaze_sampling::Hit>>)>) {
+        let t = Instant::now();
+        let hits = order
+            .par_iter()
+            .map(|&i| {
+                let (s, dirs) = (&rays[i as usize], &bundles[i as usize]);
+                let mut hits = vec![None; dirs.len()];
+                caster.cast_bundle(s.ray.origin, dirs, &mut hits);
+                (i, hits)
+            })
+            .collect();
+        (t.elapsed().as_secs_f64(), hits)
+    };
     let total: usize = bundles.iter().map(Vec::len).sum();
+    let recording: Vec<u32> = (0..rays.len() as u32).collect();
+    let spatial = meshgaze_sampling::SpatialOrder::new(mesh).order(caster, rays);
+    let (secs, in_order) = cast_all(&recording);
+    let (spatial_secs, in_space) = cast_all(&spatial);
     println!(
-        "cast_bundle alone (recording order): {secs:.3} s, {:.2} M rays/s",
-        total as f64 / secs / 1e6
+        "cast_bundle alone: recording order {secs:.3} s, {:.2} M rays/s; spatial order \
+         {spatial_secs:.3} s, {:.2} M rays/s",
+        total as f64 / secs / 1e6,
+        total as f64 / spatial_secs / 1e6
     );
+    let mut all_hits = vec![Vec::new(); rays.len()];
+    for (i, h) in in_order {
+        all_hits[i as usize] = h;
+    }
+    for (i, h) in in_space {
+        assert!(all_hits[i as usize] == h, "the orders give different hits");
+    }
+    // The rays of each sample in the spatial order: positions into `rays.npy`.
+    let mut first = Vec::with_capacity(rays.len());
+    let mut at = 0u32;
+    for dirs in &bundles {
+        first.push(at);
+        at += dirs.len() as u32;
+    }
+    let ray_order: Vec<u32> = spatial
+        .iter()
+        .flat_map(|&i| first[i as usize]..first[i as usize] + bundles[i as usize].len() as u32)
+        .collect();
     let mut ray_data = Vec::with_capacity(6 * total);
     let (mut faces, mut t) = (Vec::with_capacity(total), Vec::with_capacity(total));
     for ((s, dirs), hits) in rays.iter().zip(&bundles).zip(&all_hits) {
@@ -403,6 +432,7 @@ fn dump(
     write_npy(&dir.join("rays.npy"), &ray_data)?;
     write_npy(&dir.join("hit_faces.npy"), &faces)?;
     write_npy(&dir.join("hit_t.npy"), &t)?;
+    write_npy(&dir.join("ray_order.npy"), &ray_order)?;
     println!("wrote {} rays to {}", faces.len(), dir.display());
     Ok(())
 }
