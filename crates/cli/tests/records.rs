@@ -147,7 +147,10 @@ fn every_json_output_has_its_documented_keys() {
     assert_eq!(keys(&v["mesh"]), set(&["path", "report"]));
     assert_eq!(v["hits"], s(&hits));
     assert_eq!(v["built_from"]["path"], s(&hits));
-    assert_eq!(keys(&v["timings_s"]), set(&["diffusion_s", "map_s"]));
+    assert_eq!(
+        keys(&v["timings_s"]),
+        set(&["kernel_s", "diffusion_s", "map_s"])
+    );
 
     // === compare.json
     let v = read(&run.join("compare.json"));

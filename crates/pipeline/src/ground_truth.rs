@@ -49,6 +49,7 @@ pub fn ground_truth(
     let gt = build_map(&prepared.topology, &s_diff, map);
     progress.finish();
     let timings = GtTimings {
+        kernel_s: None,
         diffusion_s,
         map_s: secs(t),
     };
@@ -101,8 +102,17 @@ pub fn ground_truth_once(
     map: &MapParams,
     progress: &dyn Progress,
 ) -> Result<(SaliencyMap, GtTimings)> {
+    let t = Instant::now();
     let kernel = PreparedDiffusion::for_one_map(&prepared.mesh, &prepared.topology, diffusion);
-    ground_truth(prepared, &kernel, face_hits, map, progress)
+    let kernel_s = secs(t);
+    let (gt, timings) = ground_truth(prepared, &kernel, face_hits, map, progress)?;
+    Ok((
+        gt,
+        GtTimings {
+            kernel_s: Some(kernel_s),
+            ..timings
+        },
+    ))
 }
 
 /// The `summary.json` of one ground truth: parameters, mesh hash, timings, warnings and the

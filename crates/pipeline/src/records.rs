@@ -303,6 +303,10 @@ pub struct HitsSource {
 /// Seconds spent in each ground-truth stage.
 #[derive(Debug, Clone, Copy, Serialize, Default)]
 pub struct GtTimings {
+    /// Preparing the kernel for this one map (for HCD geodesic the face graph and the mesh's
+    /// partition); absent where the kernel was prepared once for many maps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kernel_s: Option<f64>,
     pub diffusion_s: f64,
     pub map_s: f64,
 }
