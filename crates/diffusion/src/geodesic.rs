@@ -38,8 +38,9 @@ use meshgaze_core::morton::{self, morton3};
 use meshgaze_mesh::{Mesh, Topology};
 use rayon::prelude::*;
 
-use crate::face_graph::{FaceDijkstra, FaceGraph, SearchQueue};
+use crate::face_graph::{FaceDijkstra, FaceGraph};
 use crate::kernel::{add_parts, Sources, REACH_SIGMAS};
+use crate::nearest_seeds::nearest_seeds;
 
 /// Largest remainder of the tangent-plane Taylor expansion used for clusters, as a fraction of
 /// the cluster's mass (see [`expansion_order`]).
@@ -196,49 +197,6 @@ fn clusters_greedy(graph: &FaceGraph, values: &[f64], r: f64, assigned: &[bool])
         });
     }
     out
-}
-
-/// Multi-source Dijkstra with graph lengths (centroid -> edge midpoint -> centroid): each face
-/// within `limit` of a seed gets the index of its nearest seed and that distance (`u32::MAX`
-/// and infinity beyond).
-fn nearest_seeds(graph: &FaceGraph, seeds: &[u32], limit: f64) -> (Vec<u32>, Vec<f64>) {
-    // By position in the search layout; the heap's entries break ties by face.
-    let n = graph.centroids.len();
-    let mut label = vec![u32::MAX; n];
-    let mut dist = vec![f64::INFINITY; n];
-    let mut queue = SearchQueue::default();
-    for (k, &s) in seeds.iter().enumerate() {
-        let i = graph.position[s as usize] as usize;
-        label[i] = k as u32;
-        dist[i] = 0.0;
-        queue.push(0.0, s, i as u32);
-    }
-    let mut done = vec![false; n];
-    while let Some((d, _, i)) = queue.pop() {
-        let i = i as usize;
-        if done[i] || d > dist[i] {
-            continue;
-        }
-        done[i] = true;
-        let d = dist[i];
-        let (next, links) = graph.links_at(i);
-        for (&j, link) in next.iter().zip(links) {
-            let j = j as usize;
-            let nd = d + link.to_mid as f64 + link.from_mid as f64;
-            if nd <= limit && nd < dist[j] {
-                dist[j] = nd;
-                label[j] = label[i];
-                queue.push(nd, graph.order[j], j as u32);
-                graph.prefetch(j);
-            }
-        }
-    }
-    // Back to face order.
-    graph
-        .position
-        .par_iter()
-        .map(|&i| (label[i as usize], dist[i as usize]))
-        .unzip()
 }
 
 /// Groups hit faces into clusters around seeds that tile the hit region about as tightly as

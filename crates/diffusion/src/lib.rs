@@ -10,6 +10,7 @@ mod face_graph;
 mod geodesic;
 mod heat;
 mod kernel;
+mod nearest_seeds;
 mod params;
 #[doc(hidden)]
 pub mod reference;
