@@ -41,6 +41,9 @@ pub(crate) struct FaceGraph<'a> {
     pub(crate) links: Vec<Link>,
 }
 
+/// Positions whose links one task fills in [`FaceGraph::new`].
+const LINK_BLOCK: usize = 4096;
+
 /// How far past an edge's ends (as a fraction of its length) the unfolded straight line may
 /// cross it and still count as through it.
 const CROSSING_SLACK: f64 = 1e-6;
@@ -135,43 +138,54 @@ impl<'a> FaceGraph<'a> {
         }
         let (cs, ns, corners, at) = (&centroids, &normals, &corners, &position);
         let corner_of = &corner_of;
-        let next: Vec<u32> = order
-            .par_iter()
-            .flat_map_iter(|&f| row(f as usize).iter().map(|n| at[n.face as usize]))
-            .collect();
-        let links: Vec<Link> = order
-            .par_iter()
-            .flat_map_iter(|&f| {
+        // Filled in place, a block of positions per task, each block's entries one slice.
+        let total = offsets[order.len()] as usize;
+        let mut next = vec![0u32; total];
+        let mut links = vec![Link::default(); total];
+        let mut blocks = Vec::with_capacity(order.len().div_ceil(LINK_BLOCK));
+        let (mut next_rest, mut links_rest) = (&mut next[..], &mut links[..]);
+        for start in (0..order.len()).step_by(LINK_BLOCK) {
+            let end = (start + LINK_BLOCK).min(order.len());
+            let len = (offsets[end] - offsets[start]) as usize;
+            let (n, nr) = std::mem::take(&mut next_rest).split_at_mut(len);
+            let (l, lr) = std::mem::take(&mut links_rest).split_at_mut(len);
+            (next_rest, links_rest) = (nr, lr);
+            blocks.push((&order[start..end], n, l));
+        }
+        blocks.into_par_iter().for_each(|(faces, next, links)| {
+            let entries = faces.iter().flat_map(|&f| {
                 let f = f as usize;
-                row(f).iter().map(move |n| {
-                    let g = n.face as usize;
-                    let af = corners[f][corner_of(f, n.edge[0])];
-                    let bf = corners[f][corner_of(f, n.edge[1])];
-                    let ag = corners[g][corner_of(g, n.edge[0])];
-                    let bg = corners[g][corner_of(g, n.edge[1])];
-                    let (ef, eg) = (bf - af, bg - ag);
-                    let scale = ef.length() * eg.length();
-                    let planar = scale > 0.0 && ns[f] != DVec3::ZERO && ns[g] != DVec3::ZERO;
-                    let (c, s) = if scale > 0.0 {
-                        (ef.dot(eg) / scale, ef.perp_dot(eg) / scale)
-                    } else {
-                        (1.0, 0.0)
-                    };
-                    let shift = ag - DVec2::new(c * af.x - s * af.y, s * af.x + c * af.y);
-                    let f32s = |v: DVec2| [v.x as f32, v.y as f32];
-                    Link {
-                        planar,
-                        rot: [c as f32, s as f32],
-                        shift: f32s(shift),
-                        start: f32s(ag),
-                        edge: f32s(eg),
-                        to_mid: ((af + bf) * 0.5).length() as f32,
-                        from_mid: ((ag + bg) * 0.5).length() as f32,
-                        centroid_distance: (cs[g] - cs[f]).length() as f32,
-                    }
-                })
-            })
-            .collect();
+                row(f).iter().map(move |n| (f, n))
+            });
+            for ((f, n), (next, link)) in entries.zip(next.iter_mut().zip(links.iter_mut())) {
+                let g = n.face as usize;
+                *next = at[g];
+                let af = corners[f][corner_of(f, n.edge[0])];
+                let bf = corners[f][corner_of(f, n.edge[1])];
+                let ag = corners[g][corner_of(g, n.edge[0])];
+                let bg = corners[g][corner_of(g, n.edge[1])];
+                let (ef, eg) = (bf - af, bg - ag);
+                let scale = ef.length() * eg.length();
+                let planar = scale > 0.0 && ns[f] != DVec3::ZERO && ns[g] != DVec3::ZERO;
+                let (c, s) = if scale > 0.0 {
+                    (ef.dot(eg) / scale, ef.perp_dot(eg) / scale)
+                } else {
+                    (1.0, 0.0)
+                };
+                let shift = ag - DVec2::new(c * af.x - s * af.y, s * af.x + c * af.y);
+                let f32s = |v: DVec2| [v.x as f32, v.y as f32];
+                *link = Link {
+                    planar,
+                    rot: [c as f32, s as f32],
+                    shift: f32s(shift),
+                    start: f32s(ag),
+                    edge: f32s(eg),
+                    to_mid: ((af + bf) * 0.5).length() as f32,
+                    from_mid: ((ag + bg) * 0.5).length() as f32,
+                    centroid_distance: (cs[g] - cs[f]).length() as f32,
+                };
+            }
+        });
         FaceGraph {
             mesh,
             topology,
