@@ -351,6 +351,9 @@ fn cast_orders(
     }
 }
 
+/// The closest hits of one sample's rays.
+type SampleHits = Vec<Option<meshgaze_sampling::Hit>>;
+
 /// Writes the mesh, every VCS ray of the recording and its closest hit into `dir` (see the
 /// module docs).
 fn dump(
@@ -374,7 +377,7 @@ fn dump(
         .collect();
     // Casting alone, bundles in recording order, as another ray tracer gets them, then in the
     // spatial order `sample_recording` casts them in.
-    let cast_all = |order: &[u32]| -> (f64, Vec<(u32, Vec<Option<meshgaze_sampling::Hit>>)>) {
+    let cast_all = |order: &[u32]| -> (f64, Vec<(u32, SampleHits)>) {
         let t = Instant::now();
         let hits = order
             .par_iter()
