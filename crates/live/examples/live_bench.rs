@@ -22,6 +22,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
+use meshgaze_gaze::formats::xdf::measured_rate;
 use meshgaze_gaze::Recording;
 
 /// A started server and its addresses.
@@ -133,18 +134,6 @@ fn stream(server: &Server, transport: &str, records: &[(f64, Vec<u8>)], speed: f
     Ok(start.elapsed().as_secs_f64())
 }
 
-/// The median time between a participant's consecutive samples (1 / 90 s for the simulator).
-fn sample_period(rec: &Recording) -> f64 {
-    let mut dt: Vec<f64> = rec
-        .samples
-        .windows(2)
-        .filter(|w| w[0].subject == w[1].subject && w[1].t > w[0].t)
-        .map(|w| w[1].t - w[0].t)
-        .collect();
-    dt.sort_by(f64::total_cmp);
-    dt.get(dt.len() / 2).copied().unwrap_or(0.0)
-}
-
 /// Participant `subject`'s clock phase as a fraction of a sample period, in `[0, 1)`: the top
 /// bits of a SplitMix64 step of its number.
 fn phase(subject: u32) -> f64 {
@@ -184,7 +173,9 @@ fn main() -> Result<()> {
         c => bail!("--clocks {c}: shared or own"),
     };
     let rec = Recording::load(&sim.join("recording.csv"))?;
-    let period = sample_period(&rec);
+    // The median step between consecutive samples (1 / 90 s for the simulator).
+    let times: Vec<f64> = rec.samples.iter().map(|s| s.t).collect();
+    let period = measured_rate(&times).map_or(0.0, |hz| 1.0 / hz);
     let mut records: Vec<(f64, Vec<u8>)> = meshgaze_live::wire_samples(&rec)
         .iter()
         .zip(&rec.samples)

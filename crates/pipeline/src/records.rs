@@ -311,6 +311,18 @@ pub struct GtTimings {
     pub map_s: f64,
 }
 
+impl GtTimings {
+    /// Adds these stages to a stage line: the kernel where this map prepared its own, the
+    /// diffusion and the map.
+    pub fn add_to(&self, stages: &mut crate::progress::Stages) {
+        if let Some(k) = self.kernel_s {
+            stages.add("kernel", k);
+        }
+        stages.add("diffusion", self.diffusion_s);
+        stages.add("map", self.map_s);
+    }
+}
+
 /// Internal consistency of one pipeline: Eq. 12 (odd vs even samples) and split-half by
 /// subject (mean over `splits` random halves, seeded).
 #[derive(Debug, Clone, Serialize)]

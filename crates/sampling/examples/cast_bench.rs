@@ -293,6 +293,17 @@ fn main() -> Result<(), Box<dyn Error>> {
     Ok(())
 }
 
+/// The ray directions of every sample, made beforehand so that casting can be timed alone.
+fn vcs_bundles(rays: &[SampleRay], params: &SamplingParams) -> Vec<Vec<glam::DVec3>> {
+    rays.par_iter()
+        .map(|s| {
+            let mut dirs = Vec::new();
+            sample_bundle(s, params, &mut dirs);
+            dirs
+        })
+        .collect()
+}
+
 /// Casting alone (`cast_bundle`, bundles made beforehand), in three sample orders: the
 /// spatial order of `sample_recording`, the recording's (subject by subject), and arrival
 /// order (tick by tick, the subjects of a tick one after the other, as a live server gets
@@ -308,14 +319,7 @@ fn cast_orders(
     let recording: Vec<u32> = (0..rays.len() as u32).collect();
     let mut arrival = recording.clone();
     arrival.sort_by_key(|&i| (rays[i as usize].index, rays[i as usize].subject));
-    let bundles: Vec<Vec<_>> = rays
-        .par_iter()
-        .map(|s| {
-            let mut dirs = Vec::new();
-            sample_bundle(s, params, &mut dirs);
-            dirs
-        })
-        .collect();
+    let bundles = vcs_bundles(rays, params);
     let total: usize = bundles.iter().map(Vec::len).sum();
     let mut hits = vec![None; params.rays() as usize];
     let mut reference: Option<Vec<u64>> = None;
@@ -367,14 +371,7 @@ fn dump(
     let mesh = &prepared.mesh;
     let vertices: Vec<f32> = mesh.positions.iter().flat_map(|p| p.to_array()).collect();
     let triangles: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
-    let bundles: Vec<Vec<_>> = rays
-        .par_iter()
-        .map(|s| {
-            let mut dirs = Vec::new();
-            sample_bundle(s, params, &mut dirs);
-            dirs
-        })
-        .collect();
+    let bundles = vcs_bundles(rays, params);
     // Casting alone, bundles in recording order, as another ray tracer gets them, then in the
     // spatial order `sample_recording` casts them in.
     let cast_all = |order: &[u32]| -> (f64, Vec<(u32, SampleHits)>) {

@@ -63,11 +63,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     write_map(out.path(), &prepared.mesh, &gt, &record)?;
     let dir = out.commit()?;
-    if let Some(k) = timings.kernel_s {
-        stages.add("kernel", k);
-    }
-    stages.add("diffusion", timings.diffusion_s);
-    stages.add("map", timings.map_s);
+    timings.add_to(&mut stages);
     println!(
         "{}: wrote {}; {}",
         method_name(&diffusion),

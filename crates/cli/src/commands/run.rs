@@ -105,11 +105,7 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("warning: no kept hits: the map is all zeros");
     }
     let dir = out.commit()?;
-    if let Some(k) = timings.kernel_s {
-        stages.add("kernel", k);
-    }
-    stages.add("diffusion", timings.diffusion_s);
-    stages.add("map", timings.map_s);
+    timings.add_to(&mut stages);
     println!(
         "{}: wrote {}; {}",
         pipeline_name(s.strategy, diffusion.method)
